@@ -1,0 +1,108 @@
+"""Failsafes: pilot-input (RC) loss, sensor loss and battery, judged on the vehicle clock.
+
+The monitor only decides *which* failsafe is active; the vehicle acts: on the ground it disarms,
+in the air it levels and descends at ``FS_DESC_SPEED`` until it lands, then disarms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from enum import IntFlag
+
+from autopilot.params import ParamDecl
+
+PARAMS = (
+    ParamDecl("FS_RC_ENABLE", 1, 0, 1, "", "RC-loss failsafe: 0 off, 1 level and descend", True),
+    ParamDecl("FS_RC_TIMEOUT", 1.0, 0.1, 10.0, "s", "pilot input silent this long = RC loss"),
+    ParamDecl("FS_DESC_SPEED", 0.8, 0.1, 5.0, "m/s", "descent rate of the failsafe descent"),
+    ParamDecl("BATT_LOW_VOLT", 14.0, 0.0, 60.0, "V", "battery low warning below this (0 off)"),
+    ParamDecl("BATT_CRT_VOLT", 13.2, 0.0, 60.0, "V", "battery critical: descend and land (0 off)"),
+    ParamDecl("BATT_FS_TIME", 3.0, 0.1, 30.0, "s", "voltage must stay low this long to trigger"),
+)
+
+
+class Failsafe(IntFlag):
+    NONE = 0
+    RC = 1
+    SENSORS = 2
+    BATTERY_LOW = 4
+    BATTERY_CRITICAL = 8
+
+
+class FailsafeMonitor:
+    """Tracks the failsafe conditions; ``active`` is the current :class:`Failsafe` set."""
+
+    __slots__ = (
+        "_batt_crt_since_us",
+        "_batt_low_since_us",
+        "active",
+        "batt_crt_v",
+        "batt_low_v",
+        "batt_time_s",
+        "desc_speed_mps",
+        "rc_enabled",
+        "rc_timeout_us",
+    )
+
+    def __init__(self) -> None:
+        self.active = Failsafe.NONE
+        self.rc_enabled = True
+        self.rc_timeout_us = 1_000_000
+        self.desc_speed_mps = 0.8
+        self.batt_low_v = 14.0
+        self.batt_crt_v = 13.2
+        self.batt_time_s = 3.0
+        self._batt_low_since_us = -1
+        self._batt_crt_since_us = -1
+
+    def configure(self, v: Mapping[str, float]) -> None:
+        self.rc_enabled = bool(v["FS_RC_ENABLE"])
+        self.rc_timeout_us = int(v["FS_RC_TIMEOUT"] * 1e6)
+        self.desc_speed_mps = v["FS_DESC_SPEED"]
+        self.batt_low_v = v["BATT_LOW_VOLT"]
+        self.batt_crt_v = v["BATT_CRT_VOLT"]
+        self.batt_time_s = v["BATT_FS_TIME"]
+
+    def reset(self) -> None:
+        """Clear latched battery failsafes (on disarm)."""
+        self.active = Failsafe.NONE
+        self._batt_low_since_us = -1
+        self._batt_crt_since_us = -1
+
+    def update(
+        self,
+        t_us: int,
+        pilot_present: bool,
+        pilot_time_us: int,
+        sensors_healthy: bool,
+        battery_v: float,
+    ) -> Failsafe:
+        """Re-evaluate at ``t_us``. RC and sensor states clear when the cause goes away; battery
+        states latch until :meth:`reset`."""
+        active = self.active & (Failsafe.BATTERY_LOW | Failsafe.BATTERY_CRITICAL)
+        if self.rc_enabled and (not pilot_present or t_us - pilot_time_us > self.rc_timeout_us):
+            active |= Failsafe.RC
+        if not sensors_healthy:
+            active |= Failsafe.SENSORS
+        hold_us = self.batt_time_s * 1e6
+        self._batt_low_since_us, low = _held_below(
+            battery_v, self.batt_low_v, self._batt_low_since_us, t_us, hold_us
+        )
+        self._batt_crt_since_us, crt = _held_below(
+            battery_v, self.batt_crt_v, self._batt_crt_since_us, t_us, hold_us
+        )
+        if low:
+            active |= Failsafe.BATTERY_LOW
+        if crt:
+            active |= Failsafe.BATTERY_CRITICAL
+        self.active = active
+        return active
+
+
+def _held_below(value: float, limit: float, since_us: int, t_us: int, hold_us: float) -> tuple:
+    """(new since_us, triggered) for "value below limit for hold_us"; limit 0 disables."""
+    if limit <= 0.0 or not value < limit:  # NaN counts as not below: no spurious trigger
+        return -1, False
+    if since_us < 0:
+        return t_us, False
+    return since_us, t_us - since_us >= hold_us

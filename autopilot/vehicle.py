@@ -1,0 +1,477 @@
+"""``Vehicle.step(sensors, pilot, t_us) -> outputs``: the whole flight core in one pure call.
+
+Per step: estimate → failsafes → pilot input and mode → arming → targets → cascade attitude
+control → throttle (manual or height hold) → mixer → land detector. Everything runs on the clock
+passed in (``t_us``, the sim's ``time_usec`` in SITL); nothing here reads a clock, a socket or a
+thread. Commands (arm, disarm, mode) are methods; what the operator must be told is queued as
+:class:`~autopilot.types.Event` and drained with :meth:`Vehicle.pop_events`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from autopilot import modes as m
+from autopilot.altitude import AltitudeController
+from autopilot.arming import (
+    PREARM_TEXT,
+    STICK_LOW,
+    ArmResult,
+    LandDetector,
+    PreArm,
+    PreArmFailure,
+    StickCombo,
+)
+from autopilot.attitude import AttitudeController
+from autopilot.estimator import Estimator
+from autopilot.failsafe import Failsafe, FailsafeMonitor
+from autopilot.mixer import Mixer
+from autopilot.params import ParamRegistry, make_registry
+from autopilot.types import (
+    SEVERITY_CRITICAL,
+    SEVERITY_INFO,
+    SEVERITY_NOTICE,
+    SEVERITY_WARNING,
+    Event,
+    Outputs,
+    PilotInput,
+)
+from protocol.hil import SensorFrame
+from protocol.modes import mode_name
+
+RAD2DEG = 180.0 / math.pi
+DEG2RAD = math.pi / 180.0
+NOMINAL_DT_S = 0.0025
+MAX_DT_S = 0.05
+YAW_LEAD_MAX_DEG = 45.0  # heading target never runs further than this ahead of the vehicle
+
+# Motor states.
+MOTORS_STOPPED = 0  # disarmed
+MOTORS_ARM_DELAY = 1  # armed, waiting ARMING_DELAY_S with motors stopped
+MOTORS_GROUND_IDLE = 2  # armed, landed, throttle low: spin at MOT_SPIN_ARM
+MOTORS_FLYING = 3  # full control
+
+
+def _wrap_deg(a: float) -> float:
+    a = math.fmod(a + 180.0, 360.0)
+    if a < 0.0:
+        a += 360.0
+    return a - 180.0
+
+
+class Vehicle:
+    """The flight core. Construct with a parameter registry (or a preset name)."""
+
+    def __init__(self, params: ParamRegistry | None = None, preset: str = "tuned") -> None:
+        self.params = params if params is not None else make_registry(preset)
+        self.est = Estimator()
+        self.att = AttitudeController()
+        self.alt = AltitudeController()
+        self.mixer = Mixer()
+        self.failsafe = FailsafeMonitor()
+        self.combo = StickCombo()
+        self.land = LandDetector()
+        self.outputs = Outputs()
+        self.events: list[Event] = []
+        self.mode = m.STABILIZE
+        self.armed = False
+        self.motor_state = MOTORS_STOPPED
+        self.t_us = 0
+        self._last_t_us = -1
+        self._armed_at_us = 0
+        self._landed_idle_since_us = -1
+        self._mode_slot = 0
+        self._fs_reported = Failsafe.NONE
+        # Pilot state: the last finite sticks (NaN/inf input is ignored and counted).
+        self.stick_roll = self.stick_pitch = self.stick_yaw = 0.0
+        self.stick_throttle = 0.0
+        self.rejected_pilot_inputs = 0
+        self._pilot_ok = False
+        self._battery_v = math.nan
+        # Targets (for ATTITUDE_TARGET telemetry and tests).
+        self.roll_target_deg = self.pitch_target_deg = 0.0
+        self.yaw_target_deg = 0.0
+        self.alt_target_m = 0.0
+        self.climb_target_mps = 0.0
+        self._configure("")
+        self.params.subscribe(self._on_param)
+
+    # ------------------------------------------------------------------ parameters
+    def _on_param(self, name: str, value: float) -> None:
+        self._configure(name)
+
+    def _configure(self, changed: str) -> None:
+        """Copy parameter values into the controllers: on any change (rare), so the hot path
+        does no lookups and a set takes effect on the next step."""
+        v = self.params
+        self.est.configure(v)
+        self.att.configure(v)
+        hover = self.alt.hover_throttle if self.armed else None
+        self.alt.configure(v)
+        if hover is not None and changed != "MOT_THST_HOVER":
+            self.alt.set_hover_throttle(hover)
+        self.mixer.configure(v)
+        self.failsafe.configure(v)
+        self.combo.hold_s = v["ARMING_STICK_S"]
+        self._angle_max_deg = v["ANGLE_MAX"]
+        self._acro_rp_dps = v["ACRO_RP_RATE"]
+        self._acro_y_dps = v["ACRO_Y_RATE"]
+        self._pilot_y_dps = v["PILOT_Y_RATE"]
+        self._speed_up = v["PILOT_SPEED_UP"]
+        self._speed_dn = v["PILOT_SPEED_DN"]
+        self._thr_dz = v["PILOT_THR_DZ"]
+        self._fltmodes = tuple(int(v[f"FLTMODE{i}"]) for i in range(1, 7))
+        self._arming_check = int(v["ARMING_CHECK"])
+        self._arm_tilt_deg = v["ARMING_TILT_DEG"]
+        self._arm_delay_us = int(v["ARMING_DELAY_S"] * 1e6)
+        self._disarm_delay_us = int(v["DISARM_DELAY"] * 1e6)
+        self._batt_arm_v = v["BATT_ARM_VOLT"]
+
+    # ------------------------------------------------------------------ events
+    def _event(self, severity: int, text: str) -> None:
+        self.events.append(Event(self.t_us, severity, text))
+
+    def pop_events(self) -> list[Event]:
+        ev, self.events = self.events, []
+        return ev
+
+    # ------------------------------------------------------------------ commands
+    def prearm_failures(self) -> list[PreArmFailure]:
+        """The pre-arm checks that fail right now (those enabled in ARMING_CHECK)."""
+        fails: list[PreArmFailure] = []
+        mask = self._arming_check
+
+        def fail(code: PreArm, detail: str = "") -> None:
+            if mask & code:
+                text = PREARM_TEXT[code] + (f" ({detail})" if detail else "")
+                fails.append(PreArmFailure(code, text))
+
+        est = self.est
+        if not (est.healthy and est.calibrated):
+            fail(PreArm.SENSORS, "calibrating" if est.healthy else "no valid samples")
+        tilt = max(abs(est.roll_rad), abs(est.pitch_rad)) * RAD2DEG
+        if tilt > self._arm_tilt_deg:
+            fail(PreArm.ATTITUDE, f"{tilt:.0f} deg > {self._arm_tilt_deg:.0f}")
+        if not est.gyro_still:
+            fail(PreArm.GYRO)
+        throttle_limit = 0.5 - self._thr_dz if self.mode == m.ALT_HOLD else STICK_LOW
+        if self._pilot_present() and self.stick_throttle > throttle_limit:
+            fail(PreArm.THROTTLE)
+        if self.failsafe.rc_enabled and not self._pilot_present():
+            fail(PreArm.RC)
+        if self.mixer.pwm_spin_min_us <= self.mixer.pwm_spin_arm_us - 1e-9 or (
+            self.mixer.pwm_max_us <= self.mixer.pwm_spin_min_us + 100.0
+        ):
+            fail(PreArm.PARAMS, "need MOT_SPIN_ARM ≤ MOT_SPIN_MIN < MOT_PWM_MAX")
+        v = self._battery_v
+        if self._batt_arm_v > 0.0 and not v >= self._batt_arm_v:
+            fail(PreArm.BATTERY, f"{v:.1f} V < {self._batt_arm_v:.1f} V")
+        if not m.is_implemented(self.mode):
+            fail(PreArm.MODE, mode_name(self.mode))
+        return fails
+
+    def prearm_ok(self) -> bool:
+        return not self.prearm_failures()
+
+    def arm(self, force: bool = False) -> ArmResult:
+        """Arm, running the pre-arm checks unless ``force``."""
+        if self.armed:
+            return ArmResult(True, (), "already armed")
+        if not force:
+            fails = self.prearm_failures()
+            if fails:
+                for f in fails:
+                    self._event(SEVERITY_CRITICAL, f.message)
+                return ArmResult(False, tuple(fails), fails[0].message)
+        if not self._sensors_usable():
+            # Even a forced arm never flies on garbage.
+            self._event(SEVERITY_CRITICAL, "Arm: refused, no valid sensor data")
+            return ArmResult(False, (PreArmFailure(PreArm.SENSORS, "no valid sensor data"),))
+        self.armed = True
+        self._armed_at_us = self.t_us
+        self.motor_state = MOTORS_ARM_DELAY
+        self.land.reset(True)
+        self._landed_idle_since_us = -1
+        self._reset_controllers()
+        self.yaw_target_deg = self.est.yaw_rad * RAD2DEG
+        self.alt_target_m = self.est.alt_m
+        self._event(SEVERITY_INFO, "Arming motors" + (" (forced)" if force else ""))
+        return ArmResult(True, (), "armed")
+
+    def disarm(self, force: bool = False, reason: str = "") -> ArmResult:
+        """Disarm. In the air only with ``force`` (it stops the motors)."""
+        if not self.armed:
+            return ArmResult(True, (), "already disarmed")
+        if not force and not self.land.landed and self.mode != m.ACRO and self.mode != m.STABILIZE:
+            text = "Disarm: refused, vehicle is flying"
+            self._event(SEVERITY_WARNING, text)
+            return ArmResult(False, (), text)
+        self.armed = False
+        self.motor_state = MOTORS_STOPPED
+        self.failsafe.reset()
+        self._fs_reported = Failsafe.NONE
+        self._event(SEVERITY_INFO, "Disarming motors" + (f": {reason}" if reason else ""))
+        return ArmResult(True, (), "disarmed")
+
+    def set_mode(self, mode: int) -> tuple[bool, str]:
+        """Change flight mode; refused (with the reason) when the mode is not available."""
+        mode = int(mode)
+        if not m.is_implemented(mode):
+            text = f"Mode change to {mode_name(mode)} refused: not available"
+            self._event(SEVERITY_WARNING, text)
+            return False, text
+        if mode == self.mode:
+            return True, ""
+        self.mode = mode
+        self._reset_controllers()
+        self.yaw_target_deg = self.est.yaw_rad * RAD2DEG
+        self.alt_target_m = self.est.alt_m
+        self._event(SEVERITY_INFO, f"Mode {mode_name(mode)}")
+        return True, f"mode {mode_name(mode)}"
+
+    def set_heading_target(self, heading_deg: float) -> None:
+        """Hold this heading in STABILIZE/ALT_HOLD (as MAV_CMD_CONDITION_YAW does)."""
+        if math.isfinite(heading_deg):
+            self.yaw_target_deg = _wrap_deg(heading_deg)
+
+    # ------------------------------------------------------------------ helpers
+    def _reset_controllers(self) -> None:
+        self.att.reset()
+        self.alt.reset()
+        self.mixer.clear_limits()
+
+    def _pilot_present(self) -> bool:
+        return self._pilot_ok
+
+    def _sensors_usable(self) -> bool:
+        return self.est.healthy
+
+    # ------------------------------------------------------------------ the step
+    def step(self, s: SensorFrame, pilot: PilotInput, t_us: int) -> Outputs:
+        """Advance the flight core to ``t_us`` with one sensor sample and the pilot's sticks."""
+        last = self._last_t_us
+        dt = (t_us - last) * 1e-6 if last >= 0 else NOMINAL_DT_S
+        if not 0.0 < dt <= MAX_DT_S:
+            dt = NOMINAL_DT_S
+        self._last_t_us = t_us
+        self.t_us = t_us
+        est = self.est
+        est.update(s, dt)
+        bv = s.battery_voltage_v
+        self._battery_v = bv if bv == bv else self._battery_v
+        self._read_pilot(pilot, t_us)
+        fs = self.failsafe.update(t_us, self._pilot_ok, pilot.time_us, est.healthy, bv)
+        if fs != self._fs_reported:
+            self._report_failsafe(fs)
+        out = self.outputs
+        out.mode = self.mode
+
+        # Stick combos (only with live pilot input).
+        if self._pilot_ok:
+            combo = self.combo.update(self.stick_throttle, self.stick_yaw, t_us)
+            if combo > 0 and not self.armed:
+                self.arm()
+            elif combo < 0 and self.armed:
+                if self.land.landed or self.mode in (m.STABILIZE, m.ACRO):
+                    self.disarm(reason="stick combo")
+                else:
+                    self._event(SEVERITY_WARNING, "Disarm: refused, vehicle is flying")
+
+        if not self.armed:
+            out.motor_pwm_us = self.mixer.all_at(self.mixer.pwm_min_us)
+            out.armed = False
+            return out
+        out.armed = True
+
+        if self.motor_state == MOTORS_ARM_DELAY:
+            if t_us - self._armed_at_us < self._arm_delay_us:
+                out.motor_pwm_us = self.mixer.all_at(self.mixer.pwm_min_us)
+                return out
+            self.motor_state = MOTORS_GROUND_IDLE
+
+        failsafe_descent = bool(fs & (Failsafe.RC | Failsafe.BATTERY_CRITICAL))
+        if fs & Failsafe.SENSORS:
+            return self._sensor_failsafe(out)
+
+        # Pilot → targets for this mode.
+        mode = self.mode
+        thr_stick = self.stick_throttle
+        if failsafe_descent:
+            roll_t = pitch_t = 0.0
+            yaw_rate_ff = 0.0
+            climb_ff = -self.failsafe.desc_speed_mps
+            wants_up = False
+            manual_thr = False
+        else:
+            amax = self._angle_max_deg
+            roll_t = self.stick_roll * amax
+            pitch_t = self.stick_pitch * amax
+            yaw_rate_ff = self.stick_yaw * self._pilot_y_dps
+            manual_thr = mode != m.ALT_HOLD
+            if manual_thr:
+                climb_ff = 0.0
+                wants_up = thr_stick > STICK_LOW
+            else:
+                climb_ff = m.climb_rate_from_stick(
+                    thr_stick, self._thr_dz, self._speed_up, self._speed_dn
+                )
+                wants_up = climb_ff > 0.0
+
+        # Landed with the throttle low: idle on the ground, controllers held in reset.
+        land = self.land
+        if land.landed and not wants_up:
+            if self.motor_state != MOTORS_GROUND_IDLE:
+                self.motor_state = MOTORS_GROUND_IDLE
+                self._reset_controllers()
+            self._reset_controllers()
+            self.yaw_target_deg = est.yaw_rad * RAD2DEG
+            self.alt_target_m = est.alt_m
+            out.motor_pwm_us = self.mixer.all_at(self.mixer.pwm_spin_arm_us)
+            self._auto_disarm(t_us, failsafe_descent or bool(fs & Failsafe.SENSORS))
+            return out
+        self._landed_idle_since_us = -1
+        if land.landed:
+            land.reset(False)  # take-off
+            self.motor_state = MOTORS_FLYING
+        self.motor_state = MOTORS_FLYING
+
+        # Attitude: angle P → rate PID (ACRO: sticks → rates directly).
+        roll_deg = est.roll_rad * RAD2DEG
+        pitch_deg = est.pitch_rad * RAD2DEG
+        yaw_deg = est.yaw_rad * RAD2DEG
+        att = self.att
+        if mode == m.ACRO and not failsafe_descent:
+            att.rate_target_roll_dps = self.stick_roll * self._acro_rp_dps
+            att.rate_target_pitch_dps = self.stick_pitch * self._acro_rp_dps
+            att.rate_target_yaw_dps = self.stick_yaw * self._acro_y_dps
+            self.roll_target_deg = roll_deg
+            self.pitch_target_deg = pitch_deg
+            self.yaw_target_deg = yaw_deg
+        else:
+            yt = self.yaw_target_deg + yaw_rate_ff * dt
+            yerr = _wrap_deg(yt - yaw_deg)
+            if yerr > YAW_LEAD_MAX_DEG:
+                yerr = YAW_LEAD_MAX_DEG
+                yt = yaw_deg + yerr
+            elif yerr < -YAW_LEAD_MAX_DEG:
+                yerr = -YAW_LEAD_MAX_DEG
+                yt = yaw_deg + yerr
+            self.yaw_target_deg = _wrap_deg(yt)
+            self.roll_target_deg = roll_t
+            self.pitch_target_deg = pitch_t
+            att.angle_to_rate(roll_t - roll_deg, pitch_t - pitch_deg, yerr, yaw_rate_ff, dt)
+        mixer = self.mixer
+        att.rate_to_output(
+            est.roll_rate_rps * RAD2DEG,
+            est.pitch_rate_rps * RAD2DEG,
+            est.yaw_rate_rps * RAD2DEG,
+            dt,
+            mixer,
+        )
+
+        # Throttle: manual through the hover-centred curve, or height hold.
+        tilt_cos = math.cos(est.roll_rad) * math.cos(est.pitch_rad)
+        lo = mixer.pwm_min_us
+        span = mixer.pwm_max_us - lo
+        if manual_thr:
+            thr = m.manual_throttle(thr_stick, self.alt.hover_throttle)
+            if mode == m.STABILIZE and tilt_cos > 0.5:
+                thr /= tilt_cos  # angle boost
+            throttle_us = lo + thr * span
+            self.alt_target_m = est.alt_m
+            self.climb_target_mps = 0.0
+        else:
+            self.alt_target_m += climb_ff * dt
+            # Keep the target within reach so releasing the stick stops promptly.
+            if self.alt_target_m > est.alt_m + 1.5:
+                self.alt_target_m = est.alt_m + 1.5
+            elif self.alt_target_m < est.alt_m - 1.5:
+                self.alt_target_m = est.alt_m - 1.5
+            throttle_us = self.alt.update(
+                self.alt_target_m,
+                climb_ff,
+                est.alt_m,
+                est.climb_mps,
+                tilt_cos,
+                dt,
+                mixer.limit_thr_low,
+                mixer.limit_thr_high,
+            )
+            self.climb_target_mps = self.alt.climb_target_mps
+
+        pwm = mixer.mix(throttle_us, att.out_roll_us, att.out_pitch_us, att.out_yaw_us)
+        out.motor_pwm_us = pwm
+
+        # Land detector: throttle at its floor, not moving vertically, ≈ 1 g.
+        thr_floor = mixer.limit_thr_low or mixer.throttle_out_us < lo + 0.5 * (
+            self.alt.hover_us - lo
+        )
+        a_norm = math.sqrt(s.accel_x_mps2**2 + s.accel_y_mps2**2 + s.accel_z_mps2**2)
+        if land.update(thr_floor and not wants_up, est.climb_mps, a_norm, t_us):
+            self._event(SEVERITY_INFO, "Landed")
+        return out
+
+    # ------------------------------------------------------------------ step parts
+    def _read_pilot(self, pilot: PilotInput, t_us: int) -> None:
+        r, p, y, thr = pilot.roll, pilot.pitch, pilot.yaw, pilot.throttle
+        if not (-1.0 <= r <= 1.0 and -1.0 <= p <= 1.0 and -1.0 <= y <= 1.0 and 0.0 <= thr <= 1.0):
+            # NaN, inf or out of range: keep the last good sticks, count the garbage.
+            self.rejected_pilot_inputs += 1
+        else:
+            self.stick_roll = r
+            self.stick_pitch = p
+            self.stick_yaw = y
+            self.stick_throttle = thr
+        self._pilot_ok = pilot.present and t_us - pilot.time_us <= self.failsafe.rc_timeout_us
+        if pilot.mode_pwm_us:
+            slot = m.mode_slot_from_pwm(pilot.mode_pwm_us)
+            if slot and slot != self._mode_slot:
+                self._mode_slot = slot
+                self.set_mode(self._fltmodes[slot - 1])
+
+    def _auto_disarm(self, t_us: int, immediate: bool) -> None:
+        if immediate:
+            self.disarm(reason="failsafe, landed")
+            return
+        if self._disarm_delay_us <= 0:
+            return
+        if self._landed_idle_since_us < 0:
+            self._landed_idle_since_us = t_us
+        elif t_us - self._landed_idle_since_us >= self._disarm_delay_us:
+            self.disarm(reason="auto-disarm, landed")
+
+    def _sensor_failsafe(self, out: Outputs) -> Outputs:
+        """No usable sensor data: never control on garbage. On the ground stop; in the air hold
+        equal motors just under hover (a slow, level-as-built sink) until data returns."""
+        if self.land.landed:
+            self.disarm(force=True, reason="sensor failure")
+            out.motor_pwm_us = self.mixer.all_at(self.mixer.pwm_min_us)
+            out.armed = False
+            return out
+        lo = self.mixer.pwm_min_us
+        pwm = lo + 0.95 * (self.alt.hover_us - lo)
+        out.motor_pwm_us = self.mixer.all_at(pwm)
+        self._reset_controllers()
+        return out
+
+    def _report_failsafe(self, fs: Failsafe) -> None:
+        new = fs & ~self._fs_reported
+        cleared = self._fs_reported & ~fs
+        self._fs_reported = fs
+        for flag, text in (
+            (Failsafe.RC, "RC lost"),
+            (Failsafe.SENSORS, "sensors unhealthy"),
+            (Failsafe.BATTERY_LOW, "battery low"),
+            (Failsafe.BATTERY_CRITICAL, "battery critical"),
+        ):
+            if new & flag:
+                action = (
+                    ": level and descend"
+                    if flag in (Failsafe.RC, Failsafe.BATTERY_CRITICAL)
+                    else ""
+                )
+                sev = SEVERITY_WARNING if flag == Failsafe.BATTERY_LOW else SEVERITY_CRITICAL
+                if self.armed or flag == Failsafe.SENSORS:
+                    self._event(sev, f"Failsafe: {text}{action}")
+            elif cleared & flag:
+                self._event(SEVERITY_NOTICE, f"Failsafe cleared: {text}")

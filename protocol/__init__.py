@@ -1,0 +1,1 @@
+"""MAVLink layer shared by every quadpilot process (no flight logic)."""

@@ -1,0 +1,176 @@
+"""``quadpilot``: the one console script; each subcommand has its own ``--help``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+
+
+def _param_arg(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        return name.strip().upper(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: not a number: {value!r}") from None
+
+
+def _json_safe(x: object) -> object:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def cmd_scenario(args: argparse.Namespace) -> int:
+    from sim.scenarios.catalog import run
+    from sim.scenarios.report import format_table, save_plot
+    from sim.scenarios.runner import ScenarioConfig, ScenarioError
+
+    cfg = ScenarioConfig(
+        preset=args.preset,
+        params=dict(args.param),
+        seed=args.seed,
+        battery_mah=args.battery_mah,
+        control_rate_hz=args.rate_hz,
+        noise=not args.no_noise,
+        motor_lag=not args.no_motor_lag,
+    )
+    try:
+        result = run(args.name, cfg)
+    except (ScenarioError, KeyError, ValueError) as exc:
+        print(f"quadpilot scenario: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        doc = {
+            "scenario": result.name,
+            "preset": cfg.preset,
+            "seed": cfg.seed,
+            "params": cfg.params,
+            "figures": {k: _json_safe(v) for k, v in result.figures.items()},
+        }
+        print(json.dumps(doc, indent=2, sort_keys=False))
+    else:
+        print(format_table(result, cfg))
+    if args.plot:
+        try:
+            save_plot(result, args.plot)
+        except ImportError:
+            print(
+                "quadpilot scenario: --plot needs matplotlib (pip install 'quadpilot[plot]')",
+                file=sys.stderr,
+            )
+            return 2
+        if not args.json:
+            print(f"plot saved to {args.plot}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from sim.bench import format_bench, run_bench
+
+    figures = run_bench(repeats=args.repeats, quick=args.quick)
+    print(json.dumps(figures, indent=2) if args.json else format_bench(figures))
+    return 0
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    from autopilot.params import make_registry
+
+    try:
+        reg = make_registry(args.preset)
+    except KeyError as exc:
+        print(f"quadpilot params: {exc}", file=sys.stderr)
+        return 2
+    if args.save:
+        reg.save_parm(args.save)
+        print(f"{len(reg)} parameters saved to {args.save}")
+        return 0
+    if args.markdown:
+        print("| name | default | min | max | unit | description |")
+        print("|---|---|---|---|---|---|")
+    for name in reg.names():
+        d = reg.decl(name)
+        if args.markdown:
+            print(
+                f"| `{name}` | {reg[name]:g} | {d.min:g} | {d.max:g} | {d.unit} | {d.description} |"
+            )
+        else:
+            print(
+                f"{name:<16} {reg[name]:>10g}  [{d.min:g} .. {d.max:g}] {d.unit:<12} "
+                f"{d.description}"
+            )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="quadpilot",
+        description="quadpilot: a MAVLink quadcopter flight stack (flight core, 6-DOF sim).",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    from sim.scenarios.catalog import SCENARIOS
+
+    sc = sub.add_parser(
+        "scenario",
+        help="fly a scripted experiment in-process and print its figures",
+        description="Fly a closed loop (Vehicle + simulator, in-process, no sockets) and print "
+        "the figures, taken from the simulator's true state. Same seed, same figures.",
+    )
+    sc.add_argument("name", choices=sorted(SCENARIOS), help="the scenario")
+    sc.add_argument(
+        "--preset",
+        default="tuned",
+        choices=["tuned", "paper-table6"],
+        help="gain preset (default: tuned)",
+    )
+    sc.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        type=_param_arg,
+        metavar="NAME=VALUE",
+        help="override a parameter (repeatable)",
+    )
+    sc.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    sc.add_argument("--battery-mah", type=float, default=2200.0, help="pack capacity (2200)")
+    sc.add_argument("--rate-hz", type=float, default=400.0, help="control rate (400)")
+    sc.add_argument("--no-noise", action="store_true", help="sensors without noise/bias/vibration")
+    sc.add_argument("--no-motor-lag", action="store_true", help="ideal motors (no lag)")
+    sc.add_argument("--json", action="store_true", help="print one JSON object")
+    sc.add_argument("--plot", metavar="FILE.png", help="save a plot of the response")
+    sc.set_defaults(func=cmd_scenario)
+
+    b = sub.add_parser(
+        "bench",
+        help="measure the speed of the core, the physics and the loop",
+        description="Print speed figures as medians over repeated runs.",
+    )
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.add_argument("--repeats", type=int, default=7, help="repeated runs per figure (7)")
+    b.add_argument("--quick", action="store_true", help="fewer iterations (smoke test)")
+    b.set_defaults(func=cmd_bench)
+
+    pa = sub.add_parser(
+        "params",
+        help="list the parameters (declarations) or write a .parm",
+        description="List every parameter with default, range, unit, text.",
+    )
+    pa.add_argument("--preset", default="tuned", help="preset to show (tuned, paper-table6)")
+    pa.add_argument("--markdown", action="store_true", help="as a Markdown table")
+    pa.add_argument("--save", metavar="FILE.parm", help="write the values to a .parm file")
+    pa.set_defaults(func=cmd_params)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

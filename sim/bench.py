@@ -1,0 +1,92 @@
+"""``quadpilot bench``: speed figures as medians over repeated runs (not asserted by tests).
+
+* ``vehicle_step_us``: one ``Vehicle.step`` in flight (ALT_HOLD hover, all loops active).
+* ``physics_step_us``: one RK4 physics substep; ``sim_step_400hz_us``: one control period of
+  the simulator (substeps + sensors).
+* ``rtf_inprocess_400hz`` / ``rtf_inprocess_1khz``: simulated seconds per wall second of the
+  whole closed loop in-process (vehicle + physics at ≥ 1 kHz).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+from autopilot.types import PilotInput
+from sim.scenarios.runner import ClosedLoop, ScenarioConfig
+from sim.world import bench_physics
+
+
+def _hovering_loop(rate_hz: float) -> ClosedLoop:
+    loop = ClosedLoop(ScenarioConfig(control_rate_hz=rate_hz))
+    loop.record_every = 0
+    loop.arm()
+    loop.takeoff(2.0, settle_s=2.0)
+    return loop
+
+
+def _vehicle_step_us(n: int) -> float:
+    loop = _hovering_loop(400.0)
+    frames = []
+    for _ in range(n):
+        loop.step()
+        frames.append((loop.frame, loop.sim.time_us))
+    vehicle = loop.vehicle
+    pilot = PilotInput(throttle=0.5, present=True)
+    step = vehicle.step
+    t0 = time.perf_counter()
+    for frame, t_us in frames:
+        pilot.time_us = t_us
+        step(frame, pilot, t_us)
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def _rtf(rate_hz: float, sim_seconds: float) -> float:
+    loop = _hovering_loop(rate_hz)
+    n = round(sim_seconds * rate_hz)
+    step = loop.step
+    t0 = time.perf_counter()
+    for _ in range(n):
+        step()
+    return sim_seconds / (time.perf_counter() - t0)
+
+
+def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float]:
+    n = 2_000 if quick else 20_000
+    sim_s = 2.0 if quick else 20.0
+    repeats = max(1, repeats if not quick else min(repeats, 3))
+    samples: dict[str, list[float]] = {
+        "vehicle_step_us": [],
+        "physics_step_us": [],
+        "sim_step_400hz_us": [],
+        "rtf_inprocess_400hz": [],
+        "rtf_inprocess_1khz": [],
+    }
+    for _ in range(repeats):
+        samples["vehicle_step_us"].append(_vehicle_step_us(n))
+        phys = bench_physics(n)
+        samples["physics_step_us"].append(phys["substep_us"])
+        samples["sim_step_400hz_us"].append(phys["step_us"])
+        samples["rtf_inprocess_400hz"].append(_rtf(400.0, sim_s))
+        samples["rtf_inprocess_1khz"].append(_rtf(1000.0, sim_s / 2))
+    figures = {k: round(statistics.median(v), 3) for k, v in samples.items()}
+    figures["repeats"] = repeats
+    return figures
+
+
+GOALS = {
+    "vehicle_step_us": ("<=", 8.0),
+    "physics_step_us": ("<=", 15.0),
+    "rtf_inprocess_400hz": (">=", 150.0),
+}
+
+
+def format_bench(figures: dict[str, float]) -> str:
+    lines = [f"quadpilot bench (medians of {figures['repeats']:g} runs)"]
+    for k, v in figures.items():
+        if k == "repeats":
+            continue
+        goal = GOALS.get(k)
+        tail = f"   goal {goal[0]} {goal[1]:g}" if goal else ""
+        lines.append(f"{k:<22} {v:>10.3f}{tail}")
+    return "\n".join(lines)

@@ -1,0 +1,1 @@
+"""Scripted experiments (closed loop in-process) and their figures."""

@@ -1,0 +1,316 @@
+"""The experiments users and tests run: each flies the closed loop and returns its figures.
+
+Every scenario takes a :class:`ScenarioConfig` and returns a :class:`ScenarioResult` whose
+``figures`` are plain numbers with units in their names (``overshoot_pct``, ``settling_time_s``).
+Figures come from the simulator's true state, never from the vehicle's estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from autopilot.modes import ACRO, STABILIZE
+from sim.metrics import recovery_time_s, rms, rms_error, step_metrics, wrap_deg
+from sim.scenarios.runner import ClosedLoop, ScenarioConfig, Trace
+from sim.world import SimConfig
+
+HOVER_ALT_M = 2.0
+STEP_HOLD_S = 12.0  # long enough for the slow paper-table6 gains to settle
+
+
+@dataclass
+class ScenarioResult:
+    name: str
+    figures: dict[str, float]
+    trace: Trace
+    plot_signals: tuple[str, ...] = ()
+    notes: list[str] = field(default_factory=list)
+
+
+def _hover_start(cfg: ScenarioConfig, sim_config: SimConfig | None = None) -> ClosedLoop:
+    loop = ClosedLoop(cfg, sim_config)
+    loop.arm()
+    loop.takeoff(HOVER_ALT_M)
+    return loop
+
+
+def _step_figures(
+    prefix: str, tr: Trace, signal: list[float], t0: float, t1: float, initial: float, target: float
+) -> dict[str, float]:
+    i0, i1 = tr.window(t0, t1)
+    sm = step_metrics(tr.t_s[i0:i1], signal[i0:i1], t0, initial, target)
+    return {
+        f"{prefix}_overshoot_pct": sm.overshoot_pct,
+        f"{prefix}_rise_time_s": sm.rise_time_s,
+        f"{prefix}_settling_time_s": sm.settling_time_s,
+        f"{prefix}_steady_error_deg": sm.steady_state_error,
+    }
+
+
+def hover(cfg: ScenarioConfig, hold_s: float = 30.0) -> ScenarioResult:
+    """Arm, take off in ALT_HOLD to 2 m, hold 30 s: altitude and attitude RMS."""
+    loop = _hover_start(cfg)
+    t0 = loop.t_s
+    loop.run_for(hold_s)
+    tr = loop.trace
+    i0, i1 = tr.window(t0, t0 + hold_s + 1.0)
+    alt = tr.alt_m[i0:i1]
+    figures = {
+        "hold_alt_m": sum(alt) / len(alt),
+        "alt_rms_error_m": rms_error(alt, tr.alt_target_m[i0:i1]),
+        "roll_rms_deg": rms(tr.roll_deg[i0:i1]),
+        "pitch_rms_deg": rms(tr.pitch_deg[i0:i1]),
+        "yaw_drift_deg": float(wrap_deg(tr.yaw_deg[i1 - 1] - tr.yaw_deg[i0])),
+        "hover_throttle": loop.vehicle.alt.hover_throttle,
+    }
+    return ScenarioResult("hover", figures, tr, ("alt_m", "roll_deg", "pitch_deg"))
+
+
+def _angle_step(cfg: ScenarioConfig, axis: str) -> ScenarioResult:
+    loop = _hover_start(cfg)
+    v = loop.vehicle
+    v.set_mode(STABILIZE)
+    loop.run_for(1.0)
+    amax = v.params["ANGLE_MAX"]
+    signal = loop.trace.roll_deg if axis == "roll" else loop.trace.pitch_deg
+    figures: dict[str, float] = {}
+    for size in (10.0, 30.0):
+        i_now = len(signal)
+        initial = sum(signal[i_now - 40 :]) / 40
+        t0 = loop.t_s
+        loop.sticks(**{axis: size / amax})
+        loop.run_for(STEP_HOLD_S)
+        figures.update(
+            _step_figures(f"step{size:.0f}", loop.trace, signal, t0, loop.t_s, initial, size)
+        )
+        loop.sticks(**{axis: 0.0})
+        loop.run_for(STEP_HOLD_S)
+    return ScenarioResult(
+        f"step-{axis}", figures, loop.trace, (f"{axis}_deg", f"{axis}_target_deg")
+    )
+
+
+def step_roll(cfg: ScenarioConfig) -> ScenarioResult:
+    """10° and 30° roll steps in STABILIZE from hover: overshoot, rise, 2 % settling."""
+    return _angle_step(cfg, "roll")
+
+
+def step_pitch(cfg: ScenarioConfig) -> ScenarioResult:
+    """10° and 30° pitch steps in STABILIZE from hover: overshoot, rise, 2 % settling."""
+    return _angle_step(cfg, "pitch")
+
+
+def step_yaw(cfg: ScenarioConfig, size_deg: float = 45.0) -> ScenarioResult:
+    """45° heading step in ALT_HOLD from hover: overshoot and settling."""
+    loop = _hover_start(cfg)
+    tr = loop.trace
+    yaw0 = sum(tr.yaw_deg[-40:]) / 40
+    t0 = loop.t_s
+    loop.vehicle.set_heading_target(yaw0 + size_deg)
+    loop.run_for(STEP_HOLD_S)
+    _i0, _ = tr.window(t0, loop.t_s)
+    # Unwrap relative to the start heading so a step across ±180° stays continuous.
+    rel = [yaw0 + float(wrap_deg(y - yaw0)) for y in tr.yaw_deg]
+    figures = _step_figures("yaw", tr, rel, t0, loop.t_s, yaw0, yaw0 + size_deg)
+    return ScenarioResult("step-yaw", figures, tr, ("yaw_deg", "yaw_target_deg"))
+
+
+def rate_step(cfg: ScenarioConfig, rate_dps: float = 90.0, hold_s: float = 0.6) -> ScenarioResult:
+    """ACRO, a 90 °/s roll-rate step from hover: overshoot, rise, settling of the roll rate."""
+    loop = _hover_start(cfg)
+    v = loop.vehicle
+    v.set_mode(ACRO)
+    loop.run_for(0.5)
+    tr = loop.trace
+    initial = sum(tr.p_dps[-40:]) / 40
+    t0 = loop.t_s
+    loop.sticks(roll=rate_dps / v.params["ACRO_RP_RATE"])
+    loop.run_for(hold_s)
+    figures = _step_figures("rate", tr, tr.p_dps, t0, loop.t_s, initial, rate_dps)
+    figures = {k.replace("_steady_error_deg", "_steady_error_dps"): x for k, x in figures.items()}
+    loop.sticks(roll=0.0)
+    v.set_mode(STABILIZE)
+    loop.run_for(3.0)
+    return ScenarioResult("rate-step", figures, tr, ("p_dps", "roll_rate_target_dps"))
+
+
+PUSH_TORQUE_NM = (0.3, 0.0, 0.0)
+PUSH_FORCE_N = (0.0, 2.0, 0.0)
+PUSH_DURATION_S = 0.1
+
+
+def push(cfg: ScenarioConfig) -> ScenarioResult:
+    """The paper's experiment: a shove on a hovering vehicle (0.3 N·m roll + 2 N sideways for
+    0.1 s); time until the attitude is back within ±0.5° of level and stays (paper: ≈2.2 s)."""
+    loop = _hover_start(cfg)
+    t0 = loop.t_s
+    loop.sim.push(PUSH_FORCE_N, PUSH_TORQUE_NM, PUSH_DURATION_S)
+    loop.run_for(6.0)
+    tr = loop.trace
+    i0, i1 = tr.window(t0, loop.t_s + 1.0)
+    ts = tr.t_s[i0:i1]
+    tilt = [
+        max(abs(r), abs(p)) for r, p in zip(tr.roll_deg[i0:i1], tr.pitch_deg[i0:i1], strict=True)
+    ]
+    figures = {
+        "recovery_time_s": recovery_time_s(ts, tilt, t0, 0.5),
+        "max_tilt_deg": max(tilt),
+        "alt_change_m": max(abs(a - tr.alt_m[i0]) for a in tr.alt_m[i0:i1]),
+    }
+    return ScenarioResult("push", figures, tr, ("roll_deg", "pitch_deg"))
+
+
+def wind(
+    cfg: ScenarioConfig, speed_mps: float = 5.0, gust_mps: float = 2.0, hold_s: float = 30.0
+) -> ScenarioResult:
+    """5 m/s wind with gusts on a hovering vehicle: attitude and altitude RMS."""
+    loop = _hover_start(
+        cfg, SimConfig(wind_speed_mps=speed_mps, wind_from_deg=270.0, gust_mps=gust_mps)
+    )
+    t0 = loop.t_s
+    loop.run_for(hold_s)
+    tr = loop.trace
+    i0, i1 = tr.window(t0, loop.t_s + 1.0)
+    figures = {
+        "alt_rms_error_m": rms_error(tr.alt_m[i0:i1], tr.alt_target_m[i0:i1]),
+        "roll_rms_deg": rms(tr.roll_deg[i0:i1]),
+        "pitch_rms_deg": rms(tr.pitch_deg[i0:i1]),
+    }
+    return ScenarioResult("wind", figures, tr, ("alt_m", "roll_deg", "pitch_deg"))
+
+
+def battery(cfg: ScenarioConfig) -> ScenarioResult:
+    """Hover until the battery is spent (critical voltage starts the landing): hover time for
+    the 2200 and the 4000 mAh pack (paper: 8–10 min and ~18 min)."""
+    figures: dict[str, float] = {}
+    trace = Trace()
+    for mah in (2200.0, 4000.0):
+        c = ScenarioConfig(
+            cfg.preset,
+            dict(cfg.params),
+            cfg.seed,
+            mah,
+            cfg.control_rate_hz,
+            cfg.noise,
+            cfg.motor_lag,
+        )
+        loop = ClosedLoop(c)
+        loop.record_every = 0
+        loop.arm()
+        loop.takeoff(HOVER_ALT_M)
+        t0 = loop.t_s
+        loop.record_every = 400
+        v = loop.vehicle
+        from autopilot.failsafe import Failsafe
+
+        def spent(v=v) -> bool:
+            return bool(v.failsafe.active & Failsafe.BATTERY_CRITICAL)
+
+        loop.run_until(spent, 40 * 60.0, "battery critical")
+        t_spent = loop.t_s
+        loop.run_until(lambda v=v: not v.armed, 60.0, "landing and disarm")
+        truth = loop.sim.truth()
+        figures[f"hover_time_{mah:.0f}mah_min"] = (t_spent - t0) / 60.0
+        figures[f"consumed_{mah:.0f}mah"] = truth.battery_consumed_mah
+        if mah == cfg.battery_mah or not trace.t_s:
+            trace = loop.trace
+    return ScenarioResult("battery", figures, trace, ("battery_v", "alt_m"))
+
+
+def saturation(cfg: ScenarioConfig, roll_deg: float = 20.0) -> ScenarioResult:
+    """Full yaw stick with a large roll command near full throttle (STABILIZE): roll tracking
+    is kept (mixer: roll/pitch first, yaw gets the headroom left, throttle last)."""
+    loop = _hover_start(cfg)
+    v = loop.vehicle
+    v.set_mode(STABILIZE)
+    loop.run_for(1.0)
+    tr = loop.trace
+    initial = sum(tr.roll_deg[-40:]) / 40
+    loop.sticks(throttle=0.95, yaw=1.0)
+    loop.run_for(0.5)
+    t0 = loop.t_s
+    loop.sticks(roll=roll_deg / v.params["ANGLE_MAX"])
+    loop.run_for(2.0)
+    i0, i1 = tr.window(t0 + 0.5, loop.t_s + 1.0)
+    figures = _step_figures("roll", tr, tr.roll_deg, t0, loop.t_s, initial, roll_deg)
+    figures["roll_tracking_rms_deg"] = rms_error(tr.roll_deg[i0:i1], roll_deg)
+    sat = sum(1 for pwm in tr.motor_pwm_us[i0:i1] if max(pwm) >= 1899.0)
+    figures["saturated_pct"] = 100.0 * sat / max(1, i1 - i0)
+    figures["yaw_rate_dps"] = sum(tr.r_dps[i0:i1]) / max(1, i1 - i0)
+    loop.sticks(roll=0.0, yaw=0.0, throttle=0.5)
+    return ScenarioResult("saturation", figures, tr, ("roll_deg", "roll_target_deg", "r_dps"))
+
+
+def design(cfg: ScenarioConfig) -> ScenarioResult:
+    """The paper's Sect. 8.1 pole placement on our airframe: ζ = 0.707, Ts = 0.8 s, 2 % →
+    PD gains as in Table 5, flown as the cascade (angle P = Kp/Kd, rate P = Kd), 10° roll step."""
+    from sim.design import cascade_from_pd, design_poles, pd_gains
+    from sim.world import roll_torque_per_us_nm
+
+    pole = design_poles(0.707, 0.8, 0.02, method="paper")
+    sim_cfg = SimConfig(battery_mah=cfg.battery_mah)
+    from sim.airframe import f450
+
+    jx = f450(int(cfg.battery_mah)).jx_kgm2
+    kp, kd = pd_gains(jx, pole)
+    gains = cascade_from_pd(kp, kd, roll_torque_per_us_nm(sim_cfg))
+    params = dict(cfg.params)
+    for ax in ("RLL", "PIT"):
+        params.update(
+            {
+                f"ANG_{ax}_P": gains.angle_p,
+                f"RAT_{ax}_P": gains.rate_p_us_per_dps,
+                f"RAT_{ax}_I": 0.0,
+                f"RAT_{ax}_D": 0.0,
+            }
+        )
+    c = ScenarioConfig(
+        cfg.preset, params, cfg.seed, cfg.battery_mah, cfg.control_rate_hz, cfg.noise, cfg.motor_lag
+    )
+    loop = _hover_start(c)
+    loop.vehicle.set_mode(STABILIZE)
+    loop.run_for(1.0)
+    tr = loop.trace
+    initial = sum(tr.roll_deg[-40:]) / 40
+    t0 = loop.t_s
+    loop.sticks(roll=10.0 / loop.vehicle.params["ANGLE_MAX"])
+    loop.run_for(4.0)
+    figures = {
+        "design_kp_nm_per_rad": kp,
+        "design_kd_nms_per_rad": kd,
+        "design_omega_n_rps": pole.omega_n_rps,
+        "angle_p": gains.angle_p,
+        "rate_p_us_per_dps": gains.rate_p_us_per_dps,
+        "design_overshoot_pct": pole.placed_overshoot_pct,
+        "design_settling_time_s": 0.8,
+    }
+    figures.update(_step_figures("step10", tr, tr.roll_deg, t0, loop.t_s, initial, 10.0))
+    return ScenarioResult("design", figures, tr, ("roll_deg", "roll_target_deg"))
+
+
+SCENARIOS: dict[str, Callable[[ScenarioConfig], ScenarioResult]] = {
+    "hover": hover,
+    "step-roll": step_roll,
+    "step-pitch": step_pitch,
+    "step-yaw": step_yaw,
+    "rate-step": rate_step,
+    "push": push,
+    "wind": wind,
+    "battery": battery,
+    "saturation": saturation,
+    "design": design,
+}
+
+
+def run(name: str, cfg: ScenarioConfig) -> ScenarioResult:
+    try:
+        fn = SCENARIOS[name]
+    except KeyError:
+        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}") from None
+    result = fn(cfg)
+    result.figures = {
+        k: (round(x, 6) if math.isfinite(x) else x) for k, x in result.figures.items()
+    }
+    return result

@@ -1,0 +1,195 @@
+"""The in-process closed loop: ``Vehicle`` + ``Simulation``, no sockets, with a flight recorder.
+
+A scenario drives it like a pilot would (sticks, mode changes, arm command) and reads the sim's
+true state for its figures. Same seed → same flight, exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from autopilot.modes import ALT_HOLD
+from autopilot.params import make_registry
+from autopilot.types import PilotInput
+from autopilot.vehicle import Vehicle
+from sim.world import SimConfig, Simulation
+
+ESC_PWM_MIN_US = 1100.0  # the ESCs' calibration (HIL_ACTUATOR_CONTROLS contract), not a param
+ESC_PWM_SPAN_US = 800.0
+
+
+class ScenarioError(RuntimeError):
+    """A scenario could not do what it set out to (e.g. the vehicle never armed)."""
+
+
+@dataclass
+class ScenarioConfig:
+    """What every scenario takes from the command line."""
+
+    preset: str = "tuned"
+    params: dict[str, float] = field(default_factory=dict)
+    seed: int = 0
+    battery_mah: float = 2200.0
+    control_rate_hz: float = 400.0
+    noise: bool = True
+    motor_lag: bool = True
+
+
+@dataclass
+class Trace:
+    """Recorded time series (true state from the sim, targets from the vehicle)."""
+
+    t_s: list[float] = field(default_factory=list)
+    roll_deg: list[float] = field(default_factory=list)
+    pitch_deg: list[float] = field(default_factory=list)
+    yaw_deg: list[float] = field(default_factory=list)
+    p_dps: list[float] = field(default_factory=list)
+    q_dps: list[float] = field(default_factory=list)
+    r_dps: list[float] = field(default_factory=list)
+    alt_m: list[float] = field(default_factory=list)
+    roll_target_deg: list[float] = field(default_factory=list)
+    pitch_target_deg: list[float] = field(default_factory=list)
+    yaw_target_deg: list[float] = field(default_factory=list)
+    roll_rate_target_dps: list[float] = field(default_factory=list)
+    alt_target_m: list[float] = field(default_factory=list)
+    motor_pwm_us: list[tuple[float, float, float, float]] = field(default_factory=list)
+    battery_v: list[float] = field(default_factory=list)
+
+    def window(self, t0_s: float, t1_s: float) -> tuple[int, int]:
+        """Index range [i0, i1) of samples with t0 ≤ t < t1."""
+        ts = self.t_s
+        i0 = next((i for i, t in enumerate(ts) if t >= t0_s), len(ts))
+        i1 = next((i for i in range(i0, len(ts)) if ts[i] >= t1_s), len(ts))
+        return i0, i1
+
+
+class ClosedLoop:
+    """One vehicle flying one simulated airframe, stepped at the control rate."""
+
+    def __init__(self, cfg: ScenarioConfig, sim_config: SimConfig | None = None) -> None:
+        self.cfg = cfg
+        registry = make_registry(cfg.preset)
+        errors = registry.set_many(cfg.params)
+        if errors:
+            raise ScenarioError("; ".join(errors))
+        self.vehicle = Vehicle(registry)
+        sc = sim_config or SimConfig()
+        sc.seed = cfg.seed
+        sc.battery_mah = cfg.battery_mah
+        sc.control_rate_hz = cfg.control_rate_hz
+        sc.noise = cfg.noise
+        sc.motor_lag = cfg.motor_lag
+        self.sim = Simulation(sc)
+        self.pilot = PilotInput(throttle=0.0, present=True)
+        self.frame = self.sim.sensors()
+        self.trace = Trace()
+        self.record_every = 1
+        self._n = 0
+        self.events: list[str] = []
+
+    @property
+    def t_s(self) -> float:
+        return self.sim.time_us * 1e-6
+
+    def step(self) -> None:
+        t_us = self.sim.time_us
+        self.pilot.time_us = t_us
+        out = self.vehicle.step(self.frame, self.pilot, t_us)
+        pwm = out.motor_pwm_us
+        self.frame = self.sim.step(
+            (
+                (pwm[0] - ESC_PWM_MIN_US) / ESC_PWM_SPAN_US,
+                (pwm[1] - ESC_PWM_MIN_US) / ESC_PWM_SPAN_US,
+                (pwm[2] - ESC_PWM_MIN_US) / ESC_PWM_SPAN_US,
+                (pwm[3] - ESC_PWM_MIN_US) / ESC_PWM_SPAN_US,
+            )
+        )
+        if self.vehicle.events:
+            self.events.extend(
+                f"{e.time_us * 1e-6:8.3f} {e.text}" for e in self.vehicle.pop_events()
+            )
+        self._n += 1
+        if self.record_every and self._n % self.record_every == 0:
+            self._record(pwm)
+
+    def _record(self, pwm: tuple[float, float, float, float]) -> None:
+        s = self.sim.truth()
+        v = self.vehicle
+        tr = self.trace
+        tr.t_s.append(s.time_us * 1e-6)
+        tr.roll_deg.append(math.degrees(s.roll_rad))
+        tr.pitch_deg.append(math.degrees(s.pitch_rad))
+        tr.yaw_deg.append(math.degrees(s.yaw_rad))
+        tr.p_dps.append(math.degrees(s.p_rps))
+        tr.q_dps.append(math.degrees(s.q_rps))
+        tr.r_dps.append(math.degrees(s.r_rps))
+        tr.alt_m.append(-s.z_m)
+        tr.roll_target_deg.append(v.roll_target_deg)
+        tr.pitch_target_deg.append(v.pitch_target_deg)
+        tr.yaw_target_deg.append(v.yaw_target_deg)
+        tr.roll_rate_target_dps.append(v.att.rate_target_roll_dps)
+        tr.alt_target_m.append(v.alt_target_m)
+        tr.motor_pwm_us.append(pwm)
+        tr.battery_v.append(s.battery_voltage_v)
+
+    # ------------------------------------------------------------------ pilot helpers
+    def run_for(self, seconds: float) -> None:
+        n = round(seconds * self.cfg.control_rate_hz)
+        step = self.step
+        for _ in range(n):
+            step()
+
+    def run_until(self, cond: Callable[[], bool], timeout_s: float, what: str) -> float:
+        """Step until ``cond()``; returns the time it took. Raises after ``timeout_s``."""
+        t0 = self.t_s
+        n = round(timeout_s * self.cfg.control_rate_hz)
+        for _ in range(n):
+            if cond():
+                return self.t_s - t0
+            self.step()
+        raise ScenarioError(f"timed out after {timeout_s:g} s waiting for {what}")
+
+    def sticks(
+        self,
+        roll: float | None = None,
+        pitch: float | None = None,
+        yaw: float | None = None,
+        throttle: float | None = None,
+    ) -> None:
+        p = self.pilot
+        if roll is not None:
+            p.roll = roll
+        if pitch is not None:
+            p.pitch = pitch
+        if yaw is not None:
+            p.yaw = yaw
+        if throttle is not None:
+            p.throttle = throttle
+
+    def arm(self, timeout_s: float = 10.0) -> None:
+        """Wait for the pre-arm checks, arm by command, wait out the motor spin-up delay."""
+        v = self.vehicle
+        self.sticks(0.0, 0.0, 0.0, 0.0)
+        self.run_until(v.prearm_ok, timeout_s, "pre-arm checks: " + _reasons(v))
+        result = v.arm()
+        if not result.ok:
+            raise ScenarioError(f"arming refused: {result.text}")
+        self.run_for(self.vehicle.params["ARMING_DELAY_S"] + 0.1)
+
+    def takeoff(self, alt_m: float = 2.0, settle_s: float = 4.0) -> None:
+        """ALT_HOLD take-off with the throttle stick, like a pilot: climb, centre, settle."""
+        v = self.vehicle
+        v.set_mode(ALT_HOLD)
+        self.sticks(throttle=0.85)
+        self.run_until(lambda: v.est.alt_m >= alt_m - 0.35, 20.0, f"climb to {alt_m} m")
+        self.sticks(throttle=0.5)
+        self.run_for(settle_s)
+
+    def true_alt_m(self) -> float:
+        return -self.sim.truth().z_m
+
+
+def _reasons(v: Vehicle) -> str:
+    return ", ".join(f.text for f in v.prearm_failures()) or "none"

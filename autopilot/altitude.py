@@ -15,9 +15,9 @@ from autopilot.params import ParamDecl
 from autopilot.pid import PID
 
 PARAMS = (
-    ParamDecl("ALT_POS_P", 1.5, 0.0, 10.0, "1/s", "height P: m/s of climb target per m of error"),
-    ParamDecl("ALT_VEL_P", 80.0, 0.0, 500.0, "us/(m/s)", "climb-rate P: µs of throttle per m/s"),
-    ParamDecl("ALT_VEL_I", 60.0, 0.0, 500.0, "us/m", "climb-rate I: µs of throttle per m"),
+    ParamDecl("ALT_POS_P", 2.0, 0.0, 10.0, "1/s", "height P: m/s of climb target per m of error"),
+    ParamDecl("ALT_VEL_P", 200.0, 0.0, 500.0, "us/(m/s)", "climb-rate P: µs of throttle per m/s"),
+    ParamDecl("ALT_VEL_I", 200.0, 0.0, 500.0, "us/m", "climb-rate I: µs of throttle per m"),
     ParamDecl("ALT_VEL_D", 0.0, 0.0, 100.0, "us/(m/s2)", "climb-rate D: µs per m/s²"),
     ParamDecl("ALT_VEL_IMAX", 250.0, 0.0, 800.0, "us", "climb-rate integrator limit"),
     ParamDecl("ALT_VEL_MAX", 2.5, 0.1, 10.0, "m/s", "max climb/descent rate from the height P"),
@@ -91,6 +91,7 @@ class AltitudeController:
         dt_s: float,
         limit_low: bool,
         limit_high: bool,
+        accel_ff_mps2: float = 0.0,
     ) -> float:
         """One step of height hold; returns the throttle PWM in µs (before the mixer)."""
         vt = self.pos_p * (alt_target_m - alt_m) + climb_ff_mps
@@ -101,7 +102,10 @@ class AltitudeController:
         out = self.vel.update(vt - climb_mps, climb_mps, dt_s, 0.0, limit_high, limit_low)
         if tilt_cos < TILT_COS_MIN:
             tilt_cos = TILT_COS_MIN
-        thr = self.pwm_min_us + (self.hover_us - self.pwm_min_us + out) / tilt_cos
+        # Acceleration feed-forward: thrust ∝ throttle² near hover, so Δthr/thr = a / 2g.
+        hover = self.hover_us - self.pwm_min_us
+        out += hover * accel_ff_mps2 * (0.5 / 9.80665)
+        thr = self.pwm_min_us + (hover + out) / tilt_cos
         if self.hover_learn and -0.3 < climb_mps < 0.3 and -0.3 < vt < 0.3:
             # Move what the integrator has learned into the hover estimate (no double count).
             moved = self.vel.integrator * (dt_s / HOVER_LEARN_TC_S)

@@ -79,6 +79,11 @@ class StickCombo:
 
     __slots__ = ("_fired", "_since_us", "_which", "hold_s")
 
+    @property
+    def active(self) -> bool:
+        """A combo is being held (the caller must keep calling :meth:`update`)."""
+        return self._which != 0
+
     def __init__(self) -> None:
         self.hold_s = 2.0
         self._which = 0
@@ -116,16 +121,20 @@ class LandDetector:
         self.landed = True
         self._since_us = -1
 
+    @property
+    def timing(self) -> bool:
+        """The conditions held at the last update (a landing may be under way)."""
+        return self._since_us >= 0
+
     def reset(self, landed: bool = True) -> None:
         self.landed = landed
         self._since_us = -1
 
-    def update(
-        self, throttle_low: bool, climb_mps: float, accel_norm_mps2: float, t_us: int
-    ) -> bool:
+    def update(self, throttle_low: bool, climb_mps: float, accel2_mps4: float, t_us: int) -> bool:
+        """Feed one step (``accel2_mps4``: squared specific force); True when it just landed."""
         if self.landed:
-            return True
-        if throttle_low and -1.0 < climb_mps < 1.0 and abs(accel_norm_mps2 - 9.80665) < 1.5:
+            return False
+        if throttle_low and -1.0 < climb_mps < 1.0 and _ACCEL2_LO < accel2_mps4 < _ACCEL2_HI:
             if self._since_us < 0:
                 self._since_us = t_us
             elif t_us - self._since_us >= LAND_TRIGGER_S * 1e6:
@@ -134,3 +143,7 @@ class LandDetector:
         else:
             self._since_us = -1
         return False
+
+
+_ACCEL2_LO = (9.80665 - 1.5) ** 2
+_ACCEL2_HI = (9.80665 + 1.5) ** 2

@@ -32,16 +32,16 @@ def _rate_params(axis: str, p: float, i: float, d: float, imax: float, fltd: flo
 
 
 PARAMS = (
-    ParamDecl("ANG_RLL_P", 12.0, 0.0, 40.0, "1/s", "roll angle P: deg/s of rate target per deg"),
-    ParamDecl("ANG_PIT_P", 12.0, 0.0, 40.0, "1/s", "pitch angle P: deg/s of rate target per deg"),
-    ParamDecl("ANG_YAW_P", 5.0, 0.0, 40.0, "1/s", "yaw angle P: deg/s of rate target per deg"),
+    ParamDecl("ANG_RLL_P", 18.0, 0.0, 40.0, "1/s", "roll angle P: deg/s of rate target per deg"),
+    ParamDecl("ANG_PIT_P", 18.0, 0.0, 40.0, "1/s", "pitch angle P: deg/s of rate target per deg"),
+    ParamDecl("ANG_YAW_P", 8.0, 0.0, 40.0, "1/s", "yaw angle P: deg/s of rate target per deg"),
     ParamDecl("ANG_RP_RATE_MAX", 360.0, 10.0, 1080.0, "deg/s", "max roll/pitch rate from angle P"),
     ParamDecl("ANG_Y_RATE_MAX", 120.0, 10.0, 720.0, "deg/s", "max yaw rate from the yaw angle P"),
     ParamDecl("RAT_RP_OUT_MAX", 400.0, 50.0, 800.0, "us", "roll/pitch rate PID output limit"),
     ParamDecl("RAT_Y_OUT_MAX", 250.0, 20.0, 800.0, "us", "yaw rate PID output limit"),
-    *_rate_params("RLL", 1.6, 2.0, 0.035, 100.0, 40.0),
-    *_rate_params("PIT", 1.6, 2.0, 0.035, 100.0, 40.0),
-    *_rate_params("YAW", 5.0, 2.0, 0.0, 100.0, 20.0),
+    *_rate_params("RLL", 3.0, 2.0, 0.04, 100.0, 40.0),
+    *_rate_params("PIT", 3.0, 2.0, 0.04, 100.0, 40.0),
+    *_rate_params("YAW", 10.0, 3.0, 0.0, 100.0, 20.0),
 )
 
 

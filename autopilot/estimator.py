@@ -1,27 +1,32 @@
-"""State estimator: attitude (Mahony filter on a quaternion) and altitude/climb (baro + accel).
+"""State estimator: attitude (Mahony filter) and altitude/climb (baro + accel complementary).
 
 The paper (Sect. 10.1) takes orientation from a fusion of accelerometers (vibration-sensitive,
 slow) and gyros (drift); this is that fusion, plus a vertical channel for ALT_HOLD.
 
 * **Gyro bias.** For the first ``EST_CAL_S`` seconds of stillness the raw gyro is averaged; any
-  motion restarts the window. ``calibrated`` is set when the window completes.
-* **Attitude.** The bias-corrected gyro is integrated on a body→NED quaternion. Roll and pitch are
-  pulled toward the accelerometer's gravity direction with gain ``EST_ACC_KP`` (weighted down as
-  ``|accel|`` leaves g, to zero at ``EST_ACC_TOL``·g off); ``EST_ACC_KI`` integrates the residual
-  gyro bias. Yaw is corrected by a rotation about NED down toward the magnetometer's heading
-  (``EST_MAG_KP``, fused at most every ``MAG_PERIOD_S``), only when ``FIELD_MAG`` is flagged and
-  ``EST_USE_MAG`` is 1. The first sample sets roll/pitch from the accel; the first usable mag
-  sample sets yaw. Yaw is magnetic (no declination).
+  motion restarts the window. When it completes, ``calibrated`` is set and roll/pitch are set
+  again from the mean accel of the window.
+* **Attitude.** The bias-corrected gyro is integrated on two rows of the body→NED matrix R, NED
+  down (``v``) and north (``u``) in body axes: ~25 float operations (0.5 µs) fewer per step than
+  a quaternion. Roll/pitch are pulled toward the accelerometer's gravity direction (Mahony P
+  ``EST_ACC_KP``, I ``EST_ACC_KI``), weighted to zero as ``|accel|²/g²`` leaves 1 by
+  ``EST_ACC_TOL``. Both gains are low by default: a multirotor's accelerometer reads the thrust
+  direction until drag balances the tilt, so a strong correction drags the estimate toward level
+  in every manoeuvre (sim, closed loop: kp 1 → 15-20° errors, kp 0.05 → ~1°); the calibrated
+  gyro drifts little. Yaw turns about NED down toward the magnetometer heading (``EST_MAG_KP``,
+  ``EST_MAG_KI``) when ``FIELD_MAG`` is flagged and ``EST_USE_MAG`` is 1, else gyro only. The
+  first sample sets roll/pitch, the first usable mag sample yaw (magnetic, no declination).
 * **Vertical.** A third-order complementary filter (alt, climb, accel bias; triple pole at
   ``1/EST_ALT_TC_S``) of ``pressure_alt_m`` and the NED vertical specific force + g. Altitude is
   relative to the mean baro over the calibration window; the filter runs once calibrated.
-* **Bad samples.** Non-finite gyro/accel/baro fields, ``|gyro| > GYRO_MAX_RPS``,
-  ``|accel| > ACC_MAX_MPS2``, ``|pressure_alt| > ALT_MAX_M`` or ``dt`` outside (0, DT_MAX_S] are
-  refused: counted, state untouched. A non-finite or absurd magnetometer only skips the mag
-  correction (``rejected_mag``). ``healthy`` drops when no good sample came for
-  ``HEALTH_TIMEOUT_US`` of sample time.
+* **Speed.** The accel correction, the re-orthonormalisation, the baro correction (with the mean
+  baro since the last one) and the mag check take turns, each every ``SLOW_N`` samples.
+* **Bad samples.** Non-finite gyro/accel/baro fields, ``|gyro| > GYRO_MAX_RPS``, ``|accel| >
+  ACC_MAX_MPS2``, ``|pressure_alt| > ALT_MAX_M``, ``dt`` outside (0, DT_MAX_S]: refused, counted,
+  state untouched. A bad magnetometer only skips the mag correction (``rejected_mag``).
+  ``healthy`` drops when no good sample came for ``HEALTH_TIMEOUT_US`` of sample time.
 
-Frames: body FRD, world NED, SI units, radians. ``update`` is plain float math (~2 µs).
+Frames: body FRD, world NED; SI units, radians. ``update`` is plain float math on locals.
 """
 
 from __future__ import annotations
@@ -36,96 +41,68 @@ G_MPS2 = 9.80665
 GYRO_MAX_RPS = 35.0  # |gyro| above this: sample refused
 ACC_MAX_MPS2 = 160.0  # |accel| above this: sample refused
 ALT_MAX_M = 1.0e5  # |pressure_alt| above this: sample refused
-DT_MAX_S = 0.1  # dt above this (a gap): sample refused, integration would be meaningless
+DT_MAX_S = 0.1  # dt above this (a gap): sample refused, integrating over it is meaningless
 HEALTH_TIMEOUT_US = 200_000  # no good sample for this long (sample time): not healthy
 CAL_BIAS_MAX_RPS = 0.35  # a gyro reading above this is motion (or a broken gyro), not bias
 CAL_ACC_TOL_MPS2 = 1.5  # calibration needs | |accel| - g | below this
 CAL_MIN_SAMPLES = 20
 BIAS_MAX_RPS = 0.35  # clamp of the integrated bias estimate, per axis
 INT_RATE_MAX_RPS = 0.175  # bias integration paused above this body rate
-SLOW_PERIOD_S = 0.01  # bias integral, still flag and baro correction run at 100 Hz
-MAG_PERIOD_S = 0.02  # magnetometer fused at most at 50 Hz (its gain scales with the period)
+SLOW_N = 8  # slow tasks (accel, re-orthonormalisation, baro, mag) run every SLOW_N samples
+MAG_PERIOD_S = 0.04  # magnetometer fused at most at 25 Hz (its gain scales with the period)
 MAG_DT_MAX_S = 0.1
 MAG_MIN_H_GAUSS = 0.02  # horizontal field weaker than this: no heading
 MAG_MAX_GAUSS = 5.0  # field stronger than this: absurd
+MAG_INT_ERR_MAX_RAD = 0.05  # heading error fed to the bias integral clamped to this
 
 _GYRO_MAX2 = GYRO_MAX_RPS * GYRO_MAX_RPS
 _ACC_MAX2 = ACC_MAX_MPS2 * ACC_MAX_MPS2
-_TWO_PI = 2.0 * pi
-_BM = BIAS_MAX_RPS
-_NBM = -BIAS_MAX_RPS
 _G2 = G_MPS2 * G_MPS2
 _INT_RATE_MAX2 = INT_RATE_MAX_RPS * INT_RATE_MAX_RPS
+_KP_DT_MAX = 0.5 / G_MPS2  # accel correction per step at most half the error
 
 PARAMS: tuple[ParamDecl, ...] = (
-    ParamDecl("EST_ACC_KP", 1.0, 0.0, 20.0, "1/s", "Attitude: accel (gravity) correction gain"),
-    ParamDecl("EST_ACC_KI", 0.05, 0.0, 5.0, "1/s^2", "Attitude: gyro bias integral gain"),
-    ParamDecl("EST_ACC_TOL", 0.4, 0.02, 0.9, "", "Accel weight 0 when |accel|^2/g^2 is off 1 by this"),
+    ParamDecl("EST_ACC_KP", 0.05, 0.0, 20.0, "1/s", "Attitude: accel (gravity) correction gain"),
+    ParamDecl("EST_ACC_KI", 0.0, 0.0, 5.0, "1/s^2", "Attitude: gyro bias integral gain, accel"),
+    ParamDecl("EST_ACC_TOL", 0.15, 0.02, 0.9, "", "Accel weight 0 at |a|^2/g^2 off 1 by this"),
     ParamDecl("EST_MAG_KP", 0.3, 0.0, 10.0, "1/s", "Attitude: magnetometer yaw correction gain"),
+    ParamDecl("EST_MAG_KI", 0.02, 0.0, 5.0, "1/s^2", "Attitude: gyro bias integral gain, mag"),
     ParamDecl("EST_USE_MAG", 1, 0, 1, "", "Use the magnetometer for yaw (0: gyro only)", True),
     ParamDecl("EST_ALT_TC_S", 0.5, 0.1, 10.0, "s", "Baro/accel complementary filter time const"),
     ParamDecl("EST_CAL_S", 0.5, 0.1, 10.0, "s", "Gyro bias calibration time (still) at start"),
     ParamDecl("EST_GYRO_STILL", 0.1, 0.01, 1.0, "rad/s", "Body rate below which vehicle is still"),
+    ParamDecl(
+        "EST_DRAG_MCOEF", 0.28, 0.0, 2.0, "1/s", "In flight: rotor drag / mass (0: no drag model)"
+    ),
+    ParamDecl(
+        "EST_DRAG_BCOEF", 61.5, 0.0, 1000.0, "kg/m2", "In flight: ballistic coef m/(Cd·A), 0 off"
+    ),
+    ParamDecl(
+        "EST_DRAG_BW", 0.15, 0.02, 2.0, "rad/s", "In flight: drag-model tilt observer bandwidth"
+    ),
 )
+AIR_DENSITY_KGPM3 = 1.225
+DRAG_INIT_TICKS = 10  # slow ticks averaged to start the velocity estimate after take-off
 _DECLS = {d.name: d for d in PARAMS}
+
+
+# Plain attributes: the outputs (see the module doc), then the private state and gains.
+_ATTRIBUTES = """
+roll_rad pitch_rad yaw_rad roll_rate_rps pitch_rate_rps yaw_rate_rps alt_m climb_mps
+healthy calibrated gyro_still rejected_samples rejected_mag last_good_us
+bias_x_rps bias_y_rps bias_z_rps _acc_off_mps2
+_ux _uy _uz _vx _vy _vz _tick _inited _mag_dt_s _mag_due _mag_fused
+_cal_n _cal_t_s _cal_sx _cal_sy _cal_sz _cal_sax _cal_say _cal_saz _cal_sbaro
+_baro_off_m _baro_sum_m _baro_n _baro_dt_s
+flying tilt_cos air_u_mps air_v_mps _sax _say _drag_n _kd _kq _l1 _l2g
+_values _kp_g _ki_g _tol_k _mag_kp _mag_ki _use_mag _cal_s _still2 _k1 _k2 _k3 _baro_dt_max_s
+"""
 
 
 class Estimator:
     """Attitude, body rates, altitude and climb from one :class:`SensorFrame` per control step."""
 
-    __slots__ = (
-        "_baro_dt_max_s",
-        "_baro_dt_s",
-        "_baro_n",
-        "_baro_off_m",
-        "_baro_sum_m",
-        "_cal_n",
-        "_cal_s",
-        "_cal_sbaro",
-        "_cal_sx",
-        "_cal_sy",
-        "_cal_sz",
-        "_cal_t_s",
-        "_inited",
-        "_k1",
-        "_k2",
-        "_k3",
-        "_ki_g",
-        "_kp_g",
-        "_mag_dt_s",
-        "_mag_fused",
-        "_mag_kp",
-        "_q0",
-        "_q1",
-        "_q2",
-        "_q3",
-        "_slow_t_s",
-        "_still2",
-        "_tol_k",
-        "_use_mag",
-        "_values",
-        "_vx",
-        "_vy",
-        "_vz",
-        "acc_bias_mps2",
-        "alt_m",
-        "bias_x_rps",
-        "bias_y_rps",
-        "bias_z_rps",
-        "calibrated",
-        "climb_mps",
-        "gyro_still",
-        "healthy",
-        "last_good_us",
-        "pitch_rad",
-        "pitch_rate_rps",
-        "rejected_mag",
-        "rejected_samples",
-        "roll_rad",
-        "roll_rate_rps",
-        "yaw_rad",
-        "yaw_rate_rps",
-    )
+    __slots__ = tuple(_ATTRIBUTES.split())
 
     def __init__(self) -> None:
         self._values: dict[str, float] = {d.name: float(d.default) for d in PARAMS}
@@ -146,33 +123,47 @@ class Estimator:
                     raise ValueError(why)
                 v[name] = float(values[name])
         self._values = v
-        self._kp_g = v["EST_ACC_KP"] / G_MPS2  # the accel error is scaled by |a| ~ g
+        self._kp_g = v["EST_ACC_KP"] / G_MPS2  # the accel error is v × a, with |a| ≈ g
         self._ki_g = v["EST_ACC_KI"] / G_MPS2
-        self._tol_k = 1.0 / (v["EST_ACC_TOL"] * G_MPS2 * G_MPS2)
+        self._tol_k = 1.0 / (v["EST_ACC_TOL"] * _G2)
         self._mag_kp = v["EST_MAG_KP"]
+        self._mag_ki = v["EST_MAG_KI"]
         use_mag = v["EST_USE_MAG"] >= 0.5
         if use_mag and not self._use_mag:
             self._mag_fused = False  # snap yaw to the first mag sample after enabling
+        self._mag_due = use_mag
         self._use_mag = use_mag
         tau = v["EST_ALT_TC_S"]
         self._k1, self._k2, self._k3 = 3.0 / tau, 3.0 / (tau * tau), 1.0 / (tau * tau * tau)
         self._baro_dt_max_s = tau / 3.0  # keeps k1·dt ≤ 1 after a baro gap
         self._cal_s = v["EST_CAL_S"]
         self._still2 = v["EST_GYRO_STILL"] ** 2
+        self._kd = v["EST_DRAG_MCOEF"]
+        bc = v["EST_DRAG_BCOEF"]
+        self._kq = 0.5 * AIR_DENSITY_KGPM3 / bc if bc > 0.0 else 0.0
+        w = v["EST_DRAG_BW"]
+        self._l1 = 1.6 * w  # s² + L1 s + L2 with ζ = 0.8
+        self._l2g = w * w / G_MPS2
 
     def reset(self) -> None:
         """Forget everything: uncalibrated, attitude re-initialised from the next sample."""
         self._inited = False
-        self._q0, self._q1, self._q2, self._q3 = 1.0, 0.0, 0.0, 0.0
+        self._ux, self._uy, self._uz = 1.0, 0.0, 0.0
         self._vx, self._vy, self._vz = 0.0, 0.0, 1.0
-        self._slow_t_s = 0.0
+        self._tick = 0
         self._restart_calibration()
         self.bias_x_rps = self.bias_y_rps = self.bias_z_rps = 0.0
-        self.acc_bias_mps2 = 0.0
+        self._acc_off_mps2 = G_MPS2  # g minus the vertical (up) accel bias estimate
         self._baro_off_m = self._baro_sum_m = self._baro_dt_s = 0.0
         self._baro_n = 0
-        self._mag_dt_s = MAG_DT_MAX_S
+        self._mag_dt_s = 0.0
+        self._mag_due = self._use_mag  # the first mag sample is used at once
         self._mag_fused = False
+        self.flying = False
+        self.tilt_cos = 1.0
+        self.air_u_mps = self.air_v_mps = 0.0
+        self._sax = self._say = 0.0
+        self._drag_n = 0
         self.roll_rad = self.pitch_rad = self.yaw_rad = 0.0
         self.roll_rate_rps = self.pitch_rate_rps = self.yaw_rate_rps = 0.0
         self.alt_m = self.climb_mps = 0.0
@@ -208,138 +199,225 @@ class Estimator:
         if not calibrated:
             if not self._inited:
                 self._init_tilt(ax, ay, az)
-            self._calibrate(gx, gy, gz, a2, baro_m, dt_s)
-        if fields & FIELD_MAG and self._use_mag:
-            self._mag_dt_s += dt_s
-            if self._mag_dt_s >= MAG_PERIOD_S or not self._mag_fused:
-                self._fuse_mag(s.mag_x_gauss, s.mag_y_gauss, s.mag_z_gauss)
-        # Slow work (bias integral, still flag, baro correction) every SLOW_PERIOD_S.
-        slow_t = self._slow_t_s + dt_s
-        slow = slow_t >= SLOW_PERIOD_S
-        self._slow_t_s = 0.0 if slow else slow_t
+            self._calibrate(gx, gy, gz, ax, ay, az, baro_m, dt_s)
+        # Slow tasks take turns, one per sample, each every SLOW_N samples: tick 0 accel, 1
+        # re-orthonormalisation, 2 baro, 3 magnetometer (when due: on the next mag sample).
+        tick = self._tick + 1
+        if tick == SLOW_N:
+            tick = 0
+        self._tick = tick
+        if tick == 3:
+            dtm = self._mag_dt_s + SLOW_N * dt_s
+            self._mag_dt_s = dtm
+            if dtm >= MAG_PERIOD_S:
+                self._mag_due = self._use_mag
+        if fields & FIELD_MAG and self._mag_due:
+            self._fuse_mag(s.mag_x_gauss, s.mag_y_gauss, s.mag_z_gauss)
 
-        bx = self.bias_x_rps
-        by = self.bias_y_rps
-        bz = self.bias_z_rps
-        p = gx - bx
-        q = gy - by
-        r = gz - bz
-        h = 0.5 * dt_s
-        wx = p * h
-        wy = q * h
-        wz = r * h
-        # Estimated "down" in body axes (third row of R body→NED), kept from the last step.
+        p = gx - self.bias_x_rps
+        q = gy - self.bias_y_rps
+        r = gz - self.bias_z_rps
+        wx = p * dt_s
+        wy = q * dt_s
+        wz = r * dt_s
         vx = self._vx
         vy = self._vy
         vz = self._vz
-        dev = a2 - _G2
-        wacc = 1.0 - (dev if dev > 0.0 else -dev) * self._tol_k
-        if wacc > 0.0:
-            # error = (measured down -a/|a|) × (estimated down), |a| taken as g: v × a / g
-            ex = az * vy - ay * vz
-            ey = ax * vz - az * vx
-            ez = ay * vx - ax * vy
-            c = wacc * self._kp_g * h
-            wx += ex * c
-            wy += ey * c
-            wz += ez * c
-        else:
-            ex = ey = ez = 0.0
-        q0 = self._q0
-        q1 = self._q1
-        q2 = self._q2
-        q3 = self._q3
-        n0 = q0 - q1 * wx - q2 * wy - q3 * wz
-        n1 = q1 + q0 * wx + q2 * wz - q3 * wy
-        n2 = q2 + q0 * wy - q1 * wz + q3 * wx
-        n3 = q3 + q0 * wz + q1 * wy - q2 * wx
-        s0 = n0 * n0
-        s1 = n1 * n1
-        s2 = n2 * n2
-        s3 = n3 * n3
-        nn = s0 + s1 + s2 + s3
-        # 1/|n|: one Newton step from 1 leaves |q|² off 1 by ~(nn-1)², nn-1 ≈ (|w|dt/2)².
-        inv = 1.5 - 0.5 * nn if nn < 1.01 else 1.0 / sqrt(nn)
-        self._q0 = n0 * inv
-        self._q1 = n1 * inv
-        self._q2 = n2 * inv
-        self._q3 = n3 * inv
-        inv *= inv
-        vx = 2.0 * (n1 * n3 - n0 * n2) * inv
-        vy = 2.0 * (n2 * n3 + n0 * n1) * inv
-        vz = (s0 - s1 - s2 + s3) * inv
-        self._vx = vx
-        self._vy = vy
-        self._vz = vz
-        self.roll_rad = atan2(vy, vz)
-        self.pitch_rad = asin(1.0 if vx < -1.0 else -1.0 if vx > 1.0 else -vx)
-        yaw = atan2(n0 * n3 + n1 * n2, 0.5 * (s0 + s1 - s2 - s3))
-        self.yaw_rad = yaw + _TWO_PI if yaw <= -pi else yaw
+        sax = self._sax + ax
+        say = self._say + ay
+        if tick == 0:
+            # Mahony P and I terms from the accelerometer, for the last SLOW_N samples.
+            w2 = p * p + q * q + r * r
+            self.gyro_still = w2 < self._still2
+            dev = a2 - _G2
+            wacc = 1.0 - (dev if dev > 0.0 else -dev) * self._tol_k
+            if self.flying and self._kd > 0.0 and calibrated:
+                dwx, dwy = self._drag_observer(sax, say, az, vx, vy, r, SLOW_N * dt_s)
+                wx += dwx
+                wy += dwy
+            elif wacc > 0.0:
+                # Error = measured down (-a/|a|) × estimated down v = (v × a)/|a|, |a| ≈ g.
+                ex = az * vy - ay * vz
+                ey = ax * vz - az * vx
+                ez = ay * vx - ax * vy
+                period_s = SLOW_N * dt_s
+                if calibrated and w2 < _INT_RATE_MAX2:
+                    k = wacc * self._ki_g * period_s
+                    self.bias_x_rps = _clamp_bias(self.bias_x_rps - ex * k)
+                    self.bias_y_rps = _clamp_bias(self.bias_y_rps - ey * k)
+                    self.bias_z_rps = _clamp_bias(self.bias_z_rps - ez * k)
+                k = self._kp_g * period_s
+                k = wacc * (k if k < _KP_DT_MAX else _KP_DT_MAX)
+                wx += ex * k
+                wy += ey * k
+                wz += ez * k
+            if not self.flying:
+                self._drag_n = 0
+            sax = say = 0.0
+        self._sax = sax
+        self._say = say
+        # Body axes of NED down (v) and north (u) rotate as x' = x + x × (ω dt).
+        ux = self._ux
+        uy = self._uy
+        uz = self._uz
+        nvx = vx + vy * wz - vz * wy
+        nvy = vy + vz * wx - vx * wz
+        nvz = vz + vx * wy - vy * wx
+        ux, uy, uz = ux + uy * wz - uz * wy, uy + uz * wx - ux * wz, uz + ux * wy - uy * wx
+        if tick == 1:
+            # Re-orthonormalise: unit v, u made orthogonal to v (v carries roll/pitch) and unit.
+            k = 1.0 / sqrt(nvx * nvx + nvy * nvy + nvz * nvz)
+            nvx *= k
+            nvy *= k
+            nvz *= k
+            k = ux * nvx + uy * nvy + uz * nvz
+            ux -= k * nvx
+            uy -= k * nvy
+            uz -= k * nvz
+            k = ux * ux + uy * uy + uz * uz
+            if k < 1e-6:  # u collapsed onto v (only after absurd rates): any horizontal axis
+                if nvx * nvx < 0.5:  # body x minus its v component
+                    ux, uy, uz = 1.0 - nvx * nvx, -nvx * nvy, -nvx * nvz
+                else:  # body y minus its v component
+                    ux, uy, uz = -nvy * nvx, 1.0 - nvy * nvy, -nvy * nvz
+                k = ux * ux + uy * uy + uz * uz
+            k = 1.0 / sqrt(k)
+            ux *= k
+            uy *= k
+            uz *= k
+        self._vx = nvx
+        self._vy = nvy
+        self._vz = nvz
+        self._ux = ux
+        self._uy = uy
+        self._uz = uz
+        self.tilt_cos = nvz  # cos(roll)·cos(pitch): NED down's body z component
+        self.roll_rad = atan2(nvy, nvz)
+        try:
+            self.pitch_rad = asin(-nvx)
+        except ValueError:  # |v| is 1 only up to the re-orthonormalisation
+            self.pitch_rad = -0.5 * pi if nvx > 0.0 else 0.5 * pi
+        # yaw = atan2(R10, R00), row 1 of R (NED east in body) being v × u; + 0.0 turns a -0.0
+        # into 0.0 so that yaw is never -pi.
+        self.yaw_rad = atan2(nvy * uz - nvz * uy + 0.0, ux)
         self.roll_rate_rps = p
         self.pitch_rate_rps = q
         self.yaw_rate_rps = r
-        if slow:
-            w2 = p * p + q * q + r * r
-            self.gyro_still = w2 < self._still2
-            if calibrated and w2 < _INT_RATE_MAX2 and wacc > 0.0:
-                ck = wacc * self._ki_g * slow_t
-                bx -= ex * ck
-                by -= ey * ck
-                bz -= ez * ck
-                self.bias_x_rps = _BM if bx > _BM else _NBM if bx < _NBM else bx
-                self.bias_y_rps = _BM if by > _BM else _NBM if by < _NBM else by
-                self.bias_z_rps = _BM if bz > _BM else _NBM if bz < _NBM else bz
 
         if calibrated:
-            # Vertical channel: up acceleration = -(down specific force + g) + estimated bias.
+            # Vertical: up acceleration = -(down specific force + g) + accel bias = -(f + off).
             climb = self.climb_mps
             alt = self.alt_m + climb * dt_s
-            climb += (self.acc_bias_mps2 - (vx * ax + vy * ay + vz * az + G_MPS2)) * dt_s
+            climb -= (vx * ax + vy * ay + vz * az + self._acc_off_mps2) * dt_s
             if fields & FIELD_PRESSURE_ALT:
                 self._baro_sum_m += baro_m
                 self._baro_n += 1
-            if slow:
-                dtb = self._baro_dt_s + slow_t
+            if tick == 2:
+                # Pull alt, climb and accel bias toward the mean baro of the last samples.
+                dtb = self._baro_dt_s + SLOW_N * dt_s
                 n = self._baro_n
                 if n:
                     if dtb > self._baro_dt_max_s:
                         dtb = self._baro_dt_max_s
-                    e = (self._baro_sum_m / n - self._baro_off_m - alt) * dtb
+                    # The mean baro is (n-1)/2 samples old: compare it with alt back then.
+                    e = self._baro_sum_m / n - self._baro_off_m - alt
+                    e = (e + climb * (0.5 * (n - 1) * dt_s)) * dtb
                     alt += self._k1 * e
                     climb += self._k2 * e
-                    self.acc_bias_mps2 += self._k3 * e
-                    self._baro_sum_m = 0.0
+                    self._acc_off_mps2 -= self._k3 * e
+                    self._baro_sum_m = self._baro_dt_s = 0.0
                     self._baro_n = 0
-                    self._baro_dt_s = 0.0
                 else:
-                    self._baro_dt_s = dtb
+                    self._baro_dt_s = dtb  # no baro sample: a longer step next time
             self.alt_m = alt
             self.climb_mps = climb
         self.last_good_us = s.time_us
         self.healthy = calibrated
         return True
 
-    # --- rarely run ---------------------------------------------------------------------------
+    # --- rarely run --------------------------------------------------------------------------
+    def _drag_observer(
+        self, sax: float, say: float, az: float, vx: float, vy: float, r: float, period_s: float
+    ) -> tuple[float, float]:
+        """In flight, tilt from the rotor-drag model instead of "the accelerometer sees g".
+
+        A multirotor's accelerometer reads thrust and drag, not gravity: in-plane it measures
+        the drag ``f = −k·v − ρ·|v|·v / (2·BC)`` of the air-relative velocity (``k`` =
+        EST_DRAG_MCOEF, the rotor drag, ∝ rotor speed ∝ √thrust; BC = EST_DRAG_BCOEF). The
+        body velocity is predicted from the estimated gravity and the measured specific force
+        (``u̇ = g_x + f_x + r·v``), and compared with the one the drag implies; the
+        difference is a tilt error, fed back at bandwidth EST_DRAG_BW. Banked flight is then
+        consistent (no pull toward level), and gusts move the estimate only slowly.
+        Returns the rotation increments (rad) about body x and y.
+        """
+        fx = sax * (1.0 / SLOW_N)
+        fy = say * (1.0 / SLOW_N)
+        k = self._kd * sqrt((az if az > 0.0 else -az) * (1.0 / G_MPS2))
+        if k < 1e-3:
+            return 0.0, 0.0
+        kq = self._kq
+        if kq > 0.0:
+            # Solve kq·|v|·v + k·v = −f per axis (ArduPilot's EKF3 drag model).
+            k2 = k * k
+            h = 0.5 / kq
+            um = (
+                (k - sqrt(k2 + 4.0 * kq * fx)) * h
+                if fx > 0.0
+                else (sqrt(k2 - 4.0 * kq * fx) - k) * h
+            )
+            vm = (
+                (k - sqrt(k2 + 4.0 * kq * fy)) * h
+                if fy > 0.0
+                else (sqrt(k2 - 4.0 * kq * fy) - k) * h
+            )
+        else:
+            um = -fx / k
+            vm = -fy / k
+        n = self._drag_n
+        if n < DRAG_INIT_TICKS:
+            # Just airborne: start the velocity estimate from the mean drag reading.
+            self.air_u_mps = um if n == 0 else self.air_u_mps + (um - self.air_u_mps) / (n + 1)
+            self.air_v_mps = vm if n == 0 else self.air_v_mps + (vm - self.air_v_mps) / (n + 1)
+            self._drag_n = n + 1
+            return 0.0, 0.0
+        u = self.air_u_mps
+        v = self.air_v_mps
+        u, v = (
+            u + (G_MPS2 * vx + fx + r * v) * period_s,
+            v + (G_MPS2 * vy + fy - r * u) * period_s,
+        )
+        eu = um - u
+        ev = vm - v
+        k1 = self._l1 * period_s
+        self.air_u_mps = u + k1 * eu
+        self.air_v_mps = v + k1 * ev
+        k2 = self._l2g * period_s
+        return k2 * ev, -k2 * eu
+
     def _init_tilt(self, ax: float, ay: float, az: float) -> None:
         """Roll and pitch from the gravity direction (yaw 0 until a mag sample comes)."""
         roll = atan2(-ay, -az)
         pitch = atan2(ax, sqrt(ay * ay + az * az))
-        cr, sr = cos(0.5 * roll), sin(0.5 * roll)
-        cp, sp = cos(0.5 * pitch), sin(0.5 * pitch)
-        self._q0, self._q1, self._q2, self._q3 = cr * cp, sr * cp, cr * sp, -sr * sp
-        cp = cos(pitch)
-        self._vx, self._vy, self._vz = -sin(pitch), sin(roll) * cp, cos(roll) * cp
+        cr, sr, cp, sp = cos(roll), sin(roll), cos(pitch), sin(pitch)
+        self._vx, self._vy, self._vz = -sp, sr * cp, cr * cp  # row 2 of R
+        self._ux, self._uy, self._uz = cp, sr * sp, cr * sp  # row 0 of R, yaw 0
         self._inited = True
 
     def _restart_calibration(self) -> None:
         self._cal_n = 0
         self._cal_t_s = 0.0
         self._cal_sx = self._cal_sy = self._cal_sz = self._cal_sbaro = 0.0
+        self._cal_sax = self._cal_say = self._cal_saz = 0.0
 
     def _calibrate(
-        self, gx: float, gy: float, gz: float, a2: float, baro_m: float, dt_s: float
-    ) -> None:
-        """Average the raw gyro (and baro) while still; restart the window on motion."""
+        self, gx: float, gy: float, gz: float, ax: float, ay: float, az: float, baro_m: float,
+        dt_s: float,
+    ) -> None:  # fmt: skip
+        """Average the raw gyro (and accel, baro) while still; restart the window on motion.
+
+        At the end roll and pitch are set from the mean accel (yaw kept), the altitude
+        reference from the mean baro.
+        """
         if self._cal_n == 0:
             ref_x = ref_y = ref_z = 0.0
             lim2 = CAL_BIAS_MAX_RPS * CAL_BIAS_MAX_RPS
@@ -347,71 +425,75 @@ class Estimator:
             ref_x, ref_y, ref_z = self.bias_x_rps, self.bias_y_rps, self.bias_z_rps
             lim2 = self._still2
         dx, dy, dz = gx - ref_x, gy - ref_y, gz - ref_z
-        still = dx * dx + dy * dy + dz * dz < lim2 and abs(sqrt(a2) - G_MPS2) < CAL_ACC_TOL_MPS2
+        a_n = sqrt(ax * ax + ay * ay + az * az)
+        still = dx * dx + dy * dy + dz * dz < lim2 and abs(a_n - G_MPS2) < CAL_ACC_TOL_MPS2
         if not still:
             self._restart_calibration()  # the bias estimate so far stays in use meanwhile
             return
         n = self._cal_n = self._cal_n + 1
-        self._cal_sx += gx
-        self._cal_sy += gy
-        self._cal_sz += gz
+        bx, by, bz = self._cal_sx + gx, self._cal_sy + gy, self._cal_sz + gz
+        self._cal_sx, self._cal_sy, self._cal_sz = bx, by, bz
+        self.bias_x_rps, self.bias_y_rps, self.bias_z_rps = bx / n, by / n, bz / n
+        sx, sy, sz = self._cal_sax + ax, self._cal_say + ay, self._cal_saz + az
+        self._cal_sax, self._cal_say, self._cal_saz = sx, sy, sz
         self._cal_sbaro += baro_m
-        self.bias_x_rps = self._cal_sx / n
-        self.bias_y_rps = self._cal_sy / n
-        self.bias_z_rps = self._cal_sz / n
         self._cal_t_s += dt_s
         if self._cal_t_s >= self._cal_s and n >= CAL_MIN_SAMPLES:
             self._baro_off_m = self._cal_sbaro / n
-            self.alt_m = self.climb_mps = self.acc_bias_mps2 = 0.0
+            k = -1.0 / sqrt(sx * sx + sy * sy + sz * sz)  # mean accel: |a| ≈ g here
+            vx, vy, vz = sx * k, sy * k, sz * k
+            ux, uy, uz = self._ux, self._uy, self._uz
+            d = ux * vx + uy * vy + uz * vz
+            ux, uy, uz = ux - d * vx, uy - d * vy, uz - d * vz
+            k = ux * ux + uy * uy + uz * uz
+            if k > 1e-6:
+                k = 1.0 / sqrt(k)
+                self._vx, self._vy, self._vz = vx, vy, vz
+                self._ux, self._uy, self._uz = ux * k, uy * k, uz * k
+            self.alt_m = self.climb_mps = 0.0
+            self._acc_off_mps2 = G_MPS2
             self._baro_sum_m = self._baro_dt_s = 0.0
             self._baro_n = 0
             self.calibrated = True
 
     def _fuse_mag(self, mx: float, my: float, mz: float) -> None:
-        """Rotate the estimate about NED down toward the magnetometer heading."""
+        """Turn the estimate about NED down toward the magnetometer heading."""
+        dtm = self._mag_dt_s
+        if dtm > MAG_DT_MAX_S:
+            dtm = MAG_DT_MAX_S
+        self._mag_dt_s = 0.0  # next attempt in MAG_PERIOD_S, whether this one is used or not
+        self._mag_due = False
         chk = mx + my + mz
         if chk - chk != 0.0 or mx * mx + my * my + mz * mz > MAG_MAX_GAUSS * MAG_MAX_GAUSS:
             self.rejected_mag += 1
             return
-        q0, q1, q2, q3 = self._q0, self._q1, self._q2, self._q3
-        # Field in NED (rows 0 and 1 of R); its azimuth is the heading error.
-        ex = (
-            (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3) * mx
-            + 2.0 * (q1 * q2 - q0 * q3) * my
-            + 2.0 * (q1 * q3 + q0 * q2) * mz
-        )
-        ey = (
-            2.0 * (q1 * q2 + q0 * q3) * mx
-            + (q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3) * my
-            + 2.0 * (q2 * q3 - q0 * q1) * mz
-        )
-        if ex * ex + ey * ey < MAG_MIN_H_GAUSS * MAG_MIN_H_GAUSS:
+        ux, uy, uz, vx, vy, vz = self._ux, self._uy, self._uz, self._vx, self._vy, self._vz
+        ex, ey, ez = vy * uz - vz * uy, vz * ux - vx * uz, vx * uy - vy * ux  # NED east in body
+        north = ux * mx + uy * my + uz * mz  # field in NED, horizontal part
+        east = ex * mx + ey * my + ez * mz
+        if north * north + east * east < MAG_MIN_H_GAUSS * MAG_MIN_H_GAUSS:
             self.rejected_mag += 1
             return
-        err = atan2(ey, ex)  # field azimuth in NED = estimated yaw − magnetic yaw
-        dtm = min(self._mag_dt_s, MAG_DT_MAX_S)
-        self._mag_dt_s = 0.0
+        err = atan2(east, north)  # field azimuth = estimated yaw − magnetic yaw
+        # Yaw += d turns north in body into cos(d)·north − sin(d)·east.
         if self._mag_fused:
-            gain = min(self._mag_kp * dtm, 1.0)
+            d = self._mag_kp * dtm
+            d = -err * (d if d < 1.0 else 1.0)
+            c, s = (1.0 - 0.5 * d * d, d) if -0.1 < d < 0.1 else (cos(d), sin(d))
             if self.calibrated:
-                # Residual gyro bias about NED down, i.e. along body "down" (third row of R).
-                kb = self._ki_g * G_MPS2 * err * dtm
-                self.bias_x_rps = _clamp_bias(self.bias_x_rps + kb * self._vx)
-                self.bias_y_rps = _clamp_bias(self.bias_y_rps + kb * self._vy)
-                self.bias_z_rps = _clamp_bias(self.bias_z_rps + kb * self._vz)
-        else:
-            gain = 1.0  # first heading: snap
+                # Residual gyro bias about NED down, i.e. along body v. A large error is a
+                # disturbance or a re-alignment more than bias: integrate it clamped.
+                e = MAG_INT_ERR_MAX_RAD
+                e = e if err > e else -e if err < -e else err
+                kb = self._mag_ki * e * dtm
+                self.bias_x_rps = _clamp_bias(self.bias_x_rps + kb * vx)
+                self.bias_y_rps = _clamp_bias(self.bias_y_rps + kb * vy)
+                self.bias_z_rps = _clamp_bias(self.bias_z_rps + kb * vz)
+        else:  # first heading: snap
+            c, s = cos(err), -sin(err)
             self._mag_fused = True
-        half = -0.5 * gain * err
-        c, s = cos(half), sin(half)
-        # q ← q_z(-gain·err) ⊗ q : a rotation about NED down, tilt untouched.
-        self._q0, self._q1, self._q2, self._q3 = (
-            c * q0 - s * q3,
-            c * q1 - s * q2,
-            c * q2 + s * q1,
-            c * q3 + s * q0,
-        )
+        self._ux, self._uy, self._uz = c * ux - s * ex, c * uy - s * ey, c * uz - s * ez
 
 
 def _clamp_bias(b: float) -> float:
-    return _BM if b > _BM else _NBM if b < _NBM else b
+    return BIAS_MAX_RPS if b > BIAS_MAX_RPS else -BIAS_MAX_RPS if b < -BIAS_MAX_RPS else b

@@ -29,8 +29,15 @@ class Failsafe(IntFlag):
     BATTERY_CRITICAL = 8
 
 
+_RC = int(Failsafe.RC)
+_SENSORS = int(Failsafe.SENSORS)
+_BATT_LOW = int(Failsafe.BATTERY_LOW)
+_BATT_CRT = int(Failsafe.BATTERY_CRITICAL)
+_BATTERY_BITS = _BATT_LOW | _BATT_CRT
+
+
 class FailsafeMonitor:
-    """Tracks the failsafe conditions; ``active`` is the current :class:`Failsafe` set."""
+    """Tracks the failsafe conditions; ``active`` holds the current :class:`Failsafe` bits."""
 
     __slots__ = (
         "_batt_crt_since_us",
@@ -45,7 +52,7 @@ class FailsafeMonitor:
     )
 
     def __init__(self) -> None:
-        self.active = Failsafe.NONE
+        self.active = 0
         self.rc_enabled = True
         self.rc_timeout_us = 1_000_000
         self.desc_speed_mps = 0.8
@@ -65,7 +72,7 @@ class FailsafeMonitor:
 
     def reset(self) -> None:
         """Clear latched battery failsafes (on disarm)."""
-        self.active = Failsafe.NONE
+        self.active = 0
         self._batt_low_since_us = -1
         self._batt_crt_since_us = -1
 
@@ -76,25 +83,27 @@ class FailsafeMonitor:
         pilot_time_us: int,
         sensors_healthy: bool,
         battery_v: float,
-    ) -> Failsafe:
-        """Re-evaluate at ``t_us``. RC and sensor states clear when the cause goes away; battery
-        states latch until :meth:`reset`."""
-        active = self.active & (Failsafe.BATTERY_LOW | Failsafe.BATTERY_CRITICAL)
+    ) -> int:
+        """Re-evaluate at ``t_us``; returns the active :class:`Failsafe` bits as a plain int
+        (IntFlag arithmetic costs microseconds in the control step). RC and sensor states clear
+        when the cause goes away; battery states latch until :meth:`reset`."""
+        active = self.active & _BATTERY_BITS
         if self.rc_enabled and (not pilot_present or t_us - pilot_time_us > self.rc_timeout_us):
-            active |= Failsafe.RC
+            active |= _RC
         if not sensors_healthy:
-            active |= Failsafe.SENSORS
-        hold_us = self.batt_time_s * 1e6
-        self._batt_low_since_us, low = _held_below(
-            battery_v, self.batt_low_v, self._batt_low_since_us, t_us, hold_us
-        )
-        self._batt_crt_since_us, crt = _held_below(
-            battery_v, self.batt_crt_v, self._batt_crt_since_us, t_us, hold_us
-        )
-        if low:
-            active |= Failsafe.BATTERY_LOW
-        if crt:
-            active |= Failsafe.BATTERY_CRITICAL
+            active |= _SENSORS
+        if battery_v < self.batt_low_v or self._batt_low_since_us >= 0:
+            hold_us = self.batt_time_s * 1e6
+            self._batt_low_since_us, low = _held_below(
+                battery_v, self.batt_low_v, self._batt_low_since_us, t_us, hold_us
+            )
+            self._batt_crt_since_us, crt = _held_below(
+                battery_v, self.batt_crt_v, self._batt_crt_since_us, t_us, hold_us
+            )
+            if low:
+                active |= _BATT_LOW
+            if crt:
+                active |= _BATT_CRT
         self.active = active
         return active
 
@@ -106,3 +115,29 @@ def _held_below(value: float, limit: float, since_us: int, t_us: int, hold_us: f
     if since_us < 0:
         return t_us, False
     return since_us, t_us - since_us >= hold_us
+
+
+_FS_TEXT = (
+    (_RC, "RC lost", ": level and descend"),
+    (_SENSORS, "sensors unhealthy", ""),
+    (_BATT_LOW, "battery low", ""),
+    (_BATT_CRT, "battery critical", ": level and descend"),
+)
+
+
+def failsafe_messages(old: int, new: int, armed: bool) -> list[tuple[int, str]]:
+    """(MAV_SEVERITY, text) for every failsafe that started or cleared between two states.
+
+    RC and battery failsafes only matter (and are only announced) while armed.
+    """
+    started = new & ~old
+    cleared = old & ~new
+    msgs: list[tuple[int, str]] = []
+    for flag, text, action in _FS_TEXT:
+        if started & flag:
+            if armed or flag == _SENSORS:
+                sev = 4 if flag == _BATT_LOW else 2  # WARNING, CRITICAL
+                msgs.append((sev, f"Failsafe: {text}{action}"))
+        elif cleared & flag:
+            msgs.append((5, f"Failsafe cleared: {text}"))  # NOTICE
+    return msgs

@@ -15,8 +15,6 @@ yaw gets the headroom left, throttle shifts last to fit everything inside
 
 from __future__ import annotations
 
-import math
-
 from autopilot.params import ParamDecl
 
 PARAMS = (
@@ -92,61 +90,68 @@ class Mixer:
     def mix(
         self, throttle_us: float, roll_us: float, pitch_us: float, yaw_us: float
     ) -> tuple[float, float, float, float]:
-        """Mix in flight. ``throttle_us`` is absolute PWM; the axis commands are differentials."""
+        """Mix in flight. ``throttle_us`` is absolute PWM; the axis commands are differentials.
+
+        Written for speed (it runs every control step): inline clamps and comparisons.
+        """
         lo = self.pwm_spin_min_us
         hi = self.pwm_max_us
-        if not (
-            math.isfinite(throttle_us)
-            and math.isfinite(roll_us)
-            and math.isfinite(pitch_us)
-            and math.isfinite(yaw_us)
-        ):
+        # x − x is 0 for every finite x, NaN for NaN and ±inf.
+        if (throttle_us - throttle_us) + (roll_us - roll_us) + (pitch_us - pitch_us) + (
+            yaw_us - yaw_us
+        ) != 0.0:
             # Never let garbage reach a motor: level, gentle, equal outputs.
             return self.all_at(lo)
         width = hi - lo
+        # Commands beyond the whole range saturate anyway; clamping them first keeps the
+        # arithmetic finite for absurd inputs (1e308 + 1e308 would overflow to inf).
+        if roll_us > width:
+            roll_us = width
+        elif roll_us < -width:
+            roll_us = -width
+        if pitch_us > width:
+            pitch_us = width
+        elif pitch_us < -width:
+            pitch_us = -width
         # Roll and pitch first. Each motor's r_i·roll + p_i·pitch with r, p ∈ {±1}.
-        a1 = -roll_us + pitch_us  # M1 front-right
-        a2 = roll_us - pitch_us  # M2 rear-left
+        a1 = pitch_us - roll_us  # M1 front-right
+        a2 = -a1  # M2 rear-left
         a3 = roll_us + pitch_us  # M3 front-left
-        a4 = -roll_us - pitch_us  # M4 rear-right
-        spread = 2.0 * (abs(roll_us) + abs(pitch_us))  # max(a) − min(a)
-        self.limit_roll_pos = self.limit_roll_neg = False
-        self.limit_pitch_pos = self.limit_pitch_neg = False
+        a4 = -a3  # M4 rear-right
+        ar = roll_us if roll_us > 0.0 else -roll_us
+        ap = pitch_us if pitch_us > 0.0 else -pitch_us
+        spread = 2.0 * (ar + ap)  # max(a) − min(a)
+        lrp = lrn = lpp = lpn = False
         if spread > width:
             k = width / spread
             a1 *= k
             a2 *= k
             a3 *= k
             a4 *= k
-            if roll_us > 0.0:
-                self.limit_roll_pos = True
-            elif roll_us < 0.0:
-                self.limit_roll_neg = True
-            if pitch_us > 0.0:
-                self.limit_pitch_pos = True
-            elif pitch_us < 0.0:
-                self.limit_pitch_neg = True
-            spread = width
+            lrp = roll_us > 0.0
+            lrn = roll_us < 0.0
+            lpp = pitch_us > 0.0
+            lpn = pitch_us < 0.0
+        self.limit_roll_pos = lrp
+        self.limit_roll_neg = lrn
+        self.limit_pitch_pos = lpp
+        self.limit_pitch_neg = lpn
         # Yaw gets the headroom left: CCW pair (M1, M2) +yaw, CW pair (M3, M4) −yaw.
-        ccw_max = a1 if a1 > a2 else a2
-        ccw_min = a2 if a1 > a2 else a1
-        cw_max = a3 if a3 > a4 else a4
-        cw_min = a4 if a3 > a4 else a3
-        self.limit_yaw_pos = self.limit_yaw_neg = False
-        if yaw_us > 0.0:
-            room = 0.5 * (width - (ccw_max - cw_min))
-            if room < 0.0:
-                room = 0.0
-            if yaw_us > room:
-                yaw_us = room
-                self.limit_yaw_pos = True
-        elif yaw_us < 0.0:
-            room = 0.5 * (width - (cw_max - ccw_min))
-            if room < 0.0:
-                room = 0.0
-            if -yaw_us > room:
-                yaw_us = -room
-                self.limit_yaw_neg = True
+        # a2 = −a1 and a4 = −a3, so each pair spans ±|a|.
+        c = a1 if a1 > 0.0 else -a1  # CCW pair: max c, min −c
+        w = a3 if a3 > 0.0 else -a3  # CW pair: max w, min −w
+        room = 0.5 * (width - c - w)  # same room both ways: the pairs are symmetric
+        if room < 0.0:
+            room = 0.0
+        lyp = lyn = False
+        if yaw_us > room:
+            yaw_us = room
+            lyp = True
+        elif yaw_us < -room:
+            yaw_us = -room
+            lyn = True
+        self.limit_yaw_pos = lyp
+        self.limit_yaw_neg = lyn
         a1 += yaw_us
         a2 += yaw_us
         a3 -= yaw_us
@@ -154,24 +159,36 @@ class Mixer:
         # Throttle shifts last so that every motor fits in [lo, hi].
         a_max = max(a1, a2, a3, a4)
         a_min = min(a1, a2, a3, a4)
-        t_lo = lo - a_min
-        t_hi = hi - a_max
-        self.limit_thr_low = self.limit_thr_high = False
         thr = throttle_us
-        if thr < t_lo:
-            thr = t_lo
-            self.limit_thr_low = True
-        if thr > t_hi:
-            thr = t_hi
-            self.limit_thr_high = True
+        ltl = lth = False
+        if thr < lo - a_min:
+            thr = lo - a_min
+            ltl = True
+        if thr > hi - a_max:
+            thr = hi - a_max
+            lth = True
+        self.limit_thr_low = ltl
+        self.limit_thr_high = lth
         self.throttle_out_us = thr
-        return (
-            _clamp(thr + a1, lo, hi),
-            _clamp(thr + a2, lo, hi),
-            _clamp(thr + a3, lo, hi),
-            _clamp(thr + a4, lo, hi),
-        )
-
-
-def _clamp(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else hi if x > hi else x
+        m1 = thr + a1
+        m2 = thr + a2
+        m3 = thr + a3
+        m4 = thr + a4
+        # Rounding can put an output a hair outside the range.
+        if m1 < lo:
+            m1 = lo
+        elif m1 > hi:
+            m1 = hi
+        if m2 < lo:
+            m2 = lo
+        elif m2 > hi:
+            m2 = hi
+        if m3 < lo:
+            m3 = lo
+        elif m3 > hi:
+            m3 = hi
+        if m4 < lo:
+            m4 = lo
+        elif m4 > hi:
+            m4 = hi
+        return (m1, m2, m3, m4)

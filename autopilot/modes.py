@@ -26,6 +26,7 @@ PARAMS = (
     ParamDecl("PILOT_Y_RATE", 90.0, 10.0, 720.0, "deg/s", "heading rate at full yaw stick"),
     ParamDecl("PILOT_SPEED_UP", 2.5, 0.1, 10.0, "m/s", "ALT_HOLD climb rate at full stick"),
     ParamDecl("PILOT_SPEED_DN", 1.5, 0.1, 10.0, "m/s", "ALT_HOLD descent rate at zero stick"),
+    ParamDecl("PILOT_ACCEL_Z", 2.5, 0.5, 10.0, "m/s/s", "ALT_HOLD vertical acceleration limit"),
     ParamDecl("PILOT_THR_DZ", 0.10, 0.0, 0.4, "", "ALT_HOLD throttle dead band around mid-stick"),
     ParamDecl("FLTMODE1", 0, 0, _MODE_MAX, "", "mode for ch5 PWM ≤ 1230", True),
     ParamDecl("FLTMODE2", 2, 0, _MODE_MAX, "", "mode for ch5 PWM 1231–1360", True),

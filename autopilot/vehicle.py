@@ -24,13 +24,12 @@ from autopilot.arming import (
 )
 from autopilot.attitude import AttitudeController
 from autopilot.estimator import Estimator
-from autopilot.failsafe import Failsafe, FailsafeMonitor
+from autopilot.failsafe import Failsafe, FailsafeMonitor, failsafe_messages
 from autopilot.mixer import Mixer
 from autopilot.params import ParamRegistry, make_registry
 from autopilot.types import (
     SEVERITY_CRITICAL,
     SEVERITY_INFO,
-    SEVERITY_NOTICE,
     SEVERITY_WARNING,
     Event,
     Outputs,
@@ -44,6 +43,9 @@ DEG2RAD = math.pi / 180.0
 NOMINAL_DT_S = 0.0025
 MAX_DT_S = 0.05
 YAW_LEAD_MAX_DEG = 45.0  # heading target never runs further than this ahead of the vehicle
+
+_FS_DESCENT = int(Failsafe.RC | Failsafe.BATTERY_CRITICAL)  # level and descend, then disarm
+_FS_SENSORS = int(Failsafe.SENSORS)
 
 # Motor states.
 MOTORS_STOPPED = 0  # disarmed
@@ -81,7 +83,7 @@ class Vehicle:
         self._armed_at_us = 0
         self._landed_idle_since_us = -1
         self._mode_slot = 0
-        self._fs_reported = Failsafe.NONE
+        self._fs_reported = 0
         # Pilot state: the last finite sticks (NaN/inf input is ignored and counted).
         self.stick_roll = self.stick_pitch = self.stick_yaw = 0.0
         self.stick_throttle = 0.0
@@ -120,6 +122,7 @@ class Vehicle:
         self._speed_up = v["PILOT_SPEED_UP"]
         self._speed_dn = v["PILOT_SPEED_DN"]
         self._thr_dz = v["PILOT_THR_DZ"]
+        self._accel_z = v["PILOT_ACCEL_Z"]
         self._fltmodes = tuple(int(v[f"FLTMODE{i}"]) for i in range(1, 7))
         self._arming_check = int(v["ARMING_CHECK"])
         self._arm_tilt_deg = v["ARMING_TILT_DEG"]
@@ -209,7 +212,7 @@ class Vehicle:
         self.armed = False
         self.motor_state = MOTORS_STOPPED
         self.failsafe.reset()
-        self._fs_reported = Failsafe.NONE
+        self._fs_reported = 0
         self._event(SEVERITY_INFO, "Disarming motors" + (f": {reason}" if reason else ""))
         return ArmResult(True, (), "disarmed")
 
@@ -236,6 +239,7 @@ class Vehicle:
 
     # ------------------------------------------------------------------ helpers
     def _reset_controllers(self) -> None:
+        self._climb_cmd_mps = 0.0
         self.att.reset()
         self.alt.reset()
         self.mixer.clear_limits()
@@ -248,7 +252,10 @@ class Vehicle:
 
     # ------------------------------------------------------------------ the step
     def step(self, s: SensorFrame, pilot: PilotInput, t_us: int) -> Outputs:
-        """Advance the flight core to ``t_us`` with one sensor sample and the pilot's sticks."""
+        """Advance the flight core to ``t_us`` with one sensor sample and the pilot's sticks.
+
+        The hot path of the whole stack: attribute lookups are cached in locals on purpose.
+        """
         last = self._last_t_us
         dt = (t_us - last) * 1e-6 if last >= 0 else NOMINAL_DT_S
         if not 0.0 < dt <= MAX_DT_S:
@@ -256,52 +263,54 @@ class Vehicle:
         self._last_t_us = t_us
         self.t_us = t_us
         est = self.est
+        land = self.land
+        mixer = self.mixer
+        est.flying = self.motor_state == MOTORS_FLYING and not land.landed
         est.update(s, dt)
         bv = s.battery_voltage_v
-        self._battery_v = bv if bv == bv else self._battery_v
+        if bv == bv:
+            self._battery_v = bv
         self._read_pilot(pilot, t_us)
         fs = self.failsafe.update(t_us, self._pilot_ok, pilot.time_us, est.healthy, bv)
         if fs != self._fs_reported:
             self._report_failsafe(fs)
         out = self.outputs
         out.mode = self.mode
+        thr_stick = self.stick_throttle
 
-        # Stick combos (only with live pilot input).
-        if self._pilot_ok:
-            combo = self.combo.update(self.stick_throttle, self.stick_yaw, t_us)
-            if combo > 0 and not self.armed:
+        # Stick combos (only with live pilot input, and only worth a call with throttle low).
+        combo = self.combo
+        if self._pilot_ok and (thr_stick < STICK_LOW or combo.active):
+            which = combo.update(thr_stick, self.stick_yaw, t_us)
+            if which > 0 and not self.armed:
                 self.arm()
-            elif combo < 0 and self.armed:
-                if self.land.landed or self.mode in (m.STABILIZE, m.ACRO):
+            elif which < 0 and self.armed:
+                if land.landed or self.mode in (m.STABILIZE, m.ACRO):
                     self.disarm(reason="stick combo")
                 else:
                     self._event(SEVERITY_WARNING, "Disarm: refused, vehicle is flying")
 
         if not self.armed:
-            out.motor_pwm_us = self.mixer.all_at(self.mixer.pwm_min_us)
+            out.motor_pwm_us = mixer.all_at(mixer.pwm_min_us)
             out.armed = False
             return out
         out.armed = True
 
         if self.motor_state == MOTORS_ARM_DELAY:
             if t_us - self._armed_at_us < self._arm_delay_us:
-                out.motor_pwm_us = self.mixer.all_at(self.mixer.pwm_min_us)
+                out.motor_pwm_us = mixer.all_at(mixer.pwm_min_us)
                 return out
             self.motor_state = MOTORS_GROUND_IDLE
-
-        failsafe_descent = bool(fs & (Failsafe.RC | Failsafe.BATTERY_CRITICAL))
-        if fs & Failsafe.SENSORS:
+        if fs & _FS_SENSORS:
             return self._sensor_failsafe(out)
 
         # Pilot → targets for this mode.
         mode = self.mode
-        thr_stick = self.stick_throttle
+        failsafe_descent = fs & _FS_DESCENT
         if failsafe_descent:
-            roll_t = pitch_t = 0.0
-            yaw_rate_ff = 0.0
+            roll_t = pitch_t = yaw_rate_ff = 0.0
             climb_ff = -self.failsafe.desc_speed_mps
-            wants_up = False
-            manual_thr = False
+            wants_up = manual_thr = False
         else:
             amax = self._angle_max_deg
             roll_t = self.stick_roll * amax
@@ -318,49 +327,50 @@ class Vehicle:
                 wants_up = climb_ff > 0.0
 
         # Landed with the throttle low: idle on the ground, controllers held in reset.
-        land = self.land
-        if land.landed and not wants_up:
-            if self.motor_state != MOTORS_GROUND_IDLE:
-                self.motor_state = MOTORS_GROUND_IDLE
-                self._reset_controllers()
-            self._reset_controllers()
-            self.yaw_target_deg = est.yaw_rad * RAD2DEG
-            self.alt_target_m = est.alt_m
-            out.motor_pwm_us = self.mixer.all_at(self.mixer.pwm_spin_arm_us)
-            self._auto_disarm(t_us, failsafe_descent or bool(fs & Failsafe.SENSORS))
-            return out
-        self._landed_idle_since_us = -1
         if land.landed:
+            if not wants_up:
+                return self._ground_idle(out, t_us, bool(failsafe_descent))
             land.reset(False)  # take-off
-            self.motor_state = MOTORS_FLYING
+        self._landed_idle_since_us = -1
         self.motor_state = MOTORS_FLYING
 
         # Attitude: angle P → rate PID (ACRO: sticks → rates directly).
-        roll_deg = est.roll_rad * RAD2DEG
-        pitch_deg = est.pitch_rad * RAD2DEG
-        yaw_deg = est.yaw_rad * RAD2DEG
         att = self.att
+        yaw_deg = est.yaw_rad * RAD2DEG
         if mode == m.ACRO and not failsafe_descent:
             att.rate_target_roll_dps = self.stick_roll * self._acro_rp_dps
             att.rate_target_pitch_dps = self.stick_pitch * self._acro_rp_dps
             att.rate_target_yaw_dps = self.stick_yaw * self._acro_y_dps
-            self.roll_target_deg = roll_deg
-            self.pitch_target_deg = pitch_deg
+            self.roll_target_deg = est.roll_rad * RAD2DEG
+            self.pitch_target_deg = est.pitch_rad * RAD2DEG
             self.yaw_target_deg = yaw_deg
         else:
             yt = self.yaw_target_deg + yaw_rate_ff * dt
-            yerr = _wrap_deg(yt - yaw_deg)
+            yerr = yt - yaw_deg  # both in [-180, 180]: one wrap is enough
+            if yerr > 180.0:
+                yerr -= 360.0
+            elif yerr < -180.0:
+                yerr += 360.0
             if yerr > YAW_LEAD_MAX_DEG:
                 yerr = YAW_LEAD_MAX_DEG
                 yt = yaw_deg + yerr
             elif yerr < -YAW_LEAD_MAX_DEG:
                 yerr = -YAW_LEAD_MAX_DEG
                 yt = yaw_deg + yerr
-            self.yaw_target_deg = _wrap_deg(yt)
+            if yt > 180.0:
+                yt -= 360.0
+            elif yt < -180.0:
+                yt += 360.0
+            self.yaw_target_deg = yt
             self.roll_target_deg = roll_t
             self.pitch_target_deg = pitch_t
-            att.angle_to_rate(roll_t - roll_deg, pitch_t - pitch_deg, yerr, yaw_rate_ff, dt)
-        mixer = self.mixer
+            att.angle_to_rate(
+                roll_t - est.roll_rad * RAD2DEG,
+                pitch_t - est.pitch_rad * RAD2DEG,
+                yerr,
+                yaw_rate_ff,
+                dt,
+            )
         att.rate_to_output(
             est.roll_rate_rps * RAD2DEG,
             est.pitch_rate_rps * RAD2DEG,
@@ -370,45 +380,63 @@ class Vehicle:
         )
 
         # Throttle: manual through the hover-centred curve, or height hold.
-        tilt_cos = math.cos(est.roll_rad) * math.cos(est.pitch_rad)
+        tilt_cos = est.tilt_cos
+        alt = self.alt
         lo = mixer.pwm_min_us
-        span = mixer.pwm_max_us - lo
         if manual_thr:
-            thr = m.manual_throttle(thr_stick, self.alt.hover_throttle)
+            thr = m.manual_throttle(thr_stick, alt.hover_throttle)
             if mode == m.STABILIZE and tilt_cos > 0.5:
                 thr /= tilt_cos  # angle boost
-            throttle_us = lo + thr * span
+            throttle_us = lo + thr * (mixer.pwm_max_us - lo)
             self.alt_target_m = est.alt_m
             self.climb_target_mps = 0.0
         else:
-            self.alt_target_m += climb_ff * dt
+            # Slew the pilot's climb rate so the target starts and stops like a real vehicle
+            # can (no overshoot when the stick is centred at full climb).
+            dv = self._accel_z * dt
+            c = self._climb_cmd_mps
+            climb_ff = c + dv if climb_ff > c + dv else c - dv if climb_ff < c - dv else climb_ff
+            self._climb_cmd_mps = climb_ff
             # Keep the target within reach so releasing the stick stops promptly.
-            if self.alt_target_m > est.alt_m + 1.5:
-                self.alt_target_m = est.alt_m + 1.5
-            elif self.alt_target_m < est.alt_m - 1.5:
-                self.alt_target_m = est.alt_m - 1.5
-            throttle_us = self.alt.update(
-                self.alt_target_m,
+            alt_m = est.alt_m
+            at = self.alt_target_m + climb_ff * dt
+            at = alt_m + 1.5 if at > alt_m + 1.5 else alt_m - 1.5 if at < alt_m - 1.5 else at
+            self.alt_target_m = at
+            throttle_us = alt.update(
+                at,
                 climb_ff,
-                est.alt_m,
+                alt_m,
                 est.climb_mps,
                 tilt_cos,
                 dt,
                 mixer.limit_thr_low,
                 mixer.limit_thr_high,
+                (climb_ff - c) / dt,
             )
-            self.climb_target_mps = self.alt.climb_target_mps
+            self.climb_target_mps = alt.climb_target_mps
 
-        pwm = mixer.mix(throttle_us, att.out_roll_us, att.out_pitch_us, att.out_yaw_us)
-        out.motor_pwm_us = pwm
+        out.motor_pwm_us = mixer.mix(throttle_us, att.out_roll_us, att.out_pitch_us, att.out_yaw_us)
 
         # Land detector: throttle at its floor, not moving vertically, ≈ 1 g.
-        thr_floor = mixer.limit_thr_low or mixer.throttle_out_us < lo + 0.5 * (
-            self.alt.hover_us - lo
-        )
-        a_norm = math.sqrt(s.accel_x_mps2**2 + s.accel_y_mps2**2 + s.accel_z_mps2**2)
-        if land.update(thr_floor and not wants_up, est.climb_mps, a_norm, t_us):
-            self._event(SEVERITY_INFO, "Landed")
+        if not wants_up and (
+            mixer.limit_thr_low or mixer.throttle_out_us < lo + 0.5 * (alt.hover_us - lo)
+        ):
+            a2 = s.accel_x_mps2**2 + s.accel_y_mps2**2 + s.accel_z_mps2**2
+            if land.update(True, est.climb_mps, a2, t_us):
+                self._event(SEVERITY_INFO, "Landed")
+        elif land.timing:
+            land.update(False, 0.0, 0.0, t_us)
+        return out
+
+    def _ground_idle(self, out: Outputs, t_us: int, failsafe_descent: bool) -> Outputs:
+        """Armed, landed, throttle low: motors at MOT_SPIN_ARM, controllers held in reset."""
+        self.motor_state = MOTORS_GROUND_IDLE
+        self._reset_controllers()
+        est = self.est
+        self.yaw_target_deg = est.yaw_rad * RAD2DEG
+        self.alt_target_m = est.alt_m
+        out.motor_pwm_us = self.mixer.all_at(self.mixer.pwm_spin_arm_us)
+        self._auto_disarm(t_us, failsafe_descent)
         return out
 
     # ------------------------------------------------------------------ step parts
@@ -454,24 +482,7 @@ class Vehicle:
         self._reset_controllers()
         return out
 
-    def _report_failsafe(self, fs: Failsafe) -> None:
-        new = fs & ~self._fs_reported
-        cleared = self._fs_reported & ~fs
+    def _report_failsafe(self, fs: int) -> None:
+        for severity, text in failsafe_messages(self._fs_reported, fs, self.armed):
+            self._event(severity, text)
         self._fs_reported = fs
-        for flag, text in (
-            (Failsafe.RC, "RC lost"),
-            (Failsafe.SENSORS, "sensors unhealthy"),
-            (Failsafe.BATTERY_LOW, "battery low"),
-            (Failsafe.BATTERY_CRITICAL, "battery critical"),
-        ):
-            if new & flag:
-                action = (
-                    ": level and descend"
-                    if flag in (Failsafe.RC, Failsafe.BATTERY_CRITICAL)
-                    else ""
-                )
-                sev = SEVERITY_WARNING if flag == Failsafe.BATTERY_LOW else SEVERITY_CRITICAL
-                if self.armed or flag == Failsafe.SENSORS:
-                    self._event(sev, f"Failsafe: {text}{action}")
-            elif cleared & flag:
-                self._event(SEVERITY_NOTICE, f"Failsafe cleared: {text}")

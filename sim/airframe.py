@@ -16,6 +16,10 @@ Documented choices (the paper gives the frame, motors and a design weight, not t
 - **Drag**: quadratic on the air-relative velocity, ``C_d·A`` 0.02 m² horizontally, 0.05 m²
   vertically (props and arms face the flow), air density 1.225 kg/m³, centre of pressure 0.03 m
   above the centre of mass (a wind gust tilts the vehicle slightly away from the wind).
+- **Rotor drag**: the rotors' linear drag on in-plane air velocity (blade flapping and induced
+  drag; Martin & Salaün 2010, "The true role of accelerometer feedback in quadrotor control"),
+  0.35 N per m/s at hover thrust, ∝ rotor speed (√thrust): m/c ≈ 3.5 s. Without it a hovering
+  multirotor's accelerometer would carry no tilt information at all.
 - **Rotor inertia** (prop + motor bell) 3e-5 kg·m² for the gyroscopic and spin-up terms.
 """
 
@@ -50,9 +54,9 @@ class Airframe:
     body_mass_kg: float
     body_radius_m: float
     arm_length_m: float
-    Jx_kgm2: float
-    Jy_kgm2: float
-    Jz_kgm2: float
+    jx_kgm2: float
+    jy_kgm2: float
+    jz_kgm2: float
     #: (x, y) of each rotor in body FRD, m, ArduCopter order.
     motor_positions_m: tuple[tuple[float, float], ...]
     #: True for a counter-clockwise prop (seen from above).
@@ -62,8 +66,24 @@ class Airframe:
     air_density_kgpm3: float = 1.225
     #: Centre of pressure above the centre of mass, m (positive = up, i.e. at body z = −h).
     cop_height_m: float = 0.03
+    #: Rotor drag (blade flapping + induced drag) at hover thrust: N per m/s of in-plane air
+    #: velocity, scaled with the rotor speed. What makes an accelerometer see tilt in flight.
+    rotor_drag_nspm: float = 0.35
     #: Prop + motor bell inertia about the shaft, kg·m².
     rotor_inertia_kgm2: float = 3e-5
+
+    # The paper's spelling (Eq. 16–17), as aliases of the fields.
+    @property
+    def Jx_kgm2(self) -> float:
+        return self.jx_kgm2
+
+    @property
+    def Jy_kgm2(self) -> float:
+        return self.jy_kgm2
+
+    @property
+    def Jz_kgm2(self) -> float:
+        return self.jz_kgm2
 
     @property
     def weight_n(self) -> float:
@@ -103,9 +123,9 @@ def f450(battery_mah: float = 2200.0) -> Airframe:
         body_mass_kg=body,
         body_radius_m=BODY_RADIUS_M,
         arm_length_m=ARM_LENGTH_M,
-        Jx_kgm2=jx,
-        Jy_kgm2=jy,
-        Jz_kgm2=jz,
+        jx_kgm2=jx,
+        jy_kgm2=jy,
+        jz_kgm2=jz,
         motor_positions_m=positions,
         motor_ccw=MOTOR_CCW,
     )

@@ -21,12 +21,13 @@ Model (paper Eq. 13, 15, full form — not the small-angle Eq. 21–25):
   points up (thrust > weight); touching down clamps z, kills the downward velocity, and while it
   rests the horizontal velocity and rates decay (τ = 0.05 s) and roll/pitch level out.
 
-Everything the kernel needs travels in two float64 arrays — the state ``s`` (layout ``S_*``) and
-the parameters ``p`` (``P_*``, filled by :func:`make_params` from the airframe, motor, battery,
-sensor and environment modules) — so Python crosses into numba once per control period
-(:func:`step_kernel`: several substeps plus the sensor sample). All compiled code lives in this
-one module on purpose: numba's on-disk cache does not notice edits to *other* modules a cached
-function calls, so tables and constants from elsewhere arrive as runtime parameters.
+Everything the kernel needs lives in one float64 buffer ``[state S_* | params P_* | work |
+normals]`` (:func:`make_buffer`; the parameters packed by :func:`sim.world.make_params` from the
+airframe, motor, battery, sensor and environment modules), so Python crosses into numba once per
+control period: :func:`step_kernel` runs the substeps and returns the sensor sample (the sensor
+formulas of :mod:`sim.sensors`, compiled here). All compiled code lives in this one module on
+purpose: numba's on-disk cache does not notice edits to *other* modules that a cached function
+calls, so tables and constants from elsewhere arrive as runtime parameters, never as globals.
 """
 
 from __future__ import annotations
@@ -38,12 +39,10 @@ import numpy as np
 
 from sim import battery as bat
 from sim import motors
-from sim import sensors as sen
-from sim.airframe import Airframe
-from sim.environment import Environment, gust_coefficients
 
 GRAVITY_MPS2 = 9.80665
 GROUND_Z_M = 0.0
+#: Time constant of the slide/rotation decay and the levelling while resting on the ground, s.
 GROUND_DAMPING_TIME_S = 0.05
 NOISE_PER_CALL = 16  # normals per kernel call: gyro 3, accel 3, baro 1, mag 3, gust 3, spare 3
 
@@ -63,12 +62,13 @@ S_POS, S_VEL, S_QUAT, S_RATE = _s(3), _s(3), _s(4), _s(3)
 NX = _s.n  # rigid-body states integrated by RK4
 S_RPM, S_ANGLE, S_GUST, S_CMD = _s(4), _s(4), _s(3), _s(4)
 S_USED_AH, S_VOLT, S_CURR, S_GROUND = _s(), _s(), _s(), _s()
+S_NOISE_OFF, S_REJECTED = _s(), _s()  # next normal to use; count of fixed-up commands
 S_N = _s.n
 
 _p = _Layout()
 P_MASS, P_G, P_JX, P_JY, P_JZ, P_JR = _p(), _p(), _p(), _p(), _p(), _p()
 P_MX, P_MY, P_SPIN = _p(4), _p(4), _p(4)
-P_CDH, P_CDV, P_RHO, P_COP = _p(), _p(), _p(), _p()
+P_CDH, P_CDV, P_RHO, P_COP, P_CRD = _p(), _p(), _p(), _p(), _p()
 P_DT, P_LAG_AF, P_LAG_AH, P_INV_TAU, P_ETA, P_VREF = _p(), _p(), _p(), _p(), _p(), _p()
 N_MAP, N_TAB, N_OCV = len(motors.MAP_PWM_US), len(motors.TABLE_RPM), len(bat.OCV_SOC)
 P_MAP_PWM, P_MAP_RPM, P_K_RPM, P_K, P_W = _p(N_MAP), _p(N_MAP), _p(N_TAB), _p(N_TAB), _p(N_TAB)
@@ -77,76 +77,13 @@ P_WIND, P_GUST_SIG, P_GUST_A, P_GUST_B, P_PUSH_F, P_PUSH_T = _p(3), _p(), _p(), 
 P_SIG_G, P_SIG_A, P_SIG_B, P_SIG_M, P_BIAS_G, P_BIAS_A = _p(), _p(), _p(), _p(), _p(3), _p(3)
 P_VIB_C, P_VIB_Z, P_MAG = _p(), _p(), _p(3)
 P_ISA_P0, P_ISA_K, P_ISA_E, P_ISA_T0, P_ISA_L, P_H_START = _p(), _p(), _p(), _p(), _p(), _p()
-P_GROUND_Z, P_REST_A, P_LEVEL_A = _p(), _p(), _p()
+P_GROUND_Z, P_REST_A, P_LEVEL_A, P_SUBSTEPS = _p(), _p(), _p(), _p()
 P_N = _p.n
 
-#: Sensor output vector: SensorFrame fields from accel_x_mps2 to battery_current_a, in order.
-O_N = 14
 _w = _Layout()
 W_K1, W_K2, W_K3, W_K4, W_XT = _w(NX), _w(NX), _w(NX), _w(NX), _w(NX)
 W_RPM, W_RPMD, W_WR = _w(12), _w(12), _w(18)  # rotor speed, its rate, wrench at 3 stage times
 W_N = _w.n
-
-
-def make_params(
-    airframe: Airframe,
-    motor: motors.MotorParams,
-    pack: bat.BatterySpec,
-    spec: sen.SensorSpec,
-    biases: sen.SensorBiases,
-    env: Environment,
-    control_period_s: float,
-    substeps: int,
-    start_altitude_m: float,
-) -> np.ndarray:
-    """Pack every model constant into the kernel's parameter vector."""
-    p = np.zeros(P_N, dtype=np.float64)
-    af = airframe
-    p[P_MASS], p[P_G] = af.mass_kg, GRAVITY_MPS2
-    p[P_JX], p[P_JY], p[P_JZ], p[P_JR] = af.Jx_kgm2, af.Jy_kgm2, af.Jz_kgm2, af.rotor_inertia_kgm2
-    for i, (x, y) in enumerate(af.motor_positions_m):
-        p[P_MX + i], p[P_MY + i] = x, y
-        p[P_SPIN + i] = -af.yaw_sign(i)  # angular momentum z sign: CCW → −1 (up)
-    p[P_CDH], p[P_CDV] = af.drag_area_horizontal_m2, af.drag_area_vertical_m2
-    p[P_RHO], p[P_COP] = af.air_density_kgpm3, af.cop_height_m
-    dt = control_period_s / substeps
-    p[P_DT] = dt
-    if motor.lag and motor.time_constant_s > 0.0:
-        tau = motor.time_constant_s
-        p[P_LAG_AF], p[P_LAG_AH], p[P_INV_TAU] = math.exp(-dt / tau), math.exp(-dt / 2 / tau), 1 / tau
-    p[P_ETA], p[P_VREF] = motor.shaft_efficiency, motor.reference_voltage_v
-    p[P_MAP_PWM : P_MAP_PWM + N_MAP] = motors.MAP_PWM_US
-    p[P_MAP_RPM : P_MAP_RPM + N_MAP] = motors.MAP_RPM
-    p[P_K_RPM : P_K_RPM + N_TAB] = motors.TABLE_RPM
-    p[P_K : P_K + N_TAB] = motors.TABLE_THRUST_COEFF_N_PER_RPM2
-    p[P_W : P_W + N_TAB] = motors.TABLE_POWER_W
-    p[P_CAP_AH], p[P_RINT] = pack.capacity_mah / 1000.0, pack.internal_resistance_ohm
-    p[P_AVI_A], p[P_CELLS] = pack.avionics_current_a, pack.cells
-    p[P_SOC : P_SOC + N_OCV], p[P_OCV : P_OCV + N_OCV] = bat.OCV_SOC, bat.OCV_CELL_V
-    set_wind(p, env, control_period_s)
-    p[P_SIG_G], p[P_SIG_A] = spec.gyro_noise_rps, spec.accel_noise_mps2
-    p[P_SIG_B], p[P_SIG_M] = spec.baro_noise_m, spec.mag_noise_gauss
-    p[P_BIAS_G : P_BIAS_G + 3], p[P_BIAS_A : P_BIAS_A + 3] = biases.gyro_rps, biases.accel_mps2
-    p[P_VIB_C], p[P_VIB_Z] = spec.vibration_coeff_mps2_per_rpm2, spec.vibration_z_ratio
-    p[P_MAG : P_MAG + 3] = sen.mag_field_ned_gauss(spec)
-    p[P_ISA_P0], p[P_ISA_K], p[P_ISA_E] = sen.SEA_LEVEL_PRESSURE_PA / 100.0, sen._ISA_K, sen._ISA_EXP
-    p[P_ISA_T0], p[P_ISA_L] = sen.SEA_LEVEL_TEMPERATURE_C, sen.ISA_LAPSE_K_PER_M
-    p[P_H_START], p[P_GROUND_Z] = start_altitude_m, GROUND_Z_M
-    p[P_REST_A] = math.exp(-dt / GROUND_DAMPING_TIME_S)
-    p[P_LEVEL_A] = 1.0 - p[P_REST_A]
-    return p
-
-
-def set_wind(p: np.ndarray, env: Environment, control_period_s: float) -> None:
-    """Copy the environment's steady wind and gust settings into ``p``."""
-    p[P_WIND : P_WIND + 3] = env.wind_ned_mps
-    a, b = gust_coefficients(control_period_s, env.gust_time_constant_s)
-    p[P_GUST_SIG], p[P_GUST_A], p[P_GUST_B] = env.gust_mps, a, b
-
-
-def set_push(p: np.ndarray, force_ned_n: tuple, torque_body_nm: tuple) -> None:
-    p[P_PUSH_F : P_PUSH_F + 3] = force_ned_n
-    p[P_PUSH_T : P_PUSH_T + 3] = torque_body_nm
 
 
 def initial_state(p: np.ndarray, position_ned_m: tuple, yaw_rad: float) -> np.ndarray:
@@ -184,20 +121,24 @@ def rpm_target(u, voltage_v, p):
 
 
 @_jit
-def thrust_n(rpm, p):
-    rpm = max(rpm, 0.0)
-    return _interp(rpm, p, P_K_RPM, P_K, N_TAB) * rpm * rpm
-
-
-@_jit
-def power_w(rpm, p):
-    rpm = max(rpm, 0.0)
-    r0, r1 = p[P_K_RPM], p[P_K_RPM + N_TAB - 1]
-    if rpm <= r0:
-        return p[P_W] * (rpm / r0) ** 3
-    if rpm >= r1:
-        return p[P_W + N_TAB - 1] * (rpm / r1) ** 3
-    return _interp(rpm, p, P_K_RPM, P_W, N_TAB)
+def thrust_power(rpm, p):
+    """(thrust N, electrical power W) of one rotor at ``rpm``: k(rpm)·rpm², W(rpm)."""
+    r = max(rpm, 0.0)
+    n = N_TAB
+    r0, r1 = p[P_K_RPM], p[P_K_RPM + n - 1]
+    if r <= r0:
+        x = r / r0
+        return p[P_K] * r * r, p[P_W] * x * x * x
+    if r >= r1:
+        x = r / r1
+        return p[P_K + n - 1] * r * r, p[P_W + n - 1] * x * x * x
+    i = 1
+    while r > p[P_K_RPM + i]:
+        i += 1
+    lo = p[P_K_RPM + i - 1]
+    f = (r - lo) / (p[P_K_RPM + i] - lo)
+    k = p[P_K + i - 1] + f * (p[P_K + i] - p[P_K + i - 1])
+    return k * r * r, p[P_W + i - 1] + f * (p[P_W + i] - p[P_W + i - 1])
 
 
 @_jit
@@ -207,8 +148,7 @@ def _wrench(p, w, j):
     t_sum = tx = ty = tz = hz = pw = 0.0
     for i in range(4):
         r = w[W_RPM + 4 * j + i]
-        t = thrust_n(r, p)
-        e = power_w(r, p)
+        t, e = thrust_power(r, p)
         om = r * k
         q = p[P_ETA] * e / om if om > 1e-6 else 0.0
         s = p[P_SPIN + i]
@@ -233,22 +173,33 @@ def _rot(x):
 
 
 @_jit
-def _drag_body(x, p, wn, we, wd):
+def _drag_body(x, p, wn, we, wd, thrust):
     """Aerodynamic drag in body axes, N, on the velocity relative to the air (wind NED m/s)."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x)
+    return _drag_rot(x, p, wn, we, wd, _rot(x), thrust)
+
+
+@_jit
+def _drag_rot(x, p, wn, we, wd, r, thrust):
+    """Body drag (quadratic) plus rotor drag: linear in the in-plane air velocity, scaled by
+    the rotor speed (∝ √thrust), ``P_CRD`` N per m/s at hover thrust."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
     vn, ve, vd = x[S_VEL] - wn, x[S_VEL + 1] - we, x[S_VEL + 2] - wd
     u = r00 * vn + r10 * ve + r20 * vd
     v = r01 * vn + r11 * ve + r21 * vd
     ww = r02 * vn + r12 * ve + r22 * vd
     c = -0.5 * p[P_RHO] * math.sqrt(u * u + v * v + ww * ww)
-    return c * p[P_CDH] * u, c * p[P_CDH] * v, c * p[P_CDV] * ww
+    crd = 0.0
+    if p[P_CRD] > 0.0:
+        crd = -p[P_CRD] * math.sqrt(max(thrust, 0.0) / (p[P_MASS] * p[P_G]))
+    return c * p[P_CDH] * u + crd * u, c * p[P_CDH] * v + crd * v, c * p[P_CDV] * ww
 
 
 @_jit
 def rigid_body_deriv(x, p, thrust, tx, ty, tz, hz, wn, we, wd, k):
     """d/dt of the 13 rigid-body states ``x`` → ``k``, given the motor wrench and the wind."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(x)
-    fx, fy, fz = _drag_body(x, p, wn, we, wd)
+    r = _rot(x)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+    fx, fy, fz = _drag_rot(x, p, wn, we, wd, r, thrust)
     h = p[P_COP]
     mx, my, mz = tx + h * fy + p[P_PUSH_T], ty - h * fx + p[P_PUSH_T + 1], tz + p[P_PUSH_T + 2]
     fz -= thrust
@@ -340,7 +291,8 @@ def rk4_substep(s, p, w, k1, k2, k3, k4, xt):
     for i in range(4):
         r0, rh, r1 = w[W_RPM + i], w[W_RPM + 4 + i], w[W_RPM + 8 + i]
         s[S_RPM + i] = r1
-        s[S_ANGLE + i] = math.fmod(s[S_ANGLE + i] + dt * k * (r0 + 4 * rh + r1) / 6.0, 2 * math.pi)
+        ang = s[S_ANGLE + i] + dt * k * (r0 + 4 * rh + r1) / 6.0
+        s[S_ANGLE + i] = ang - 2 * math.pi if ang >= 2 * math.pi else ang
     current = (w[o0 + 5] + 4 * w[o1 + 5] + w[o2 + 5]) / 6.0 / max(volt, 0.1) + p[P_AVI_A]
     s[S_USED_AH] += current * dt / 3600.0
     soc = min(max(1.0 - s[S_USED_AH] / p[P_CAP_AH], 0.0), 1.0)
@@ -349,18 +301,18 @@ def rk4_substep(s, p, w, k1, k2, k3, k4, xt):
 
 
 @_jit
-def sample_sensors(s, p, noise, off, out):
-    """Sensor readings at the current state → ``out`` (order of SensorFrame, accel..current)."""
+def sample_sensors(s, p, noise, off):
+    """Sensor readings at the current state: the SensorFrame fields accel_x … battery_current."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot(s)
     g = p[P_G]
     if s[S_GROUND] > 0.5:  # the ground holds the vehicle: specific force = −gravity
         fx, fy, fz = -g * r20, -g * r21, -g * r22
     else:
         wn, we = p[P_WIND] + s[S_GUST], p[P_WIND + 1] + s[S_GUST + 1]
-        dx, dy, dz = _drag_body(s, p, wn, we, p[P_WIND + 2] + s[S_GUST + 2])
         t = 0.0
         for i in range(4):
-            t += thrust_n(s[S_RPM + i], p)
+            t += thrust_power(s[S_RPM + i], p)[0]
+        dx, dy, dz = _drag_body(s, p, wn, we, p[P_WIND + 2] + s[S_GUST + 2], t)
         pn, pe, pd = p[P_PUSH_F], p[P_PUSH_F + 1], p[P_PUSH_F + 2]
         im = 1.0 / p[P_MASS]
         fx = (dx + r00 * pn + r10 * pe + r20 * pd) * im
@@ -372,22 +324,26 @@ def sample_sensors(s, p, noise, off, out):
         fx += a * math.cos(th)
         fy += a * math.sin(th)
         fz += vz * a * math.sin(th)
-    sg, sa = p[P_SIG_G], p[P_SIG_A]
-    for i in range(3):
-        out[3 + i] = s[S_RATE + i] + p[P_BIAS_G + i] + sg * noise[off + i]
-    out[0] = fx + p[P_BIAS_A] + sa * noise[off + 3]
-    out[1] = fy + p[P_BIAS_A + 1] + sa * noise[off + 4]
-    out[2] = fz + p[P_BIAS_A + 2] + sa * noise[off + 5]
-    mn, me, md, sm = p[P_MAG], p[P_MAG + 1], p[P_MAG + 2], p[P_SIG_M]
-    out[6] = r00 * mn + r10 * me + r20 * md + sm * noise[off + 7]
-    out[7] = r01 * mn + r11 * me + r21 * md + sm * noise[off + 8]
-    out[8] = r02 * mn + r12 * me + r22 * md + sm * noise[off + 9]
+    sg, sa, sm = p[P_SIG_G], p[P_SIG_A], p[P_SIG_M]
+    mn, me, md = p[P_MAG], p[P_MAG + 1], p[P_MAG + 2]
     alt = -s[S_POS + 2]
     alt_meas = alt + p[P_SIG_B] * noise[off + 6]
-    out[9] = p[P_ISA_P0] * (1.0 - p[P_ISA_K] * alt_meas) ** p[P_ISA_E]
-    out[10] = alt_meas - p[P_H_START]
-    out[11] = p[P_ISA_T0] - p[P_ISA_L] * alt
-    out[12], out[13] = s[S_VOLT], s[S_CURR]
+    return (
+        fx + p[P_BIAS_A] + sa * noise[off + 3],
+        fy + p[P_BIAS_A + 1] + sa * noise[off + 4],
+        fz + p[P_BIAS_A + 2] + sa * noise[off + 5],
+        s[S_RATE] + p[P_BIAS_G] + sg * noise[off],
+        s[S_RATE + 1] + p[P_BIAS_G + 1] + sg * noise[off + 1],
+        s[S_RATE + 2] + p[P_BIAS_G + 2] + sg * noise[off + 2],
+        r00 * mn + r10 * me + r20 * md + sm * noise[off + 7],
+        r01 * mn + r11 * me + r21 * md + sm * noise[off + 8],
+        r02 * mn + r12 * me + r22 * md + sm * noise[off + 9],
+        p[P_ISA_P0] * (1.0 - p[P_ISA_K] * alt_meas) ** p[P_ISA_E],
+        alt_meas - p[P_H_START],
+        p[P_ISA_T0] - p[P_ISA_L] * alt,
+        s[S_VOLT],
+        s[S_CURR],
+    )
 
 
 @_jit
@@ -400,24 +356,74 @@ def _set_command(s, i, c):
     return 0
 
 
-@_jit
-def step_kernel(s, p, noise, off, out, c0, c1, c2, c3, substeps):
-    """Hold commands c0..c3 for ``substeps`` substeps, then sample the sensors into ``out``.
+def make_buffer(s: np.ndarray, p: np.ndarray, noise_n: int) -> np.ndarray:
+    """One contiguous kernel buffer ``[state | params | work | noise]`` (fewer arguments to
+    cross into numba = a faster call). Use :func:`split_buffer` for views of the parts."""
+    buf = np.zeros(S_N + P_N + W_N + noise_n, dtype=np.float64)
+    buf[:S_N], buf[S_N : S_N + P_N] = s, p
+    return buf
 
-    Returns the number of commands that were NaN/inf/out of range. ``substeps = 0`` only
-    samples (and leaves the commands and gusts untouched).
-    """
-    rejected = 0
-    if substeps > 0:
-        rejected = _set_command(s, 0, c0) + _set_command(s, 1, c1)
-        rejected += _set_command(s, 2, c2) + _set_command(s, 3, c3)
-        a, b, sig = p[P_GUST_A], p[P_GUST_B], p[P_GUST_SIG]
-        for i in range(3):
-            s[S_GUST + i] = a * s[S_GUST + i] + b * sig * noise[off + 10 + i]
-    w = np.empty(W_N)
+
+def split_buffer(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Views (state, params, noise) into a buffer from :func:`make_buffer`."""
+    return buf[:S_N], buf[S_N : S_N + P_N], buf[S_N + P_N + W_N :]
+
+
+@_jit
+def _advance(s, p, w, noise, off, c0, c1, c2, c3):
+    rejected = _set_command(s, 0, c0) + _set_command(s, 1, c1)
+    s[S_REJECTED] += rejected + _set_command(s, 2, c2) + _set_command(s, 3, c3)
+    a, b, sig = p[P_GUST_A], p[P_GUST_B], p[P_GUST_SIG]
+    for i in range(3):
+        s[S_GUST + i] = a * s[S_GUST + i] + b * sig * noise[off + 10 + i]
     k1, k2, k3 = w[W_K1 : W_K1 + NX], w[W_K2 : W_K2 + NX], w[W_K3 : W_K3 + NX]
     k4, xt = w[W_K4 : W_K4 + NX], w[W_XT : W_XT + NX]
-    for _ in range(substeps):
+    for _ in range(int(p[P_SUBSTEPS])):
         rk4_substep(s, p, w, k1, k2, k3, k4, xt)
-    sample_sensors(s, p, noise, off, out)
-    return rejected
+
+
+@_jit
+def _noise_offset(s, noise):
+    off = int(s[S_NOISE_OFF])
+    if off + NOISE_PER_CALL > noise.shape[0]:
+        off = 0
+    s[S_NOISE_OFF] = off + NOISE_PER_CALL
+    return off
+
+
+@_jit
+def step_kernel(buf, c0, c1, c2, c3):
+    """Hold commands c0..c3 for ``p[P_SUBSTEPS]`` substeps, then sample the sensors.
+
+    ``buf`` comes from :func:`make_buffer`. Returns the SensorFrame fields ``accel_x_mps2`` …
+    ``battery_current_a``. Consumes :data:`NOISE_PER_CALL` normals at ``s[S_NOISE_OFF]`` (the
+    caller refills the block and resets the offset in time). Commands that are NaN/inf/out of
+    range are fixed up and counted in ``s[S_REJECTED]``.
+    """
+    s, p = buf[:S_N], buf[S_N : S_N + P_N]
+    w, noise = buf[S_N + P_N : S_N + P_N + W_N], buf[S_N + P_N + W_N :]
+    off = _noise_offset(s, noise)
+    _advance(s, p, w, noise, off, c0, c1, c2, c3)
+    return sample_sensors(s, p, noise, off)
+
+
+@_jit
+def sample_kernel(buf):
+    """Sample the sensors at the current state (no time passes); see :func:`step_kernel`."""
+    s, p, noise = buf[:S_N], buf[S_N : S_N + P_N], buf[S_N + P_N + W_N :]
+    return sample_sensors(s, p, noise, _noise_offset(s, noise))
+
+
+_SIGS = (
+    (step_kernel, "UniTuple(float64, 14)(float64[::1], float64, float64, float64, float64)"),
+    (sample_kernel, "UniTuple(float64, 14)(float64[::1])"),
+)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels for their one float64 signature, then
+    freeze them: other numeric argument types are converted, never compiled mid-flight."""
+    for fn, sig in _SIGS:
+        if not fn.signatures:
+            fn.compile(sig)
+            fn.disable_compile()

@@ -24,8 +24,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from sim.airframe import Airframe
+    from sim.battery import BatterySpec
 
 # ---- Table 4 (throttle 25/50/75/100 %) -------------------------------------------------------
 TABLE_PWM_US: tuple[float, ...] = (1300.0, 1500.0, 1700.0, 1900.0)
@@ -176,3 +181,33 @@ def hover_command(
         else:
             hi = mid
     return 0.5 * (lo + hi)
+
+
+def hover_point(airframe: Airframe, pack: BatterySpec) -> tuple[float, float, float]:
+    """(command, rpm, terminal voltage V) of an open-loop hover with a full pack: thrust =
+    weight/4 per rotor, including the pack's sag under the hover current (fixed-point iteration).
+    """
+    volt = full = pack.full_voltage_v
+    u = rpm = 0.0
+    for _ in range(30):
+        u = hover_command(airframe.weight_n / 4.0, volt)
+        rpm = rpm_target_from_command(u, volt)
+        amps = 4.0 * current_a_from_rpm(rpm, volt) + pack.avionics_current_a
+        volt = full - amps * pack.internal_resistance_ohm
+    return u, rpm, volt
+
+
+def axis_torque_per_us_nm(airframe: Airframe, pack: BatterySpec) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) torque, N·m, per µs of mixer differential around hover.
+
+    With the mixer's unit factors (each motor ±1 µs per µs of axis command, ArduCopter X) roll
+    and pitch give ``4·(l/√2)·dT/dpwm`` and yaw ``4·dQ/dpwm`` (steady state, without the rotors'
+    spin-up transient); local slopes by a ±1 µs central difference at the hover point.
+    """
+    u, _, volt = hover_point(airframe, pack)
+    du = 1.0 / PWM_RANGE_US
+    r_hi, r_lo = rpm_target_from_command(u + du, volt), rpm_target_from_command(u - du, volt)
+    dt_dus = (thrust_n_from_rpm(r_hi) - thrust_n_from_rpm(r_lo)) / 2.0
+    dq_dus = (reaction_torque_nm_from_rpm(r_hi) - reaction_torque_nm_from_rpm(r_lo)) / 2.0
+    arm = airframe.arm_length_m / math.sqrt(2.0)
+    return 4.0 * arm * dt_dus, 4.0 * arm * dt_dus, 4.0 * dq_dus

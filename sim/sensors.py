@@ -33,8 +33,8 @@ import numpy as np
 SEA_LEVEL_PRESSURE_PA = 101325.0
 SEA_LEVEL_TEMPERATURE_C = 15.0
 ISA_LAPSE_K_PER_M = 0.0065
-_ISA_K = 2.25577e-5
-_ISA_EXP = 5.25588
+ISA_K = 2.25577e-5
+ISA_EXP = 5.25588
 
 
 @dataclass(frozen=True)
@@ -74,12 +74,12 @@ class SensorSpec:
 
 def isa_pressure_pa(altitude_m: float) -> float:
     """ISA static pressure at geometric ``altitude_m`` above sea level (troposphere), Pa."""
-    return SEA_LEVEL_PRESSURE_PA * (1.0 - _ISA_K * altitude_m) ** _ISA_EXP
+    return SEA_LEVEL_PRESSURE_PA * (1.0 - ISA_K * altitude_m) ** ISA_EXP
 
 
 def isa_altitude_m(pressure_pa: float) -> float:
     """Inverse of :func:`isa_pressure_pa`, m."""
-    return (1.0 - (pressure_pa / SEA_LEVEL_PRESSURE_PA) ** (1.0 / _ISA_EXP)) / _ISA_K
+    return (1.0 - (pressure_pa / SEA_LEVEL_PRESSURE_PA) ** (1.0 / ISA_EXP)) / ISA_K
 
 
 def isa_temperature_c(altitude_m: float) -> float:
@@ -114,13 +114,25 @@ class NoiseStream:
     """Blocks of standard normals for the kernel: ``per_call`` numbers per control period.
 
     ``take()`` returns the offset of the next ``per_call`` numbers in :attr:`buffer`, refilling
-    the block (in place, same array) from the generator when it is used up.
+    the block (in place, same array — it may be a view into the kernel's buffer) from the
+    generator when it is used up.
     """
 
-    def __init__(self, rng: np.random.Generator, per_call: int, calls_per_block: int = 4096):
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        per_call: int,
+        calls_per_block: int = 4096,
+        buffer: np.ndarray | None = None,
+    ) -> None:
         self.rng = rng
         self.per_call = per_call
-        self.buffer = np.empty(per_call * calls_per_block, dtype=np.float64)
+        self.calls_per_block = calls_per_block
+        if buffer is None:
+            buffer = np.empty(per_call * calls_per_block, dtype=np.float64)
+        if buffer.shape != (per_call * calls_per_block,) or not buffer.flags.c_contiguous:
+            raise ValueError("buffer must be a contiguous float64 array of per_call × calls")
+        self.buffer = buffer
         self.limit = self.buffer.size - per_call
         self.offset = 0
         self.refill()

@@ -72,6 +72,7 @@ def _angle_step(cfg: ScenarioConfig, axis: str) -> ScenarioResult:
     loop = _hover_start(cfg)
     v = loop.vehicle
     v.set_mode(STABILIZE)
+    loop.pilot_alt_m = HOVER_ALT_M
     loop.run_for(1.0)
     amax = v.params["ANGLE_MAX"]
     signal = loop.trace.roll_deg if axis == "roll" else loop.trace.pitch_deg
@@ -82,8 +83,12 @@ def _angle_step(cfg: ScenarioConfig, axis: str) -> ScenarioResult:
         t0 = loop.t_s
         loop.sticks(**{axis: size / amax})
         loop.run_for(STEP_HOLD_S)
+        # The step is measured from the pre-step true attitude: the estimator's small static
+        # offset (accelerometer bias) shifts the whole response, it is not a control error.
         figures.update(
-            _step_figures(f"step{size:.0f}", loop.trace, signal, t0, loop.t_s, initial, size)
+            _step_figures(
+                f"step{size:.0f}", loop.trace, signal, t0, loop.t_s, initial, initial + size
+            )
         )
         loop.sticks(**{axis: 0.0})
         loop.run_for(STEP_HOLD_S)
@@ -122,6 +127,7 @@ def rate_step(cfg: ScenarioConfig, rate_dps: float = 90.0, hold_s: float = 0.6) 
     loop = _hover_start(cfg)
     v = loop.vehicle
     v.set_mode(ACRO)
+    loop.pilot_alt_m = HOVER_ALT_M
     loop.run_for(0.5)
     tr = loop.trace
     initial = sum(tr.p_dps[-40:]) / 40
@@ -234,8 +240,8 @@ def saturation(cfg: ScenarioConfig, roll_deg: float = 20.0) -> ScenarioResult:
     loop.sticks(roll=roll_deg / v.params["ANGLE_MAX"])
     loop.run_for(2.0)
     i0, i1 = tr.window(t0 + 0.5, loop.t_s + 1.0)
-    figures = _step_figures("roll", tr, tr.roll_deg, t0, loop.t_s, initial, roll_deg)
-    figures["roll_tracking_rms_deg"] = rms_error(tr.roll_deg[i0:i1], roll_deg)
+    figures = _step_figures("roll", tr, tr.roll_deg, t0, loop.t_s, initial, initial + roll_deg)
+    figures["roll_tracking_rms_deg"] = rms_error(tr.roll_deg[i0:i1], initial + roll_deg)
     sat = sum(1 for pwm in tr.motor_pwm_us[i0:i1] if max(pwm) >= 1899.0)
     figures["saturated_pct"] = 100.0 * sat / max(1, i1 - i0)
     figures["yaw_rate_dps"] = sum(tr.r_dps[i0:i1]) / max(1, i1 - i0)
@@ -271,6 +277,7 @@ def design(cfg: ScenarioConfig) -> ScenarioResult:
     )
     loop = _hover_start(c)
     loop.vehicle.set_mode(STABILIZE)
+    loop.pilot_alt_m = HOVER_ALT_M
     loop.run_for(1.0)
     tr = loop.trace
     initial = sum(tr.roll_deg[-40:]) / 40
@@ -286,7 +293,7 @@ def design(cfg: ScenarioConfig) -> ScenarioResult:
         "design_overshoot_pct": pole.placed_overshoot_pct,
         "design_settling_time_s": 0.8,
     }
-    figures.update(_step_figures("step10", tr, tr.roll_deg, t0, loop.t_s, initial, 10.0))
+    figures.update(_step_figures("step10", tr, tr.roll_deg, t0, loop.t_s, initial, initial + 10.0))
     return ScenarioResult("design", figures, tr, ("roll_deg", "roll_target_deg"))
 
 

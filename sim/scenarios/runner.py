@@ -86,6 +86,7 @@ class ClosedLoop:
         self.frame = self.sim.sensors()
         self.trace = Trace()
         self.record_every = 1
+        self.pilot_alt_m: float | None = None  # a scripted pilot holds this on the throttle
         self._n = 0
         self.events: list[str] = []
 
@@ -96,6 +97,8 @@ class ClosedLoop:
     def step(self) -> None:
         t_us = self.sim.time_us
         self.pilot.time_us = t_us
+        if self.pilot_alt_m is not None:
+            self._pilot_throttle()
         out = self.vehicle.step(self.frame, self.pilot, t_us)
         pwm = out.motor_pwm_us
         self.frame = self.sim.step(
@@ -113,6 +116,13 @@ class ClosedLoop:
         self._n += 1
         if self.record_every and self._n % self.record_every == 0:
             self._record(pwm)
+
+    def _pilot_throttle(self) -> None:
+        """A pilot's eye on the height in manual-throttle modes: nudge the throttle stick around
+        mid-stick (= the hover throttle) by the altitude and climb rate it sees (true state)."""
+        s = self.sim.truth()
+        stick = 0.5 + 0.08 * (self.pilot_alt_m + s.z_m) + 0.1 * s.vd_mps
+        self.pilot.throttle = 0.2 if stick < 0.2 else 0.8 if stick > 0.8 else stick
 
     def _record(self, pwm: tuple[float, float, float, float]) -> None:
         s = self.sim.truth()
@@ -183,7 +193,13 @@ class ClosedLoop:
         v = self.vehicle
         v.set_mode(ALT_HOLD)
         self.sticks(throttle=0.85)
-        self.run_until(lambda: v.est.alt_m >= alt_m - 0.35, 20.0, f"climb to {alt_m} m")
+        accel = v.params["PILOT_ACCEL_Z"]
+
+        def near() -> bool:  # centre the stick one stopping distance early
+            c = max(v.est.climb_mps, 0.0)
+            return v.est.alt_m >= alt_m - c * c / (2.0 * accel)
+
+        self.run_until(near, 20.0, f"climb to {alt_m} m")
         self.sticks(throttle=0.5)
         self.run_for(settle_s)
 

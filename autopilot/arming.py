@@ -25,6 +25,12 @@ PARAMS = (
     ParamDecl("BATT_ARM_VOLT", 14.0, 0.0, 60.0, "V", "min battery voltage to arm (0 off)"),
 )
 
+# Motor states of an armed/disarmed vehicle.
+MOTORS_STOPPED = 0  # disarmed
+MOTORS_ARM_DELAY = 1  # armed, waiting ARMING_DELAY_S with motors stopped
+MOTORS_GROUND_IDLE = 2  # armed, landed, throttle low: spin at MOT_SPIN_ARM
+MOTORS_FLYING = 3  # full control
+
 STICK_LOW = 0.05  # throttle stick below this counts as "low"
 STICK_FULL = 0.9  # |yaw stick| above this counts as "full"
 LAND_TRIGGER_S = 1.0

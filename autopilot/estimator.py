@@ -34,6 +34,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from math import asin, atan2, cos, pi, sin, sqrt
 
+from autopilot.drag_observer import DragTiltObserver
 from autopilot.params import ParamDecl
 from protocol.hil import FIELD_MAG, FIELD_PRESSURE_ALT, SensorFrame
 
@@ -71,18 +72,7 @@ PARAMS: tuple[ParamDecl, ...] = (
     ParamDecl("EST_ALT_TC_S", 0.5, 0.1, 10.0, "s", "Baro/accel complementary filter time const"),
     ParamDecl("EST_CAL_S", 0.5, 0.1, 10.0, "s", "Gyro bias calibration time (still) at start"),
     ParamDecl("EST_GYRO_STILL", 0.1, 0.01, 1.0, "rad/s", "Body rate below which vehicle is still"),
-    ParamDecl(
-        "EST_DRAG_MCOEF", 0.28, 0.0, 2.0, "1/s", "In flight: rotor drag / mass (0: no drag model)"
-    ),
-    ParamDecl(
-        "EST_DRAG_BCOEF", 61.5, 0.0, 1000.0, "kg/m2", "In flight: ballistic coef m/(Cd·A), 0 off"
-    ),
-    ParamDecl(
-        "EST_DRAG_BW", 0.15, 0.02, 2.0, "rad/s", "In flight: drag-model tilt observer bandwidth"
-    ),
 )
-AIR_DENSITY_KGPM3 = 1.225
-DRAG_INIT_TICKS = 10  # slow ticks averaged to start the velocity estimate after take-off
 _DECLS = {d.name: d for d in PARAMS}
 
 
@@ -94,7 +84,7 @@ bias_x_rps bias_y_rps bias_z_rps _acc_off_mps2
 _ux _uy _uz _vx _vy _vz _tick _inited _mag_dt_s _mag_due _mag_fused
 _cal_n _cal_t_s _cal_sx _cal_sy _cal_sz _cal_sax _cal_say _cal_saz _cal_sbaro
 _baro_off_m _baro_sum_m _baro_n _baro_dt_s
-flying tilt_cos air_u_mps air_v_mps _sax _say _drag_n _kd _kq _l1 _l2g
+flying tilt_cos drag _sax _say
 _values _kp_g _ki_g _tol_k _mag_kp _mag_ki _use_mag _cal_s _still2 _k1 _k2 _k3 _baro_dt_max_s
 """
 
@@ -105,6 +95,7 @@ class Estimator:
     __slots__ = tuple(_ATTRIBUTES.split())
 
     def __init__(self) -> None:
+        self.drag = DragTiltObserver()
         self._values: dict[str, float] = {d.name: float(d.default) for d in PARAMS}
         self._use_mag = True
         self.configure({})
@@ -138,12 +129,7 @@ class Estimator:
         self._baro_dt_max_s = tau / 3.0  # keeps k1·dt ≤ 1 after a baro gap
         self._cal_s = v["EST_CAL_S"]
         self._still2 = v["EST_GYRO_STILL"] ** 2
-        self._kd = v["EST_DRAG_MCOEF"]
-        bc = v["EST_DRAG_BCOEF"]
-        self._kq = 0.5 * AIR_DENSITY_KGPM3 / bc if bc > 0.0 else 0.0
-        w = v["EST_DRAG_BW"]
-        self._l1 = 1.6 * w  # s² + L1 s + L2 with ζ = 0.8
-        self._l2g = w * w / G_MPS2
+        self.drag.configure(values)
 
     def reset(self) -> None:
         """Forget everything: uncalibrated, attitude re-initialised from the next sample."""
@@ -161,9 +147,8 @@ class Estimator:
         self._mag_fused = False
         self.flying = False
         self.tilt_cos = 1.0
-        self.air_u_mps = self.air_v_mps = 0.0
+        self.drag.reset()
         self._sax = self._say = 0.0
-        self._drag_n = 0
         self.roll_rad = self.pitch_rad = self.yaw_rad = 0.0
         self.roll_rate_rps = self.pitch_rate_rps = self.yaw_rate_rps = 0.0
         self.alt_m = self.climb_mps = 0.0
@@ -231,8 +216,8 @@ class Estimator:
             self.gyro_still = w2 < self._still2
             dev = a2 - _G2
             wacc = 1.0 - (dev if dev > 0.0 else -dev) * self._tol_k
-            if self.flying and self._kd > 0.0 and calibrated:
-                dwx, dwy = self._drag_observer(sax, say, az, vx, vy, r, SLOW_N * dt_s)
+            if self.flying and self.drag.enabled and calibrated:
+                dwx, dwy = self.drag.update(sax, say, az, vx, vy, r, SLOW_N, SLOW_N * dt_s)
                 wx += dwx
                 wy += dwy
             elif wacc > 0.0:
@@ -252,7 +237,7 @@ class Estimator:
                 wy += ey * k
                 wz += ez * k
             if not self.flying:
-                self._drag_n = 0
+                self.drag.reset()
             sax = say = 0.0
         self._sax = sax
         self._say = say
@@ -336,64 +321,6 @@ class Estimator:
         return True
 
     # --- rarely run --------------------------------------------------------------------------
-    def _drag_observer(
-        self, sax: float, say: float, az: float, vx: float, vy: float, r: float, period_s: float
-    ) -> tuple[float, float]:
-        """In flight, tilt from the rotor-drag model instead of "the accelerometer sees g".
-
-        A multirotor's accelerometer reads thrust and drag, not gravity: in-plane it measures
-        the drag ``f = −k·v − ρ·|v|·v / (2·BC)`` of the air-relative velocity (``k`` =
-        EST_DRAG_MCOEF, the rotor drag, ∝ rotor speed ∝ √thrust; BC = EST_DRAG_BCOEF). The
-        body velocity is predicted from the estimated gravity and the measured specific force
-        (``u̇ = g_x + f_x + r·v``), and compared with the one the drag implies; the
-        difference is a tilt error, fed back at bandwidth EST_DRAG_BW. Banked flight is then
-        consistent (no pull toward level), and gusts move the estimate only slowly.
-        Returns the rotation increments (rad) about body x and y.
-        """
-        fx = sax * (1.0 / SLOW_N)
-        fy = say * (1.0 / SLOW_N)
-        k = self._kd * sqrt((az if az > 0.0 else -az) * (1.0 / G_MPS2))
-        if k < 1e-3:
-            return 0.0, 0.0
-        kq = self._kq
-        if kq > 0.0:
-            # Solve kq·|v|·v + k·v = −f per axis (ArduPilot's EKF3 drag model).
-            k2 = k * k
-            h = 0.5 / kq
-            um = (
-                (k - sqrt(k2 + 4.0 * kq * fx)) * h
-                if fx > 0.0
-                else (sqrt(k2 - 4.0 * kq * fx) - k) * h
-            )
-            vm = (
-                (k - sqrt(k2 + 4.0 * kq * fy)) * h
-                if fy > 0.0
-                else (sqrt(k2 - 4.0 * kq * fy) - k) * h
-            )
-        else:
-            um = -fx / k
-            vm = -fy / k
-        n = self._drag_n
-        if n < DRAG_INIT_TICKS:
-            # Just airborne: start the velocity estimate from the mean drag reading.
-            self.air_u_mps = um if n == 0 else self.air_u_mps + (um - self.air_u_mps) / (n + 1)
-            self.air_v_mps = vm if n == 0 else self.air_v_mps + (vm - self.air_v_mps) / (n + 1)
-            self._drag_n = n + 1
-            return 0.0, 0.0
-        u = self.air_u_mps
-        v = self.air_v_mps
-        u, v = (
-            u + (G_MPS2 * vx + fx + r * v) * period_s,
-            v + (G_MPS2 * vy + fy - r * u) * period_s,
-        )
-        eu = um - u
-        ev = vm - v
-        k1 = self._l1 * period_s
-        self.air_u_mps = u + k1 * eu
-        self.air_v_mps = v + k1 * ev
-        k2 = self._l2g * period_s
-        return k2 * ev, -k2 * eu
-
     def _init_tilt(self, ax: float, ay: float, az: float) -> None:
         """Roll and pitch from the gravity direction (yaw 0 until a mag sample comes)."""
         roll = atan2(-ay, -az)

@@ -257,10 +257,19 @@ PRESETS: dict[str, dict[str, float]] = {
 
 def all_declarations() -> tuple[ParamDecl, ...]:
     """Every parameter of the flight core, gathered from the modules that read them."""
-    from autopilot import altitude, arming, attitude, estimator, failsafe, mixer, modes
+    from autopilot import (
+        altitude,
+        arming,
+        attitude,
+        drag_observer,
+        estimator,
+        failsafe,
+        mixer,
+        modes,
+    )
 
     decls: list[ParamDecl] = []
-    for module in (attitude, altitude, mixer, estimator, arming, modes, failsafe):
+    for module in (attitude, altitude, mixer, estimator, drag_observer, arming, modes, failsafe):
         decls.extend(module.PARAMS)
     return tuple(decls)
 

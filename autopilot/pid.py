@@ -28,7 +28,6 @@ class PID:
         "_d_rc_s",
         "_has_prev",
         "d_cutoff_hz",
-        "d_term",
         "derivative",
         "i_max",
         "integrator",
@@ -39,7 +38,6 @@ class PID:
         "name",
         "out_max",
         "output",
-        "saturated",
     )
 
     def __init__(
@@ -65,9 +63,7 @@ class PID:
         self.set_d_cutoff(d_cutoff_hz)
         self.integrator = 0.0
         self.derivative = 0.0
-        self.d_term = 0.0
         self.output = 0.0
-        self.saturated = False
         self._d_prev_meas = 0.0
         self._has_prev = False
 
@@ -79,9 +75,7 @@ class PID:
         """Forget the integrator and derivative history (on arm and on mode change)."""
         self.integrator = 0.0
         self.derivative = 0.0
-        self.d_term = 0.0
         self.output = 0.0
-        self.saturated = False
         self._has_prev = False
 
     def update(
@@ -96,44 +90,55 @@ class PID:
         """One step; ``error`` = setpoint − measurement (the caller wraps angles)."""
         out = self.kp * error
         # Derivative on measurement, low-passed.
-        if self.kd != 0.0:
-            if self._has_prev and dt_s > 0.0:
+        kd = self.kd
+        if kd != 0.0:
+            if self._has_prev:
                 raw = (measurement - self._d_prev_meas) / dt_s
                 rc = self._d_rc_s
                 if rc > 0.0:
-                    self.derivative += (raw - self.derivative) * (dt_s / (dt_s + rc))
+                    d = self.derivative
+                    d += (raw - d) * (dt_s / (dt_s + rc))
+                    self.derivative = d
                 else:
-                    self.derivative = raw
+                    self.derivative = d = raw
+                out -= kd * d
+            else:
+                self._has_prev = True
             self._d_prev_meas = measurement
-            self._has_prev = True
-            self.d_term = -self.kd * self.derivative
-            out += self.d_term
         if self.kff != 0.0:
             out += self.kff * feedforward
         # Integrator with clamp and anti-windup.
         integ = self.integrator
-        if self.ki != 0.0:
-            di = self.ki * error * dt_s
-            if (di > 0.0 and (limit_pos or out + integ >= self.out_max)) or (
-                di < 0.0 and (limit_neg or out + integ <= -self.out_max)
-            ):
-                di = 0.0
-            integ += di
-            i_max = self.i_max
-            if integ > i_max:
-                integ = i_max
-            elif integ < -i_max:
-                integ = -i_max
-            self.integrator = integ
+        ki = self.ki
+        if ki != 0.0:
+            om = self.out_max
+            di = ki * error * dt_s
+            if di > 0.0:
+                if not (limit_pos or out + integ >= om):
+                    integ += di
+                    if integ > self.i_max:
+                        integ = self.i_max
+                    self.integrator = integ
+            elif di < 0.0 and not (limit_neg or out + integ <= -om):
+                integ += di
+                if integ < -self.i_max:
+                    integ = -self.i_max
+                self.integrator = integ
         out += integ
         om = self.out_max
         if out > om:
             out = om
-            self.saturated = True
         elif out < -om:
             out = -om
-            self.saturated = True
-        else:
-            self.saturated = False
         self.output = out
         return out
+
+    @property
+    def saturated(self) -> bool:
+        """The last output sat at the output limit."""
+        return abs(self.output) >= self.out_max
+
+    @property
+    def d_term(self) -> float:
+        """The D contribution of the last update (−kd·filtered derivative)."""
+        return -self.kd * self.derivative

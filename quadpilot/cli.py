@@ -95,9 +95,8 @@ def cmd_params(args: argparse.Namespace) -> int:
     for name in reg.names():
         d = reg.decl(name)
         if args.markdown:
-            print(
-                f"| `{name}` | {reg[name]:g} | {d.min:g} | {d.max:g} | {d.unit} | {d.description} |"
-            )
+            text = d.description.replace("|", "\\|")  # a bare | would split the cell
+            print(f"| `{name}` | {reg[name]:g} | {d.min:g} | {d.max:g} | {d.unit} | {text} |")
         else:
             print(
                 f"{name:<16} {reg[name]:>10g}  [{d.min:g} .. {d.max:g}] {d.unit:<12} "
@@ -169,7 +168,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except BrokenPipeError:  # e.g. `quadpilot params | head`: the reader left, nothing to say
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -9,15 +9,33 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
+from autopilot.failsafe import Failsafe
 from autopilot.modes import ACRO, STABILIZE
+from sim.airframe import f450
+from sim.design import cascade_from_pd, design_poles, pd_gains
 from sim.metrics import recovery_time_s, rms, rms_error, step_metrics, wrap_deg
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig, Trace
-from sim.world import SimConfig
+from sim.world import SimConfig, roll_torque_per_us_nm
 
 HOVER_ALT_M = 2.0
-STEP_HOLD_S = 12.0  # long enough for the slow paper-table6 gains to settle
+STEP_SETTLED_S = 2.0  # a step is held until it has stayed in its 2 % band this long …
+STEP_HOLD_MAX_S = 40.0  # … or this long at most (paper-table6 needs ~25 s for 10°)
+
+
+def _hold_step(loop: ClosedLoop, signal: list[float], target: float, band: float) -> None:
+    """Hold a step until ``signal`` has stayed within ±``band`` of ``target`` for
+    STEP_SETTLED_S (at least that long, at most STEP_HOLD_MAX_S)."""
+    per_s = round(loop.cfg.control_rate_hz)
+    n_settled = round(STEP_SETTLED_S * per_s)
+    t_end = loop.t_s + STEP_HOLD_MAX_S
+    loop.run_for(STEP_SETTLED_S)
+    while loop.t_s < t_end:
+        tail = signal[-n_settled:]
+        if max(abs(x - target) for x in tail) <= band:
+            return
+        loop.run_for(0.5)
 
 
 @dataclass
@@ -82,7 +100,7 @@ def _angle_step(cfg: ScenarioConfig, axis: str) -> ScenarioResult:
         initial = sum(signal[i_now - 40 :]) / 40
         t0 = loop.t_s
         loop.sticks(**{axis: size / amax})
-        loop.run_for(STEP_HOLD_S)
+        _hold_step(loop, signal, initial + size, 0.02 * size)
         # The step is measured from the pre-step true attitude: the estimator's small static
         # offset (accelerometer bias) shifts the whole response, it is not a control error.
         figures.update(
@@ -91,7 +109,7 @@ def _angle_step(cfg: ScenarioConfig, axis: str) -> ScenarioResult:
             )
         )
         loop.sticks(**{axis: 0.0})
-        loop.run_for(STEP_HOLD_S)
+        _hold_step(loop, signal, initial, 0.02 * size)
     return ScenarioResult(
         f"step-{axis}", figures, loop.trace, (f"{axis}_deg", f"{axis}_target_deg")
     )
@@ -114,16 +132,33 @@ def step_yaw(cfg: ScenarioConfig, size_deg: float = 45.0) -> ScenarioResult:
     yaw0 = sum(tr.yaw_deg[-40:]) / 40
     t0 = loop.t_s
     loop.vehicle.set_heading_target(yaw0 + size_deg)
-    loop.run_for(STEP_HOLD_S)
-    _i0, _ = tr.window(t0, loop.t_s)
-    # Unwrap relative to the start heading so a step across ±180° stays continuous.
+    # Unwrapped relative to the start heading so a step across ±180° stays continuous.
+    rel = _UnwrappedYaw(tr.yaw_deg, yaw0)
+    _hold_step(loop, rel, yaw0 + size_deg, 0.02 * size_deg)
     rel = [yaw0 + float(wrap_deg(y - yaw0)) for y in tr.yaw_deg]
     figures = _step_figures("yaw", tr, rel, t0, loop.t_s, yaw0, yaw0 + size_deg)
     return ScenarioResult("step-yaw", figures, tr, ("yaw_deg", "yaw_target_deg"))
 
 
-def rate_step(cfg: ScenarioConfig, rate_dps: float = 90.0, hold_s: float = 0.6) -> ScenarioResult:
-    """ACRO, a 90 °/s roll-rate step from hover: overshoot, rise, settling of the roll rate."""
+class _UnwrappedYaw:
+    """A live view of a yaw trace, unwrapped around a reference (for :func:`_hold_step`)."""
+
+    def __init__(self, yaw_deg: list[float], ref_deg: float) -> None:
+        self.yaw_deg = yaw_deg
+        self.ref_deg = ref_deg
+
+    def __getitem__(self, index: slice) -> list[float]:
+        return [self.ref_deg + float(wrap_deg(y - self.ref_deg)) for y in self.yaw_deg[index]]
+
+
+def rate_step(
+    cfg: ScenarioConfig, rate_dps: float = 90.0, max_hold_s: float = 0.6
+) -> ScenarioResult:
+    """ACRO, a 90 °/s roll-rate step from hover: overshoot, rise, settling of the roll rate.
+
+    The rate is held until it has stayed in its 2 % band for 0.2 s (at most ``max_hold_s``),
+    then reversed for as long to bring the vehicle back near level, then STABILIZE levels it.
+    """
     loop = _hover_start(cfg)
     v = loop.vehicle
     v.set_mode(ACRO)
@@ -132,18 +167,28 @@ def rate_step(cfg: ScenarioConfig, rate_dps: float = 90.0, hold_s: float = 0.6) 
     tr = loop.trace
     initial = sum(tr.p_dps[-40:]) / 40
     t0 = loop.t_s
-    loop.sticks(roll=rate_dps / v.params["ACRO_RP_RATE"])
-    loop.run_for(hold_s)
-    figures = _step_figures("rate", tr, tr.p_dps, t0, loop.t_s, initial, rate_dps)
+    stick = rate_dps / v.params["ACRO_RP_RATE"]
+    loop.sticks(roll=stick)
+    n_band = round(0.2 * cfg.control_rate_hz)
+    band = 0.02 * abs(rate_dps - initial)
+    loop.run_for(0.2)
+    while loop.t_s - t0 < max_hold_s:
+        if max(abs(x - rate_dps) for x in tr.p_dps[-n_band:]) <= band:
+            break
+        loop.run_for(0.05)
+    t1 = loop.t_s
+    figures = _step_figures("rate", tr, tr.p_dps, t0, t1, initial, rate_dps)
     figures = {k.replace("_steady_error_deg", "_steady_error_dps"): x for k, x in figures.items()}
+    loop.sticks(roll=-stick)
+    loop.run_for(t1 - t0)
     loop.sticks(roll=0.0)
     v.set_mode(STABILIZE)
     loop.run_for(3.0)
     return ScenarioResult("rate-step", figures, tr, ("p_dps", "roll_rate_target_dps"))
 
 
-PUSH_TORQUE_NM = (0.3, 0.0, 0.0)
-PUSH_FORCE_N = (0.0, 2.0, 0.0)
+PUSH_TORQUE_NM = (1.0, 0.0, 0.0)
+PUSH_FORCE_N = (0.0, 5.0, 0.0)
 PUSH_DURATION_S = 0.1
 
 
@@ -189,27 +234,21 @@ def wind(
 
 def battery(cfg: ScenarioConfig) -> ScenarioResult:
     """Hover until the battery is spent (critical voltage starts the landing): hover time for
-    the 2200 and the 4000 mAh pack (paper: 8–10 min and ~18 min)."""
+    the 2200 and the 4000 mAh pack (paper: 8–10 min and ~18 min), or for the one pack
+    ``--battery-mah`` names when it is not the default."""
     figures: dict[str, float] = {}
     trace = Trace()
-    for mah in (2200.0, 4000.0):
-        c = ScenarioConfig(
-            cfg.preset,
-            dict(cfg.params),
-            cfg.seed,
-            mah,
-            cfg.control_rate_hz,
-            cfg.noise,
-            cfg.motor_lag,
-        )
-        loop = ClosedLoop(c)
+    packs = (
+        (2200.0, 4000.0) if cfg.battery_mah == ScenarioConfig.battery_mah else (cfg.battery_mah,)
+    )
+    for mah in packs:
+        loop = ClosedLoop(replace(cfg, battery_mah=mah))
         loop.record_every = 0
         loop.arm()
         loop.takeoff(HOVER_ALT_M)
         t0 = loop.t_s
         loop.record_every = 400
         v = loop.vehicle
-        from autopilot.failsafe import Failsafe
 
         def spent(v=v) -> bool:
             return bool(v.failsafe.active & Failsafe.BATTERY_CRITICAL)
@@ -220,7 +259,7 @@ def battery(cfg: ScenarioConfig) -> ScenarioResult:
         truth = loop.sim.truth()
         figures[f"hover_time_{mah:.0f}mah_min"] = (t_spent - t0) / 60.0
         figures[f"consumed_{mah:.0f}mah"] = truth.battery_consumed_mah
-        if mah == cfg.battery_mah or not trace.t_s:
+        if mah == cfg.battery_mah:
             trace = loop.trace
     return ScenarioResult("battery", figures, trace, ("battery_v", "alt_m"))
 
@@ -252,13 +291,8 @@ def saturation(cfg: ScenarioConfig, roll_deg: float = 20.0) -> ScenarioResult:
 def design(cfg: ScenarioConfig) -> ScenarioResult:
     """The paper's Sect. 8.1 pole placement on our airframe: ζ = 0.707, Ts = 0.8 s, 2 % →
     PD gains as in Table 5, flown as the cascade (angle P = Kp/Kd, rate P = Kd), 10° roll step."""
-    from sim.design import cascade_from_pd, design_poles, pd_gains
-    from sim.world import roll_torque_per_us_nm
-
     pole = design_poles(0.707, 0.8, 0.02, method="paper")
     sim_cfg = SimConfig(battery_mah=cfg.battery_mah)
-    from sim.airframe import f450
-
     jx = f450(int(cfg.battery_mah)).jx_kgm2
     kp, kd = pd_gains(jx, pole)
     gains = cascade_from_pd(kp, kd, roll_torque_per_us_nm(sim_cfg))
@@ -272,10 +306,7 @@ def design(cfg: ScenarioConfig) -> ScenarioResult:
                 f"RAT_{ax}_D": 0.0,
             }
         )
-    c = ScenarioConfig(
-        cfg.preset, params, cfg.seed, cfg.battery_mah, cfg.control_rate_hz, cfg.noise, cfg.motor_lag
-    )
-    loop = _hover_start(c)
+    loop = _hover_start(replace(cfg, params=params))
     loop.vehicle.set_mode(STABILIZE)
     loop.pilot_alt_m = HOVER_ALT_M
     loop.run_for(1.0)

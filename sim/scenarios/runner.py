@@ -70,6 +70,10 @@ class ClosedLoop:
 
     def __init__(self, cfg: ScenarioConfig, sim_config: SimConfig | None = None) -> None:
         self.cfg = cfg
+        if not 50.0 <= cfg.control_rate_hz <= 2000.0:
+            raise ScenarioError(f"control rate {cfg.control_rate_hz:g} Hz outside 50..2000 Hz")
+        if not 100.0 <= cfg.battery_mah <= 20000.0:
+            raise ScenarioError(f"battery {cfg.battery_mah:g} mAh outside 100..20000 mAh")
         registry = make_registry(cfg.preset)
         errors = registry.set_many(cfg.params)
         if errors:

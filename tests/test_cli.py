@@ -1,0 +1,210 @@
+"""The ``quadpilot`` console script, through real subprocesses (``python -m quadpilot.cli``)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from autopilot.params import make_registry, read_parm
+
+ROOT = Path(__file__).resolve().parent.parent
+SUBCOMMANDS = ("scenario", "bench", "params")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def qp(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONHASHSEED="0")
+    return subprocess.run(
+        [sys.executable, "-m", "quadpilot.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=cwd,
+        env=env,
+        check=False,
+    )
+
+
+def _number(x: object) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+# --- scenario ---------------------------------------------------------------------------------
+
+
+def test_scenario_json_is_one_object() -> None:
+    r = qp("scenario", "hover", "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)  # the whole of stdout is one JSON document
+    assert isinstance(doc, dict)
+    assert doc["scenario"] == "hover"
+    assert doc["preset"] == "tuned"
+    assert doc["seed"] == 0
+    figures = doc["figures"]
+    assert isinstance(figures, dict) and figures
+    assert _number(figures["alt_rms_error_m"]) and figures["alt_rms_error_m"] >= 0.0
+    assert all(v is None or _number(v) for v in figures.values()), figures
+
+
+def test_scenario_json_echoes_preset_seed_and_params() -> None:
+    r = qp(
+        "scenario",
+        "rate-step",
+        "--json",
+        "--seed",
+        "3",
+        "--preset",
+        "paper-table6",
+        "--param",
+        "ACRO_RP_RATE=200",
+    )
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert (doc["scenario"], doc["preset"], doc["seed"]) == ("rate-step", "paper-table6", 3)
+    assert doc["params"] == {"ACRO_RP_RATE": 200.0}
+    # a figure that is nan in Python is null in JSON (never the invalid token NaN)
+    assert "NaN" not in r.stdout and "Infinity" not in r.stdout
+
+
+def test_scenario_table_is_the_default_output() -> None:
+    r = qp("scenario", "rate-step")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("scenario rate-step")
+    assert "rate_overshoot_pct" in r.stdout
+
+
+def test_scenario_plot_writes_a_png(tmp_path: Path) -> None:
+    out = tmp_path / "step.png"
+    r = qp("scenario", "step-roll", "--plot", str(out))
+    assert r.returncode == 0, r.stderr
+    assert out.is_file() and out.stat().st_size > 1000
+    assert out.read_bytes()[:8] == PNG_MAGIC
+    assert str(out) in r.stdout
+
+
+@pytest.mark.parametrize(
+    ("param", "words"),
+    [
+        ("RAT_RLL_P=nan", ("RAT_RLL_P", "NaN")),
+        ("RAT_RLL_P=inf", ("RAT_RLL_P", "infinite")),
+        ("RAT_RLL_P=999", ("RAT_RLL_P", "out of range")),
+        ("NO_SUCH=1", ("NO_SUCH", "unknown parameter")),
+        ("RAT_RLL_P=abc", ("RAT_RLL_P", "not a number")),
+        ("RAT_RLL_P", ("NAME=VALUE",)),
+    ],
+)
+def test_scenario_bad_param_exits_2_with_a_clear_message(param: str, words: tuple) -> None:
+    r = qp("scenario", "hover", "--param", param)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert r.stdout == "", "nothing is flown, nothing printed"
+    for w in words:
+        assert w in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_unknown_scenario_is_an_argparse_error() -> None:
+    r = qp("scenario", "no-such-scenario")
+    assert r.returncode == 2
+    assert "usage:" in r.stderr and "invalid choice" in r.stderr
+    assert "no-such-scenario" in r.stderr and "hover" in r.stderr  # names the known ones
+    assert "Traceback" not in r.stderr
+
+
+def test_unknown_preset_is_an_argparse_error() -> None:
+    r = qp("scenario", "hover", "--preset", "no-such-preset")
+    assert r.returncode == 2
+    assert "invalid choice" in r.stderr and "Traceback" not in r.stderr
+
+
+# --- bench ------------------------------------------------------------------------------------
+
+
+def test_bench_quick_json() -> None:
+    r = qp("bench", "--quick", "--json")
+    assert r.returncode == 0, r.stderr
+    figures = json.loads(r.stdout)
+    for key in ("vehicle_step_us", "physics_step_us", "rtf_inprocess_400hz"):
+        assert _number(figures[key]) and figures[key] > 0.0, figures  # speed is not asserted
+
+
+# --- params -----------------------------------------------------------------------------------
+
+
+def test_params_markdown_lists_every_parameter() -> None:
+    r = qp("params", "--markdown")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("| name |") and lines[1].startswith("|---")
+    rows = {line.split("|")[1].strip().strip("`"): line for line in lines[2:] if line}
+    assert "RAT_RLL_P" in rows
+    assert set(rows) == set(make_registry().names())
+
+
+def test_params_markdown_rows_have_six_cells() -> None:
+    r = qp("params", "--markdown")
+    assert r.returncode == 0, r.stderr
+    bad = [
+        line
+        for line in r.stdout.splitlines()[2:]
+        if len(re.split(r"(?<!\\)\|", line)) != 8  # 6 cells between 7 unescaped pipes
+    ]
+    assert not bad, bad
+
+
+def test_params_plain_listing() -> None:
+    r = qp("params")
+    assert r.returncode == 0, r.stderr
+    assert any(line.startswith("RAT_RLL_P ") for line in r.stdout.splitlines())
+
+
+@pytest.mark.parametrize("preset", ["tuned", "paper-table6"])
+def test_params_save_reads_back_with_every_name(tmp_path: Path, preset: str) -> None:
+    path = tmp_path / "sub" / f"{preset}.parm"
+    r = qp("params", "--preset", preset, "--save", str(path))
+    assert r.returncode == 0, r.stderr
+    assert path.is_file()
+    values, errors = read_parm(path)
+    assert errors == []
+    reg = make_registry(preset)
+    assert set(values) == set(reg.names())
+    for name in reg.names():
+        assert values[name] == reg[name], name
+    assert not list(path.parent.glob("*.tmp")), "the atomic write left its temp file"
+
+
+def test_params_unknown_preset_exits_2() -> None:
+    r = qp("params", "--preset", "no-such-preset")
+    assert r.returncode == 2
+    assert "no-such-preset" in r.stderr and "Traceback" not in r.stderr
+
+
+# --- help -------------------------------------------------------------------------------------
+
+
+def test_top_level_help_names_every_subcommand() -> None:
+    r = qp("--help")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("usage: quadpilot")
+    for sub in SUBCOMMANDS:
+        assert sub in r.stdout
+
+
+@pytest.mark.parametrize("sub", SUBCOMMANDS)
+def test_subcommand_help(sub: str) -> None:
+    r = qp(sub, "--help")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"usage: quadpilot {sub}")
+    assert "--json" in r.stdout or sub == "params"
+
+
+def test_no_subcommand_is_an_error() -> None:
+    r = qp()
+    assert r.returncode == 2
+    assert "usage:" in r.stderr

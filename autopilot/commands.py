@@ -7,15 +7,21 @@ from __future__ import annotations
 import math
 
 from autopilot import modes as m
+from autopilot.altitude import AltitudeController
 from autopilot.arming import (
     MOTORS_ARM_DELAY,
     MOTORS_STOPPED,
     PREARM_TEXT,
     STICK_LOW,
     ArmResult,
+    LandDetector,
     PreArm,
     PreArmFailure,
 )
+from autopilot.attitude import AttitudeController
+from autopilot.estimator import Estimator
+from autopilot.failsafe import FailsafeMonitor
+from autopilot.mixer import Mixer
 from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Event
 from protocol.modes import mode_name
 
@@ -30,7 +36,33 @@ def _wrap_deg(a: float) -> float:
 
 
 class VehicleCommands:
-    """Command handling of the flight core (see :class:`~autopilot.vehicle.Vehicle`)."""
+    """Command handling of the flight core (see :class:`~autopilot.vehicle.Vehicle`, which
+    sets every attribute declared here)."""
+
+    est: Estimator
+    att: AttitudeController
+    alt: AltitudeController
+    mixer: Mixer
+    failsafe: FailsafeMonitor
+    land: LandDetector
+    events: list[Event]
+    t_us: int
+    mode: int
+    armed: bool
+    motor_state: int
+    stick_throttle: float
+    yaw_target_deg: float
+    alt_target_m: float
+    _armed_at_us: int
+    _landed_idle_since_us: int
+    _fs_reported: int
+    _climb_cmd_mps: float
+    _pilot_ok: bool
+    _battery_v: float
+    _arming_check: int
+    _arm_tilt_deg: float
+    _thr_dz: float
+    _batt_arm_v: float
 
     # ------------------------------------------------------------------ events
     def _event(self, severity: int, text: str) -> None:

@@ -89,10 +89,13 @@ _values _kp_g _ki_g _tol_k _mag_kp _mag_ki _use_mag _cal_s _still2 _k1 _k2 _k3 _
 """
 
 
+STATE_FIELDS: tuple[str, ...] = tuple(_ATTRIBUTES.split())  # every attribute of an Estimator
+
+
 class Estimator:
     """Attitude, body rates, altitude and climb from one :class:`SensorFrame` per control step."""
 
-    __slots__ = tuple(_ATTRIBUTES.split())
+    __slots__ = STATE_FIELDS
 
     def __init__(self) -> None:
         self.drag = DragTiltObserver()

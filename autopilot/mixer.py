@@ -15,6 +15,8 @@ yaw gets the headroom left, throttle shifts last to fit everything inside
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from autopilot.params import ParamDecl
 
 PARAMS = (
@@ -63,7 +65,7 @@ class Mixer:
         self.throttle_out_us = 1100.0
         self.clear_limits()
 
-    def configure(self, values: dict[str, float]) -> None:
+    def configure(self, values: Mapping[str, float]) -> None:
         lo = float(values["MOT_PWM_MIN"])
         hi = float(values["MOT_PWM_MAX"])
         self.pwm_min_us = lo

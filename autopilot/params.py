@@ -14,7 +14,7 @@ import math
 import os
 import re
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,8 +71,9 @@ class SetResult:
 Listener = Callable[[str, float], None]
 
 
-class ParamRegistry:
-    """The vehicle's parameter values. The set of names is fixed at construction."""
+class ParamRegistry(Mapping[str, float]):
+    """The vehicle's parameter values, a read-only mapping name → value; :meth:`set` is the
+    only way to change one. The set of names is fixed at construction."""
 
     def __init__(self, decls: Iterable[ParamDecl]) -> None:
         self._decls: dict[str, ParamDecl] = {}
@@ -95,6 +96,9 @@ class ParamRegistry:
     def __getitem__(self, name: str) -> float:
         return self._values[name]
 
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
     def names(self) -> tuple[str, ...]:
         """All names, in the stable order used for ``param_index``."""
         return self._names
@@ -105,7 +109,8 @@ class ParamRegistry:
     def decl(self, name: str) -> ParamDecl:
         return self._decls[name]
 
-    def values(self) -> dict[str, float]:
+    def as_dict(self) -> dict[str, float]:
+        """A copy of every value, name → value."""
         return dict(self._values)
 
     def changed_from_default(self) -> dict[str, float]:

@@ -5,6 +5,8 @@
   the simulator (substeps + sensors).
 * ``rtf_inprocess_400hz`` / ``rtf_inprocess_1khz``: simulated seconds per wall second of the
   whole closed loop in-process (vehicle + physics at ≥ 1 kHz).
+* ``core_compiled``: whether the flight core ran compiled (mypyc) or as pure Python
+  (``QUADPILOT_PURE=1``); run both to compare.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import statistics
 import time
 
+import autopilot
 from autopilot.types import PilotInput
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig
 from sim.world import bench_physics
@@ -51,7 +54,7 @@ def _rtf(rate_hz: float, sim_seconds: float) -> float:
     return sim_seconds / (time.perf_counter() - t0)
 
 
-def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float]:
+def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
     n = 2_000 if quick else 20_000
     sim_s = 2.0 if quick else 20.0
     repeats = max(1, repeats if not quick else min(repeats, 3))
@@ -69,8 +72,11 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float]:
         samples["sim_step_400hz_us"].append(phys["step_us"])
         samples["rtf_inprocess_400hz"].append(_rtf(400.0, sim_s))
         samples["rtf_inprocess_1khz"].append(_rtf(1000.0, sim_s / 2))
-    figures = {k: round(statistics.median(v), 3) for k, v in samples.items()}
+    figures: dict[str, float | bool] = {
+        k: round(statistics.median(v), 3) for k, v in samples.items()
+    }
     figures["repeats"] = repeats
+    figures["core_compiled"] = autopilot.COMPILED
     return figures
 
 
@@ -81,10 +87,11 @@ GOALS = {
 }
 
 
-def format_bench(figures: dict[str, float]) -> str:
-    lines = [f"quadpilot bench (medians of {figures['repeats']:g} runs)"]
+def format_bench(figures: dict[str, float | bool]) -> str:
+    core = "compiled (mypyc)" if figures["core_compiled"] else "pure Python"
+    lines = [f"quadpilot bench (medians of {figures['repeats']:g} runs; flight core {core})"]
     for k, v in figures.items():
-        if k == "repeats":
+        if k in ("repeats", "core_compiled"):
             continue
         goal = GOALS.get(k)
         tail = f"   goal {goal[0]} {goal[1]:g}" if goal else ""

@@ -36,7 +36,7 @@ def _fly_open_loop(roll_us: float, pitch_us: float, yaw_us: float) -> TruthState
     assert not t.on_ground
     assert max(abs(t.p_rps), abs(t.q_rps), abs(t.r_rps)) < 1e-6, "equal motors must not rotate"
     mixer = Mixer()
-    mixer.configure(make_registry().values())
+    mixer.configure(make_registry())
     pwm = mixer.mix(PWM_MIN_US + PWM_SPAN_US * u, roll_us, pitch_us, yaw_us)
     cmd = [(p - PWM_MIN_US) / PWM_SPAN_US for p in pwm]
     assert all(0.0 <= c <= 1.0 for c in cmd)

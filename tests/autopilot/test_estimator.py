@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.estimator import PARAMS, Estimator
+from autopilot.estimator import PARAMS, STATE_FIELDS, Estimator
 from protocol.hil import FIELD_PRESSURE_ALT, FIELDS_ALL, FIELDS_IMU_BARO, SensorFrame
 
 G = 9.80665
@@ -84,7 +84,7 @@ def calibrated_estimator(**params: float) -> tuple[Estimator, int]:
 
 def state(est: Estimator) -> dict[str, object]:
     counters = {"rejected_samples", "healthy"}
-    return {k: getattr(est, k) for k in Estimator.__slots__ if k not in counters}
+    return {k: getattr(est, k) for k in STATE_FIELDS if k not in counters}
 
 
 def outputs(est: Estimator) -> list[float]:

@@ -75,7 +75,7 @@ def test_parm_round_trip_and_bad_lines(tmp_path):
     assert not list(path.parent.glob("*.tmp"))
     other = make_registry()
     assert other.load_parm(path) == []
-    assert other.values() == reg.values()
+    assert other.as_dict() == reg.as_dict()
     path.write_text("# comment\nRAT_RLL_P 2.5\nRAT_PIT_P,notnum\nGARBAGE\nRAT_YAW_P nan\nX_Y 1\n")
     errors = other.load_parm(path)
     assert other["RAT_RLL_P"] == 2.5

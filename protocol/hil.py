@@ -47,3 +47,68 @@ class SensorFrame:
     battery_voltage_v: float = 16.8
     battery_current_a: float = 0.0
     fields_updated: int = FIELDS_IMU_BARO
+
+
+# --- the sim link on the wire (MAVLink 2, ArduPilot dialect) --------------------------------
+# HIL_ACTUATOR_CONTROLS.flags bit 0: the sim runs in lockstep (MAVLink HIL_ACTUATOR_CONTROLS_FLAGS).
+ACTUATOR_FLAG_LOCKSTEP = 1
+# HIL_ACTUATOR_CONTROLS.mode carries MAV_MODE_FLAG bits; this one is "armed".
+MODE_FLAG_SAFETY_ARMED = 128
+# The sim's battery travels in a BATTERY_STATUS message with this id.
+SIM_BATTERY_ID = 0
+# Disturbances the autopilot relays from the ground to the sim (DESIGN.md §3).
+CMD_SIM_PUSH = 31010  # MAV_CMD_USER_1: p1..3 force N (NED), p4 duration s, p5..7 torque N·m (body)
+CMD_SIM_WIND = 31011  # MAV_CMD_USER_2: p1 speed m/s, p2 direction (deg, from), p3 gust m/s
+
+
+def sensor_frame_to_hil_sensor(mav: object, f: SensorFrame) -> object:
+    """The ``HIL_SENSOR`` message for a frame (``mav`` is a pymavlink ``MAVLink`` object)."""
+    return mav.hil_sensor_encode(  # type: ignore[attr-defined]
+        f.time_us,
+        f.accel_x_mps2,
+        f.accel_y_mps2,
+        f.accel_z_mps2,
+        f.gyro_x_rps,
+        f.gyro_y_rps,
+        f.gyro_z_rps,
+        f.mag_x_gauss,
+        f.mag_y_gauss,
+        f.mag_z_gauss,
+        f.abs_pressure_hpa,
+        0.0,
+        f.pressure_alt_m,
+        f.temperature_c,
+        f.fields_updated,
+        0,
+    )
+
+
+def hil_sensor_to_sensor_frame(
+    msg: object, battery_voltage_v: float, battery_current_a: float
+) -> SensorFrame:
+    """A frame from a received ``HIL_SENSOR`` plus the last battery reading."""
+    m = msg
+    return SensorFrame(
+        m.time_usec,  # type: ignore[attr-defined]
+        m.xacc,  # type: ignore[attr-defined]
+        m.yacc,  # type: ignore[attr-defined]
+        m.zacc,  # type: ignore[attr-defined]
+        m.xgyro,  # type: ignore[attr-defined]
+        m.ygyro,  # type: ignore[attr-defined]
+        m.zgyro,  # type: ignore[attr-defined]
+        m.xmag,  # type: ignore[attr-defined]
+        m.ymag,  # type: ignore[attr-defined]
+        m.zmag,  # type: ignore[attr-defined]
+        m.abs_pressure,  # type: ignore[attr-defined]
+        m.pressure_alt,  # type: ignore[attr-defined]
+        m.temperature,  # type: ignore[attr-defined]
+        battery_voltage_v,
+        battery_current_a,
+        m.fields_updated,  # type: ignore[attr-defined]
+    )
+
+
+def motor_commands_from_pwm(pwm_us: tuple[float, ...]) -> list[float]:
+    """HIL_ACTUATOR_CONTROLS.controls[0..3] = (pwm − 1100)/800 ∈ [0, 1] (DESIGN.md §3), 16 long."""
+    controls = [(p - 1100.0) / 800.0 for p in pwm_us]
+    return controls + [0.0] * (16 - len(controls))

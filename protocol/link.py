@@ -1,0 +1,39 @@
+"""Open a connection string → a MAVLink 2 link (pymavlink, ArduPilot dialect, fastcrc).
+
+Accepts every pymavlink connection syntax: ``udpin:HOST:PORT``, ``udpout:HOST:PORT``,
+``tcp:HOST:PORT``, ``tcpin:HOST:PORT`` and a serial device ``DEVICE,BAUD`` (pyserial).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
+
+from pymavlink import mavutil  # after the environment above: pymavlink reads it on import
+
+
+def open_link(
+    url: str, source_system: int = 1, source_component: int = 1, **kwargs: object
+) -> mavutil.mavfile:
+    """Open ``url`` speaking MAVLink 2; raises ``ValueError`` with the URL on a bad string."""
+    url = url.strip()
+    if not url:
+        raise ValueError("empty connection string")
+    if "," in url and not url.startswith(("udp", "tcp")):
+        device, _, baud = url.partition(",")
+        if not baud.isdigit():
+            raise ValueError(f"serial connection {url!r}: expected DEVICE,BAUD")
+        kwargs.setdefault("baud", int(baud))
+        url = device
+    link = mavutil.mavlink_connection(
+        url,
+        source_system=source_system,
+        source_component=source_component,
+        dialect="ardupilotmega",
+        autoreconnect=True,
+        **kwargs,  # type: ignore[arg-type]
+    )
+    link.mav.WIRE_PROTOCOL_VERSION = "2.0"
+    return link

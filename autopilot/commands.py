@@ -136,10 +136,11 @@ class VehicleCommands:
         return ArmResult(True, (), "armed")
 
     def disarm(self, force: bool = False, reason: str = "") -> ArmResult:
-        """Disarm. In the air only with ``force`` (it stops the motors)."""
+        """Disarm. In the air only with ``force`` (it stops the motors and the vehicle falls);
+        the stick combo checks its own conditions (landed, or a manual-throttle mode)."""
         if not self.armed:
             return ArmResult(True, (), "already disarmed")
-        if not force and not self.land.landed and self.mode != m.ACRO and self.mode != m.STABILIZE:
+        if not force and not self.land.landed:
             text = "Disarm: refused, vehicle is flying"
             self._event(SEVERITY_WARNING, text)
             return ArmResult(False, (), text)

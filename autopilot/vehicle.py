@@ -152,7 +152,7 @@ class Vehicle(VehicleCommands):
                 self.arm()
             elif which < 0 and self.armed:
                 if land.landed or self.mode in (m.STABILIZE, m.ACRO):
-                    self.disarm(reason="stick combo")
+                    self.disarm(force=True, reason="stick combo")
                 else:
                     self._event(SEVERITY_WARNING, "Disarm: refused, vehicle is flying")
 

@@ -155,15 +155,19 @@ class ClosedLoop:
         for _ in range(n):
             step()
 
-    def run_until(self, cond: Callable[[], bool], timeout_s: float, what: str) -> float:
-        """Step until ``cond()``; returns the time it took. Raises after ``timeout_s``."""
+    def run_until(
+        self, cond: Callable[[], bool], timeout_s: float, what: str | Callable[[], str]
+    ) -> float:
+        """Step until ``cond()``; returns the time it took. Raises after ``timeout_s``, saying
+        ``what`` (or what ``what()`` says then) was awaited."""
         t0 = self.t_s
         n = round(timeout_s * self.cfg.control_rate_hz)
         for _ in range(n):
             if cond():
                 return self.t_s - t0
             self.step()
-        raise ScenarioError(f"timed out after {timeout_s:g} s waiting for {what}")
+        text = what() if callable(what) else what
+        raise ScenarioError(f"timed out after {timeout_s:g} s waiting for {text}")
 
     def sticks(
         self,
@@ -186,7 +190,7 @@ class ClosedLoop:
         """Wait for the pre-arm checks, arm by command, wait out the motor spin-up delay."""
         v = self.vehicle
         self.sticks(0.0, 0.0, 0.0, 0.0)
-        self.run_until(v.prearm_ok, timeout_s, "pre-arm checks: " + _reasons(v))
+        self.run_until(v.prearm_ok, timeout_s, lambda: "pre-arm checks: " + _reasons(v))
         result = v.arm()
         if not result.ok:
             raise ScenarioError(f"arming refused: {result.text}")

@@ -38,7 +38,9 @@ def ext_modules():
 
         return mypycify(COMPILED, opt_level="3", group_name="quadpilot_core")
     except Exception as exc:  # no compiler, no mypyc: the pure Python core still works
-        print(f"quadpilot: not compiling the flight core ({exc}); using pure Python", file=sys.stderr)
+        print(
+            f"quadpilot: not compiling the flight core ({exc}); using pure Python", file=sys.stderr
+        )
         return []
 
 

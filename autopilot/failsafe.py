@@ -42,6 +42,7 @@ class FailsafeMonitor:
     __slots__ = (
         "_batt_crt_since_us",
         "_batt_low_since_us",
+        "_seen_healthy",
         "active",
         "batt_crt_v",
         "batt_low_v",
@@ -61,6 +62,7 @@ class FailsafeMonitor:
         self.batt_time_s = 3.0
         self._batt_low_since_us = -1
         self._batt_crt_since_us = -1
+        self._seen_healthy = False  # no sensor failsafe while still booting (calibrating)
 
     def configure(self, v: Mapping[str, float]) -> None:
         self.rc_enabled = bool(v["FS_RC_ENABLE"])
@@ -90,7 +92,9 @@ class FailsafeMonitor:
         active = self.active & _BATTERY_BITS
         if self.rc_enabled and (not pilot_present or t_us - pilot_time_us > self.rc_timeout_us):
             active |= _RC
-        if not sensors_healthy:
+        if sensors_healthy:
+            self._seen_healthy = True
+        elif self._seen_healthy:
             active |= _SENSORS
         if battery_v < self.batt_low_v or self._batt_low_since_us >= 0:
             hold_us = self.batt_time_s * 1e6

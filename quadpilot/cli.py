@@ -163,6 +163,15 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("--markdown", action="store_true", help="as a Markdown table")
     pa.add_argument("--save", metavar="FILE.parm", help="write the values to a .parm file")
     pa.set_defaults(func=cmd_params)
+
+    # The process front ends (SITL): each module declares its own subcommand and flags.
+    from autopilot.service import add_parser as add_autopilot_parser
+    from quadpilot import sitl
+    from sim.server import add_parser as add_sim_parser
+
+    add_sim_parser(sub)
+    add_autopilot_parser(sub)
+    sitl.add_parser(sub)
     return p
 
 

@@ -1,0 +1,147 @@
+"""COMMAND_LONG / COMMAND_INT, vehicle side: exactly one COMMAND_ACK per command.
+
+Pure: :meth:`CommandServer.handle` acts on the vehicle/scheduler and returns the messages to
+send back to the requester (extra replies first, the ACK last). Results:
+
+* ``COMPONENT_ARM_DISARM`` (400): p1 1 arm / 0 disarm, p2 21196 or 2989 force → ACCEPTED, or
+  FAILED when the core refuses (its ``PreArm: …`` events become STATUSTEXT), DENIED for a bad p1.
+* ``DO_SET_MODE`` (176): p2 custom mode → ACCEPTED, DENIED when the mode is not available.
+* ``SET_MESSAGE_INTERVAL`` (511) / ``GET_MESSAGE_INTERVAL`` (510): DENIED for a message this
+  vehicle does not stream.
+* ``REQUEST_MESSAGE`` (512), ``REQUEST_AUTOPILOT_CAPABILITIES`` (520): the message, then
+  ACCEPTED; DENIED when it cannot be produced.
+* ``NAV_TAKEOFF`` (22) / ``NAV_LAND`` (21): DENIED in every mode implemented so far
+  (STABILIZE, ACRO, ALT_HOLD are pilot-flown; they belong to GUIDED/LAND).
+* sim push/wind (31010/31011): relayed to the sim, ACCEPTED when a sim is attached, else DENIED.
+* anything else: UNSUPPORTED.
+
+A retry (``confirmation`` > 0) of the command last acted on for that sender is ACKed with the
+same result without acting again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Hashable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+import protocol.link  # noqa: F401
+from autopilot.service import scheduler as sch
+from autopilot.service import telemetry as tm
+from autopilot.vehicle import Vehicle
+from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+DENIED = mavlink.MAV_RESULT_DENIED
+FAILED = mavlink.MAV_RESULT_FAILED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+
+CMD_ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+CMD_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
+CMD_GET_INTERVAL = mavlink.MAV_CMD_GET_MESSAGE_INTERVAL
+CMD_SET_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+CMD_REQUEST_MESSAGE = mavlink.MAV_CMD_REQUEST_MESSAGE
+CMD_CAPABILITIES = mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+CMD_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
+CMD_LAND = mavlink.MAV_CMD_NAV_LAND
+FORCE_CODES = (21196.0, 2989.0)
+SET_MODE_MSG = 11  # ArduPilot ACKs the SET_MODE message with command = its message id
+
+
+def _num(x: float, default: float = 0.0) -> float:
+    return x if isinstance(x, int | float) and math.isfinite(x) else default
+
+
+class CommandServer:
+    """Answers commands for one vehicle.
+
+    ``sim_attached()`` tells whether a sim is listening; ``relay(command, params)`` sends a
+    COMMAND_LONG to it; ``build(msgid)`` produces a telemetry message (None if unknown).
+    """
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        scheduler: sch.Scheduler,
+        build: Callable[[int], object | None],
+        sim_attached: Callable[[], bool],
+        relay: Callable[[int, list[float]], None],
+    ) -> None:
+        self.vehicle = vehicle
+        self.scheduler = scheduler
+        self.build = build
+        self.sim_attached = sim_attached
+        self.relay = relay
+        self.last: dict[Hashable, tuple[int, int]] = {}  # sender → (command, result)
+        self.handled = 0
+
+    def handle(
+        self, sender: Hashable, command: int, params: list[float], confirmation: int = 0
+    ) -> tuple[int, list[object]]:
+        """(result, replies before the ACK) for one command from ``sender`` (sysid, compid)."""
+        prev = self.last.get(sender)
+        if confirmation > 0 and prev is not None and prev[0] == command:
+            return prev[1], []
+        result, replies = self._dispatch(command, params)
+        self.last[sender] = (command, result)
+        self.handled += 1
+        return result, replies
+
+    def ack(self, command: int, result: int, sender: tuple[int, int]) -> object:
+        return mavlink.MAVLink_command_ack_message(command, result, 0, 0, sender[0], sender[1])
+
+    def set_mode_message(self, base_mode: int, custom_mode: int) -> int:
+        if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return DENIED
+        ok, _ = self.vehicle.set_mode(custom_mode)
+        return ACCEPTED if ok else DENIED
+
+    # ------------------------------------------------------------------ dispatch
+    def _dispatch(self, command: int, p: list[float]) -> tuple[int, list[object]]:
+        v = self.vehicle
+        if command == CMD_ARM:
+            force = _num(p[1]) in FORCE_CODES
+            if _num(p[0], -1) == 1.0:
+                return (ACCEPTED if v.arm(force=force).ok else FAILED), []
+            if _num(p[0], -1) == 0.0:
+                return (ACCEPTED if v.disarm(force=force).ok else FAILED), []
+            return DENIED, []
+        if command == CMD_SET_MODE:
+            mode = p[1]
+            if not (math.isfinite(mode) and mode == int(mode) and 0 <= mode < 256):
+                return DENIED, []
+            ok, _ = v.set_mode(int(mode))
+            return (ACCEPTED if ok else DENIED), []
+        if command == CMD_SET_INTERVAL:
+            msgid, iv = _num(p[0], -2), _num(p[1], math.nan)
+            ok = msgid == int(msgid) and self.scheduler.set_interval(int(msgid), iv)
+            return (ACCEPTED if ok else DENIED), []
+        if command == CMD_GET_INTERVAL:
+            msgid = int(_num(p[0], -1))
+            if not self.scheduler.streamable(msgid):
+                return DENIED, []
+            reply = mavlink.MAVLink_message_interval_message(
+                msgid, self.scheduler.get_interval(msgid)
+            )
+            return ACCEPTED, [reply]
+        if command == CMD_REQUEST_MESSAGE:
+            msgid = _num(p[0], -1)
+            msg = self._message(int(msgid)) if msgid == int(msgid) and msgid >= 0 else None
+            return (ACCEPTED, [msg]) if msg is not None else (DENIED, [])
+        if command == CMD_CAPABILITIES:
+            return ACCEPTED, [self._message(sch.AUTOPILOT_VERSION)]
+        if command in (CMD_TAKEOFF, CMD_LAND):
+            return DENIED, []  # no mode that flies itself yet (GUIDED, LAND)
+        if command in (CMD_SIM_PUSH, CMD_SIM_WIND):
+            if not self.sim_attached():
+                return DENIED, []
+            self.relay(command, [_num(x) for x in p])
+            return ACCEPTED, []
+        return UNSUPPORTED, []
+
+    def _message(self, msgid: int) -> object | None:
+        if msgid == sch.HOME_POSITION:
+            msg = self.build(msgid)
+            return msg if msg is not None else tm.home_position(tm.SimState())
+        return self.build(msgid)

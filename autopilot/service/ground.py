@@ -1,0 +1,96 @@
+"""Ground messages → the servers. Messages addressed to another system or component are
+counted (``LinkStats.wrong_target``) and ignored; replies go back on the link and to the
+address the request came from."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from autopilot.service.command_server import SET_MODE_MSG
+from autopilot.types import SEVERITY_WARNING
+
+if TYPE_CHECKING:
+    from autopilot.service.links import Endpoint
+    from autopilot.service.service import Service
+
+GCS_HEARTBEAT_TYPES = ("HEARTBEAT", "RADIO_STATUS", "TIMESYNC", "SYSTEM_TIME")
+
+
+class GroundHandler:
+    def __init__(self, svc: Service) -> None:
+        self.svc = svc
+        self.unhandled = 0
+
+    def _for_us(self, link: Endpoint, msg: object) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        if ts not in (0, self.svc.sysid) or tc not in (0, 1):
+            link.stats.wrong_target += 1
+            return False
+        return True
+
+    def handle(self, link: Endpoint, msg: object, addr: object) -> None:
+        try:
+            self._handle(link, msg, addr)
+        except Exception as exc:  # never let one odd message stop the vehicle
+            self.unhandled += 1
+            self.svc.log(f"ground message {msg!r} failed: {exc!r}")
+
+    def _handle(self, link: Endpoint, msg: object, addr: object) -> None:
+        t = msg.get_type()  # type: ignore[attr-defined]
+        if t in GCS_HEARTBEAT_TYPES:
+            return
+        svc = self.svc
+        if t == "MANUAL_CONTROL":
+            if msg.target in (0, svc.sysid):  # type: ignore[attr-defined]
+                m = msg
+                svc.pilot.manual_control(m.x, m.y, m.z, m.r, max(svc.last_t_us, 0))  # type: ignore[attr-defined]
+            else:
+                link.stats.wrong_target += 1
+            return
+        if not self._for_us(link, msg):
+            return
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
+        reply = link.send
+        if t == "RC_CHANNELS_OVERRIDE":
+            m = msg
+            chans = [m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan4_raw, m.chan5_raw]  # type: ignore[attr-defined]
+            svc.pilot.rc_override(chans, max(svc.last_t_us, 0))
+        elif t in ("COMMAND_LONG", "COMMAND_INT"):
+            m = msg
+            if t == "COMMAND_LONG":
+                params = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]  # type: ignore[attr-defined]
+                conf = m.confirmation  # type: ignore[attr-defined]
+            else:
+                params = [m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z]  # type: ignore[attr-defined]
+                conf = 0
+            cs = svc.commands
+            result, replies = cs.handle((link, addr, *sender), m.command, params, conf)  # type: ignore[attr-defined]
+            svc.flush_events()  # the reasons (PreArm: …) before the result
+            for r in replies:
+                reply(r, addr)
+            reply(cs.ack(m.command, result, sender), addr)  # type: ignore[attr-defined]
+        elif t == "SET_MODE":
+            cs = svc.commands
+            result = cs.set_mode_message(msg.base_mode, msg.custom_mode)  # type: ignore[attr-defined]
+            svc.flush_events()
+            reply(cs.ack(SET_MODE_MSG, result, sender), addr)
+        elif t == "PARAM_REQUEST_LIST":
+            svc.params.request_list((link, addr))
+        elif t == "PARAM_REQUEST_READ":
+            m = msg
+            pv = svc.params.request_read(m.param_id, m.param_index)  # type: ignore[attr-defined]
+            if pv is not None:
+                reply(pv, addr)
+        elif t == "PARAM_SET":
+            m = msg
+            value = m.param_value  # type: ignore[attr-defined]
+            pv, reason = svc.params.set(m.param_id, value)  # type: ignore[attr-defined]
+            if pv is not None:
+                reply(pv, addr)
+            if reason:
+                svc.statustext(SEVERITY_WARNING, reason)
+        elif t == "REQUEST_DATA_STREAM":
+            m = msg
+            rate = m.req_message_rate  # type: ignore[attr-defined]
+            svc.scheduler.set_stream(m.req_stream_id, float(rate), bool(m.start_stop))  # type: ignore[attr-defined]

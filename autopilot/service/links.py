@@ -1,0 +1,176 @@
+"""Endpoints of the vehicle process: one :class:`Endpoint` per connection string.
+
+Each wraps a pymavlink connection (opened by :func:`protocol.link.open_link`) but reads and
+writes UDP itself, one datagram at a time, so that
+
+* every message is known with the address it came from (replies go to whoever wrote);
+* a truncated or garbage datagram never leaks bytes into the parse of the next one (the parser
+  is reset per datagram) and never raises: it is counted in :attr:`Endpoint.bad`;
+* a ``udpin`` endpoint only sends telemetry to addresses that have sent valid MAVLink 2.
+
+Non-UDP endpoints (``tcp:``, ``tcpin:``, serial) use pymavlink's own byte stream.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+from protocol.link import open_link
+
+UDP_MAX = 65535
+MAX_DATAGRAMS_PER_POLL = 64
+MAGIC_V2 = 0xFD
+_HEADER_V1_PLUS_CRC = 8
+
+
+@dataclass
+class LinkStats:
+    received: int = 0  # valid MAVLink 2 messages
+    bad: int = 0  # garbage, bad CRC, truncated, MAVLink 1, parse errors
+    wrong_target: int = 0  # valid, but addressed to another system/component
+    sent: int = 0
+    send_errors: int = 0
+
+
+@dataclass(eq=False)
+class Endpoint:
+    """One link: ``url`` opened as a pymavlink connection speaking as ``sysid``/``compid``."""
+
+    url: str
+    sysid: int
+    compid: int = 1
+    stats: LinkStats = field(default_factory=LinkStats)
+
+    def __post_init__(self) -> None:
+        self.conn = open_link(self.url, self.sysid, self.compid)
+        self.mav = self.conn.mav
+        self.mav.robust_parsing = True
+        sock = getattr(self.conn, "port", None)
+        self.udp: socket.socket | None = (
+            sock if isinstance(sock, socket.socket) and (sock.type == socket.SOCK_DGRAM) else None
+        )
+        self.is_server = bool(getattr(self.conn, "udp_server", False))
+        self.destination: tuple | None = (
+            None if self.udp is None or self.is_server else self.conn.destination_addr
+        )
+        self.clients: set[tuple] = set()
+
+    # ------------------------------------------------------------------ receive
+    def fileno(self) -> int | None:
+        try:
+            return self.udp.fileno() if self.udp is not None else int(self.conn.fd)
+        except (TypeError, ValueError, OSError, AttributeError):
+            return None
+
+    def poll(
+        self, fast: Callable[[bytes, object], bool] | None = None
+    ) -> Iterator[tuple[object, object]]:
+        """Yield ``(message, reply_address)`` for every valid MAVLink 2 message waiting now.
+
+        ``fast(datagram, address)`` may take a datagram first (True = handled)."""
+        if self.udp is None:
+            yield from self._poll_stream()
+            return
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            try:
+                data, addr = self.udp.recvfrom(UDP_MAX)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # e.g. ICMP port unreachable reported on a udpout socket
+                return
+            if fast is not None and fast(data, addr):
+                self.stats.received += 1
+                continue
+            for msg in self._parse_datagram(data):
+                if self.is_server:
+                    self.clients.add(addr)
+                yield msg, addr
+
+    def _parse_datagram(self, data: bytes) -> list:
+        mav = self.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = _HEADER_V1_PLUS_CRC
+        mav.have_prefix_error = False
+        try:
+            msgs = mav.parse_buffer(data) or []
+        except Exception:
+            self.stats.bad += 1
+            return []
+        good = []
+        for m in msgs:
+            if self._valid(m):
+                good.append(m)
+        if not msgs:  # nothing complete in it: truncated
+            self.stats.bad += 1
+        return good
+
+    def _valid(self, m: object) -> bool:
+        try:
+            if m.get_type() == "BAD_DATA" or m.get_msgbuf()[0] != MAGIC_V2:  # type: ignore[attr-defined]
+                self.stats.bad += 1
+                return False
+        except Exception:
+            self.stats.bad += 1
+            return False
+        self.stats.received += 1
+        return True
+
+    def _poll_stream(self) -> Iterator[tuple[object, object]]:
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            try:
+                m = self.conn.recv_msg()
+            except Exception:
+                self.stats.bad += 1
+                continue
+            if m is None:
+                return
+            if self._valid(m):
+                yield m, None
+
+    # ------------------------------------------------------------------ send
+    def send(self, msg: object, addr: object = None) -> None:
+        """Send to ``addr`` (a reply) or, with None, to every destination of this link."""
+        mav = self.mav
+        try:
+            buf = msg.pack(mav)  # type: ignore[attr-defined]
+        except Exception:
+            self.stats.send_errors += 1
+            return
+        mav.seq = (mav.seq + 1) % 256
+        try:
+            if self.udp is None:
+                self.conn.write(buf)
+            elif addr is not None:
+                self.udp.sendto(buf, addr)
+            elif self.destination is not None:
+                self.udp.sendto(buf, self.destination)
+            else:
+                for a in self.clients:
+                    self.udp.sendto(buf, a)
+            self.stats.sent += 1
+        except OSError:
+            self.stats.send_errors += 1
+
+    def send_bytes(self, buf: bytes, addr: object = None) -> None:
+        """Send an already framed message (the lockstep hot path)."""
+        try:
+            if self.udp is not None and addr is not None:
+                self.udp.sendto(buf, addr)
+            elif self.udp is None:
+                self.conn.write(buf)
+            elif self.destination is not None:
+                self.udp.sendto(buf, self.destination)
+            else:
+                for a in self.clients:
+                    self.udp.sendto(buf, a)
+            self.stats.sent += 1
+        except OSError:
+            self.stats.send_errors += 1
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.conn.close()

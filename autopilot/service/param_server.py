@@ -1,0 +1,120 @@
+"""The parameter protocol, vehicle side (pure: returns messages, the loop sends them).
+
+* ``PARAM_REQUEST_LIST`` queues every index for that requester; :meth:`ParamServer.pump` hands
+  out a few per loop iteration, so a download never floods a link.
+* ``PARAM_REQUEST_READ`` by name, or by index (``param_index`` ≥ 0; −1 means "by name").
+* ``PARAM_SET`` is always answered with ``PARAM_VALUE``: the new value when accepted (and the
+  file saved), the old one plus a STATUSTEXT with the reason when refused.
+
+Every value travels as ``MAV_PARAM_TYPE_REAL32`` (integers too, as ArduPilot does). A float32
+on the wire (0.15 → 0.15000000596…) is read back as the shortest decimal with the same float32,
+so values typed in a GCS stay what was typed, and a bound sent as float32 is the bound.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+import protocol.link  # noqa: F401
+from autopilot.params import ParamRegistry
+
+REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
+_F32 = struct.Struct("<f")
+
+
+def f32(x: float) -> float:
+    try:
+        return _F32.unpack(_F32.pack(x))[0]
+    except (OverflowError, struct.error):
+        return math.copysign(math.inf, x)
+
+
+def from_wire(x: float) -> float:
+    """The shortest decimal whose float32 equals ``x``'s float32 (NaN/inf unchanged)."""
+    if not math.isfinite(x):
+        return x
+    target = f32(x)
+    for digits in range(6, 10):
+        y = float(f"{x:.{digits}g}")
+        if f32(y) == target:
+            return y
+    return x
+
+
+def param_name(raw: object) -> str:
+    if isinstance(raw, bytes | bytearray):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).split("\x00", 1)[0].strip()
+
+
+class ParamServer:
+    """Answers the parameter protocol for one registry. ``save`` is called after every
+    accepted change (it writes the .parm file); ``Key`` identifies a requester (link+address)."""
+
+    def __init__(self, params: ParamRegistry, save: Callable[[], None] | None = None) -> None:
+        self.params = params
+        self.save = save
+        self.queues: OrderedDict[Hashable, list[int]] = OrderedDict()
+        self.save_errors = 0
+
+    def value_msg(self, name: str) -> object:
+        p = self.params
+        return mavlink.MAVLink_param_value_message(
+            name.encode("ascii"), f32(p[name]), REAL32, len(p), p.index(name)
+        )
+
+    # ---- requests ------------------------------------------------------------------------
+    def request_list(self, key: Hashable) -> None:
+        self.queues[key] = list(range(len(self.params) - 1, -1, -1))  # popped from the end
+
+    def request_read(self, name_raw: object, index: int) -> object | None:
+        """The PARAM_VALUE for a read, or None when there is no such parameter."""
+        names = self.params.names()
+        if index >= 0:
+            return self.value_msg(names[index]) if index < len(names) else None
+        name = param_name(name_raw)
+        return self.value_msg(name) if name in self.params else None
+
+    def set(self, name_raw: object, value: float) -> tuple[object | None, str]:
+        """(PARAM_VALUE, refusal reason or ""); (None, reason) for an unknown name."""
+        name = param_name(name_raw)
+        p = self.params
+        if name not in p:
+            return None, f"PARAM_SET: unknown parameter {name!r}"
+        v = from_wire(float(value))
+        d = p.decl(name)
+        for bound in (d.min, d.max):  # a bound sent as float32 is the bound
+            if math.isfinite(v) and v != bound and f32(v) == f32(bound):
+                v = bound
+        r = p.set(name, v)
+        if r.ok and self.save is not None:
+            try:
+                self.save()
+            except OSError:
+                self.save_errors += 1
+                return self.value_msg(name), f"{name} set but not saved: cannot write file"
+        return self.value_msg(name), "" if r.ok else r.reason
+
+    # ---- streaming -----------------------------------------------------------------------
+    def pending(self) -> bool:
+        return bool(self.queues)
+
+    def pump(self, budget: int = 8) -> list[tuple[Hashable, object]]:
+        """Up to ``budget`` PARAM_VALUEs of queued downloads, round-robin over requesters."""
+        out: list[tuple[Hashable, object]] = []
+        names = self.params.names()
+        while self.queues and len(out) < budget:
+            for key in list(self.queues):
+                q = self.queues[key]
+                if q:
+                    out.append((key, self.value_msg(names[q.pop()])))
+                if not q:
+                    del self.queues[key]
+                if len(out) >= budget:
+                    break
+        return out

@@ -1,0 +1,322 @@
+"""``quadpilot autopilot``: the vehicle process — the flight core behind its MAVLink links.
+
+The loop is thin: wait on the sockets; a ``HIL_SENSOR`` steps :class:`~autopilot.vehicle.Vehicle`
+and is answered at once with ``HIL_ACTUATOR_CONTROLS``; then telemetry due on the vehicle clock
+(the sim's ``time_usec``), ground requests, and a few queued PARAM_VALUEs. With the sim silent for
+``SIM_TIMEOUT_S`` of wall time the vehicle clock stops: a STATUSTEXT says so, the heartbeat and
+SYS_STATUS (sensor health cleared) go on at 1 Hz of wall time, ground links stay served.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import select
+import signal
+import sys
+import time
+from pathlib import Path
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.params import make_registry
+from autopilot.service import scheduler as sch
+from autopilot.service import telemetry as tm
+from autopilot.service.command_server import CommandServer
+from autopilot.service.fastpath import decode_hil_sensor, frame_actuator_controls
+from autopilot.service.ground import GroundHandler
+from autopilot.service.links import Endpoint
+from autopilot.service.param_server import ParamServer
+from autopilot.service.pilot import PilotMapper
+from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING
+from autopilot.vehicle import Vehicle
+from protocol.hil import (
+    ACTUATOR_FLAG_LOCKSTEP,
+    MODE_FLAG_SAFETY_ARMED,
+    SIM_BATTERY_ID,
+    SensorFrame,
+    hil_sensor_to_sensor_frame,
+    motor_commands_from_pwm,
+)
+
+DEFAULT_SIM = "udpin:127.0.0.1:4560"
+DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
+SIM_TIMEOUT_S = 0.5
+WALL_HEARTBEAT_S = 1.0
+SAVE_DELAY_S = 0.1  # parameter file written this long after the last accepted set
+PARAM_BUDGET = 8  # PARAM_VALUEs per loop iteration
+
+
+def default_state_dir() -> Path:
+    base = os.environ.get("XDG_DATA_HOME") or os.path.join(Path.home(), ".local", "share")
+    return Path(base) / "quadpilot"
+
+
+class Service:
+    """One vehicle: the core, its sim link and its ground links."""
+
+    def __init__(
+        self, sim_url: str, outs: list[str], sysid: int, state_dir: Path, preset: str = "tuned",
+        log=None,
+    ) -> None:  # fmt: skip
+        self.sysid = sysid
+        self.log = log or (lambda text: None)
+        self.parm_path = Path(state_dir) / f"params-{sysid}.parm"
+        reg = make_registry(preset)
+        self.boot_messages: list[tuple[int, str]] = []
+        if self.parm_path.exists():
+            for err in reg.load_parm(self.parm_path):
+                self.boot_messages.append((SEVERITY_WARNING, f"Params: {err}"))
+        self.vehicle = Vehicle(reg)
+        self.pilot = PilotMapper()
+        self.simstate = tm.SimState()
+        self.scheduler = sch.Scheduler()
+        self.params = ParamServer(reg, self.mark_params_dirty)
+        self.commands = CommandServer(
+            self.vehicle, self.scheduler, self.build, self.sim_attached, self.relay_to_sim
+        )
+        self.sim = Endpoint(sim_url, sysid, 1)
+        self.ground = [Endpoint(u, sysid, 1) for u in outs]
+        self.handler = GroundHandler(self)
+        self.sim_addr: object = None
+        self.last_sensor_wall = -math.inf
+        self.last_t_us = -1
+        self.battery_v = math.nan
+        self.battery_a = math.nan
+        self._next_wall_hb = 0.0
+        self._chunk_id = 0
+        self.steps = 0
+        self.running = True
+        self._params_dirty_since = -1.0
+
+    # ------------------------------------------------------------------ parameter file
+    def mark_params_dirty(self) -> None:
+        """Called on every accepted PARAM_SET: the file is written (atomically) once the sets
+        pause for ``SAVE_DELAY_S``, so a burst of sets does not fsync inside the lockstep."""
+        if self._params_dirty_since < 0:
+            self._params_dirty_since = time.monotonic()
+
+    def save_params(self, now: float, force: bool = False) -> None:
+        since = self._params_dirty_since
+        if since >= 0 and (force or now - since >= SAVE_DELAY_S):
+            self._params_dirty_since = -1.0
+            try:
+                self.vehicle.params.save_parm(self.parm_path)
+            except OSError as exc:
+                self.statustext(SEVERITY_WARNING, f"Params: cannot save: {exc}")
+
+    # ------------------------------------------------------------------ helpers
+    def build(self, msgid: int) -> object | None:
+        return tm.build(msgid, self.vehicle, self.pilot, self.simstate, self.sysid)
+
+    def sim_attached(self) -> bool:
+        return time.monotonic() - self.last_sensor_wall <= SIM_TIMEOUT_S
+
+    def relay_to_sim(self, command: int, params: list[float]) -> None:
+        msg = mavlink.MAVLink_command_long_message(0, 0, command, 0, *params[:7])
+        self.sim.send(msg, self.sim_addr)
+
+    def broadcast(self, msg: object) -> None:
+        for link in self.ground:
+            link.send(msg)
+
+    def statustext(self, severity: int, text: str) -> None:
+        self._chunk_id = self._chunk_id % 65535 + 1
+        for m in tm.statustext(severity, text, self._chunk_id):
+            self.broadcast(m)
+        self.log(f"[{severity}] {text}")
+
+    def flush_events(self) -> None:
+        for ev in self.vehicle.pop_events():
+            self.statustext(ev.severity, ev.text)
+
+    # ------------------------------------------------------------------ sim link
+    def on_sim_message(self, msg: object, addr: object) -> None:
+        t = msg.get_type()  # type: ignore[attr-defined]
+        if t == "HIL_SENSOR":
+            self.sim_addr = addr
+            self.on_hil_sensor(msg)
+        elif t == "BATTERY_STATUS":
+            if msg.id == SIM_BATTERY_ID:  # type: ignore[attr-defined]
+                mv = msg.voltages[0]  # type: ignore[attr-defined]
+                ca = msg.current_battery  # type: ignore[attr-defined]
+                self.battery_v = mv / 1000.0 if 0 < mv < 65535 else math.nan
+                self.battery_a = ca / 100.0 if ca >= 0 else math.nan
+                self.simstate.battery_current_a = self.battery_a
+                self.simstate.battery_remaining_pct = msg.battery_remaining  # type: ignore[attr-defined]
+        elif t == "HIL_GPS":
+            self.simstate.gps = msg
+            if self.simstate.home is None and msg.fix_type >= 3:  # type: ignore[attr-defined]
+                self.simstate.home = (msg.lat, msg.lon, msg.alt)  # type: ignore[attr-defined]
+
+    def fast_sensor(self, data: bytes, addr: object) -> bool:
+        """The hot path: a datagram that is one HIL_SENSOR, decoded without pymavlink."""
+        frame = decode_hil_sensor(data, self.battery_v, self.battery_a)
+        if frame is None:
+            return False
+        self.sim_addr = addr
+        self.on_sensor_frame(frame)
+        return True
+
+    def on_hil_sensor(self, msg: object) -> None:
+        self.on_sensor_frame(hil_sensor_to_sensor_frame(msg, self.battery_v, self.battery_a))
+
+    def on_sensor_frame(self, frame: SensorFrame) -> None:
+        """Step the core on one sample and answer the sim at once, then telemetry."""
+        t_us = int(frame.time_us)
+        was_attached = self.sim_attached()
+        self.last_sensor_wall = time.monotonic()
+        if not was_attached:
+            self.simstate.attached = True
+            self.scheduler.resync(t_us)
+            if self.steps:
+                self.statustext(SEVERITY_INFO, "Sim link back: vehicle clock resumed")
+        if t_us < self.last_t_us:  # the sim restarted
+            self.scheduler.resync(t_us)
+            self.pilot.restamp(t_us)
+        self.last_t_us = t_us
+        out = self.vehicle.step(frame, self.pilot.input, t_us)
+        self.steps += 1
+        self.sim.send_bytes(
+            frame_actuator_controls(
+                self.sim.mav,
+                t_us,
+                motor_commands_from_pwm(out.motor_pwm_us),
+                MODE_FLAG_SAFETY_ARMED if out.armed else 0,
+                ACTUATOR_FLAG_LOCKSTEP,
+            ),
+            self.sim_addr,
+        )
+        if self.vehicle.events:
+            self.flush_events()
+        for msgid in self.scheduler.due(t_us):
+            m = self.build(msgid)
+            if m is not None:
+                self.broadcast(m)
+
+    def check_sim_timeout(self, now: float) -> None:
+        if self.simstate.attached and now - self.last_sensor_wall > SIM_TIMEOUT_S:
+            self.simstate.attached = False
+            self.statustext(
+                SEVERITY_CRITICAL, f"Sim link lost: no HIL_SENSOR for {SIM_TIMEOUT_S:g} s"
+            )
+            self._next_wall_hb = now
+        if not self.simstate.attached and now >= self._next_wall_hb:
+            self._next_wall_hb = now + WALL_HEARTBEAT_S
+            self.broadcast(tm.heartbeat(self.vehicle))
+            self.broadcast(tm.sys_status(self.vehicle, self.pilot, self.simstate))
+
+    # ------------------------------------------------------------------ loop
+    def run(self, duration_s: float = math.inf) -> None:
+        for sev, text in self.boot_messages:
+            self.statustext(sev, text)
+        fds = {}
+        for link in [self.sim, *self.ground]:
+            fd = link.fileno()
+            if fd is not None:
+                fds[fd] = link
+        all_udp = all(link.udp is not None for link in [self.sim, *self.ground])
+        end = time.monotonic() + duration_s
+        while self.running:
+            timeout = 0.0005 if self.params.pending() else (0.05 if all_udp else 0.005)
+            try:
+                select.select(list(fds), [], [], timeout)
+            except (OSError, ValueError):
+                time.sleep(timeout)
+            for msg, addr in self.sim.poll(self.fast_sensor):
+                self.on_sim_message(msg, addr)
+            for link in self.ground:
+                for msg, addr in link.poll():
+                    self.handler.handle(link, msg, addr)
+            for (link, addr), msg in self.params.pump(PARAM_BUDGET):
+                link.send(msg, addr)
+            now = time.monotonic()
+            self.check_sim_timeout(now)
+            if self._params_dirty_since >= 0:
+                self.save_params(now)
+            if now >= end:
+                break
+
+    def close(self) -> None:
+        self.save_params(time.monotonic(), force=True)
+        for link in [self.sim, *self.ground]:
+            link.close()
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``autopilot`` subcommand to a ``quadpilot`` argument parser."""
+    p = subparsers.add_parser(
+        "autopilot",
+        help="run the vehicle: the flight core behind its MAVLink links",
+        description="The vehicle process. Binds the sim link, steps the flight core once per "
+        "HIL_SENSOR on the sim's clock, and serves any MAVLink GCS or script on the ground "
+        "links (ArduCopter dialect: heartbeat, telemetry, commands, parameters, RC override).",
+    )
+    configure_parser(p)
+    return p
+
+
+def configure_parser(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--sim", default=DEFAULT_SIM, metavar="URL",
+        help=f"sim link connection string (default {DEFAULT_SIM})",
+    )  # fmt: skip
+    p.add_argument(
+        "--out", action="append", metavar="URL",
+        help="ground endpoint, repeatable, any pymavlink connection string (default "
+        + " and ".join(DEFAULT_OUTS) + ")",
+    )  # fmt: skip
+    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    p.add_argument(
+        "--state-dir", type=Path, default=None, metavar="DIR",
+        help="where params-<sysid>.parm lives (default $XDG_DATA_HOME/quadpilot or "
+        "~/.local/share/quadpilot)",
+    )  # fmt: skip
+    p.add_argument(
+        "--preset", default="tuned", choices=["tuned", "paper-table6"],
+        help="gain preset applied before the saved parameters (default tuned)",
+    )  # fmt: skip
+    p.add_argument("-v", "--verbose", action="store_true", help="print STATUSTEXTs and stats")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``autopilot`` subcommand until interrupted; returns the exit status."""
+    if not 1 <= args.sysid <= 255:
+        print("quadpilot autopilot: --sysid must be 1..255", file=sys.stderr)
+        return 2
+    state_dir = args.state_dir if args.state_dir is not None else default_state_dir()
+    log = (lambda text: print(text, file=sys.stderr, flush=True)) if args.verbose else None
+    try:
+        svc = Service(args.sim, list(args.out or DEFAULT_OUTS), args.sysid, state_dir,
+                      args.preset, log)  # fmt: skip
+    except (OSError, ValueError) as exc:
+        print(f"quadpilot autopilot: {exc}", file=sys.stderr)
+        return 2
+
+    def _stop(signum: int, frame: object) -> None:
+        svc.running = False
+
+    with contextlib.suppress(ValueError):  # ValueError: not the main thread
+        signal.signal(signal.SIGTERM, _stop)
+    try:
+        svc.run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if args.verbose:
+            for link in [svc.sim, *svc.ground]:
+                print(f"{link.url}: {link.stats}", file=sys.stderr)
+        svc.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m autopilot.service",
+        description="The quadpilot vehicle process (as `quadpilot autopilot`).",
+    )
+    configure_parser(p)
+    return run(p.parse_args(argv))

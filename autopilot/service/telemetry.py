@@ -1,0 +1,284 @@
+"""Telemetry messages built from the flight core's state (no sockets: each builder returns one
+pymavlink message object, or None when it has nothing to say).
+
+Times are the vehicle clock (``time_boot_ms`` = sim ``time_usec`` / 1000).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+import protocol.link  # noqa: F401  (MAVLink 2 + ardupilotmega before pymavlink loads)
+from autopilot.service import scheduler as s
+from autopilot.service.pilot import PilotMapper
+from autopilot.vehicle import Vehicle
+
+RAD2DEG = 180.0 / math.pi
+DEG2RAD = math.pi / 180.0
+EARTH_R_M = 6378137.0
+VERSION = (0, 1, 0)
+
+CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+)
+
+_SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mavlink.MAV_SYS_STATUS_AHRS
+)
+_CONTROL = (
+    mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+)
+_RC = mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+_BATT = mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+_GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+_PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+HAVE_CURRENT_MODE = hasattr(mavlink, "MAVLink_current_mode_message")
+
+
+@dataclass
+class SimState:
+    """What the service knows from the sim link besides HIL_SENSOR."""
+
+    attached: bool = False
+    battery_current_a: float = math.nan
+    battery_remaining_pct: int = -1
+    gps: object = None  # last HIL_GPS
+    home: tuple[int, int, int] | None = None  # lat, lon (1e7 deg), alt (mm)
+    extra: dict = field(default_factory=dict)
+
+
+def heartbeat(v: Vehicle) -> object:
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+    if v.armed:
+        base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        status = mavlink.MAV_STATE_CRITICAL if v.failsafe.active else mavlink.MAV_STATE_ACTIVE
+    else:
+        status = mavlink.MAV_STATE_STANDBY
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base, v.mode, status, 3
+    )
+
+
+def sys_status(v: Vehicle, pilot: PilotMapper, sim: SimState) -> object:
+    present = _SENSORS | _CONTROL | _RC | _BATT | _PREARM | (_GPS if sim.gps is not None else 0)
+    health = 0
+    if sim.attached:
+        if v.est.healthy:
+            health |= _SENSORS | (_GPS if sim.gps is not None else 0)
+        health |= _CONTROL
+        if v._battery_v == v._battery_v and not v.failsafe.active & 0b1100:
+            health |= _BATT
+        if v.prearm_ok():
+            health |= _PREARM
+    if pilot.input.present:
+        health |= _RC
+    volt = v._battery_v
+    cur = sim.battery_current_a
+    return mavlink.MAVLink_sys_status_message(
+        present,
+        present,
+        health,
+        0,
+        round(volt * 1000) if volt == volt else 65535,
+        round(cur * 100) if cur == cur else -1,
+        sim.battery_remaining_pct,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
+
+
+def attitude(v: Vehicle) -> object:
+    e = v.est
+    return mavlink.MAVLink_attitude_message(
+        v.t_us // 1000, e.roll_rad, e.pitch_rad, e.yaw_rad,
+        e.roll_rate_rps, e.pitch_rate_rps, e.yaw_rate_rps,
+    )  # fmt: skip
+
+
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> list[float]:
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ]
+
+
+def attitude_target(v: Vehicle) -> object:
+    q = euler_to_quat(
+        v.roll_target_deg * DEG2RAD, v.pitch_target_deg * DEG2RAD, v.yaw_target_deg * DEG2RAD
+    )
+    a = v.att
+    return mavlink.MAVLink_attitude_target_message(
+        v.t_us // 1000, 0, q,
+        a.rate_target_roll_dps * DEG2RAD, a.rate_target_pitch_dps * DEG2RAD,
+        a.rate_target_yaw_dps * DEG2RAD, _throttle(v),
+    )  # fmt: skip
+
+
+def _throttle(v: Vehicle) -> float:
+    mx = v.mixer
+    if not v.armed:
+        return 0.0
+    x = (mx.throttle_out_us - mx.pwm_min_us) / (mx.pwm_max_us - mx.pwm_min_us)
+    return min(max(x, 0.0), 1.0)
+
+
+def _gps_velocity(sim: SimState) -> tuple[float, float]:
+    g = sim.gps
+    return (g.vn / 100.0, g.ve / 100.0) if g is not None else (0.0, 0.0)  # type: ignore[attr-defined]
+
+
+def global_position_int(v: Vehicle, sim: SimState) -> object:
+    g = sim.gps
+    lat = g.lat if g is not None else 0  # type: ignore[attr-defined]
+    lon = g.lon if g is not None else 0  # type: ignore[attr-defined]
+    home_alt = sim.home[2] if sim.home else 0
+    rel = round(v.est.alt_m * 1000)
+    vn, ve = _gps_velocity(sim)
+    hdg = round((v.est.yaw_rad * RAD2DEG) % 360.0 * 100) % 36000
+    return mavlink.MAVLink_global_position_int_message(
+        v.t_us // 1000, lat, lon, home_alt + rel, rel,
+        round(vn * 100), round(ve * 100), round(-v.est.climb_mps * 100), hdg,
+    )  # fmt: skip
+
+
+def local_ned(sim: SimState) -> tuple[float, float]:
+    g, h = sim.gps, sim.home
+    if g is None or h is None:
+        return 0.0, 0.0
+    dlat = (g.lat - h[0]) * 1e-7 * DEG2RAD  # type: ignore[attr-defined]
+    dlon = (g.lon - h[1]) * 1e-7 * DEG2RAD  # type: ignore[attr-defined]
+    return dlat * EARTH_R_M, dlon * EARTH_R_M * math.cos(h[0] * 1e-7 * DEG2RAD)
+
+
+def local_position_ned(v: Vehicle, sim: SimState) -> object:
+    x, y = local_ned(sim)
+    vn, ve = _gps_velocity(sim)
+    return mavlink.MAVLink_local_position_ned_message(
+        v.t_us // 1000, x, y, -v.est.alt_m, vn, ve, -v.est.climb_mps
+    )
+
+
+def vfr_hud(v: Vehicle, sim: SimState) -> object:
+    vn, ve = _gps_velocity(sim)
+    hdg = round(v.est.yaw_rad * RAD2DEG) % 360
+    return mavlink.MAVLink_vfr_hud_message(
+        0.0, math.hypot(vn, ve), hdg, round(_throttle(v) * 100), v.est.alt_m, v.est.climb_mps
+    )
+
+
+def servo_output_raw(v: Vehicle) -> object:
+    pwm = [round(p) for p in v.outputs.motor_pwm_us] + [0] * 12
+    return mavlink.MAVLink_servo_output_raw_message(v.t_us & 0xFFFFFFFF, 0, *pwm)
+
+
+def rc_channels(v: Vehicle, pilot: PilotMapper) -> object:
+    ch = pilot.rc_pwm() + [65535] * 13
+    rssi = 255 if pilot.input.present else 0
+    return mavlink.MAVLink_rc_channels_message(v.t_us // 1000, 5, *ch, rssi)
+
+
+def battery_status(v: Vehicle, sim: SimState) -> object:
+    volt, cur = v._battery_v, sim.battery_current_a
+    cells = [round(volt * 1000) if volt == volt else 65535] + [65535] * 9
+    return mavlink.MAVLink_battery_status_message(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, cells,
+        round(cur * 100) if cur == cur else -1, -1, -1, sim.battery_remaining_pct,
+    )  # fmt: skip
+
+
+def extended_sys_state(v: Vehicle) -> object:
+    landed = (
+        mavlink.MAV_LANDED_STATE_ON_GROUND
+        if not v.armed or v.land.landed
+        else mavlink.MAV_LANDED_STATE_IN_AIR
+    )
+    return mavlink.MAVLink_extended_sys_state_message(0, landed)
+
+
+def home_position(sim: SimState) -> object:
+    lat, lon, alt = sim.home or (0, 0, 0)
+    return mavlink.MAVLink_home_position_message(
+        lat, lon, alt, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
+    )
+
+
+def current_mode(v: Vehicle) -> object | None:
+    if not HAVE_CURRENT_MODE:
+        return None
+    return mavlink.MAVLink_current_mode_message(0, v.mode, v.mode)  # pragma: no cover
+
+
+def autopilot_version(sysid: int) -> object:
+    major, minor, patch = VERSION
+    sw = (major << 24) | (minor << 16) | (patch << 8) | 255  # FIRMWARE_VERSION_TYPE_OFFICIAL
+    return mavlink.MAVLink_autopilot_version_message(
+        CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5150_0000 + sysid
+    )
+
+
+def build(msgid: int, v: Vehicle, pilot: PilotMapper, sim: SimState, sysid: int) -> object | None:
+    """The message ``msgid`` now, or None when this vehicle does not produce it."""
+    if msgid == s.ATTITUDE:
+        return attitude(v)
+    if msgid == s.ATTITUDE_TARGET:
+        return attitude_target(v)
+    if msgid == s.SERVO_OUTPUT_RAW:
+        return servo_output_raw(v)
+    if msgid == s.HEARTBEAT:
+        return heartbeat(v)
+    if msgid == s.SYS_STATUS:
+        return sys_status(v, pilot, sim)
+    if msgid == s.GLOBAL_POSITION_INT:
+        return global_position_int(v, sim)
+    if msgid == s.LOCAL_POSITION_NED:
+        return local_position_ned(v, sim)
+    if msgid == s.VFR_HUD:
+        return vfr_hud(v, sim)
+    if msgid == s.RC_CHANNELS:
+        return rc_channels(v, pilot)
+    if msgid == s.BATTERY_STATUS:
+        return battery_status(v, sim)
+    if msgid == s.EXTENDED_SYS_STATE:
+        return extended_sys_state(v)
+    if msgid == s.HOME_POSITION:
+        return home_position(sim) if sim.home is not None else None
+    if msgid == s.CURRENT_MODE:
+        return current_mode(v)
+    if msgid == s.AUTOPILOT_VERSION:
+        return autopilot_version(sysid)
+    return None
+
+
+def statustext(severity: int, text: str, chunk_id: int) -> list[object]:
+    """STATUSTEXT messages for ``text`` (MAVLink 2 chunks of 50 bytes when longer)."""
+    data = text.encode("utf-8", "replace")
+    if len(data) <= 50:
+        return [mavlink.MAVLink_statustext_message(severity, data, 0, 0)]
+    chunks = [data[i : i + 50] for i in range(0, len(data), 50)]
+    return [
+        mavlink.MAVLink_statustext_message(severity, c, chunk_id, n) for n, c in enumerate(chunks)
+    ]

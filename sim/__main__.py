@@ -1,0 +1,7 @@
+"""``python -m sim``: the simulator process (same flags as ``quadpilot sim``; see
+:mod:`sim.server`)."""
+
+from sim.server import main
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,214 @@
+"""Helpers for tests over real processes and loopback sockets.
+
+- :func:`free_udp_port`: a free UDP port on 127.0.0.1.
+- ``procs`` fixture: ``procs.start(cmd, name)`` starts a command with :class:`subprocess.Popen`
+  (stdout/stderr to files in ``tmp_path``); teardown ALWAYS kills every one still running by
+  its PID (SIGKILL) and reaps it, whatever the test did.
+- :class:`FakeAutopilot`: a minimal autopilot on the sim link (binds ``udpin``), answering each
+  ``HIL_SENSOR`` with fixed controls and keeping what it received; every wait has a timeout.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from protocol.hil import ACTUATOR_FLAG_LOCKSTEP, MODE_FLAG_SAFETY_ARMED
+from protocol.link import open_link
+
+ROOT = Path(__file__).resolve().parents[2]
+HOVER = 0.45  # motor command near hover for the F450 with a full pack (open loop)
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port that was free a moment ago (prefer binding port 0 yourself: no race)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def sim_command(port: int, *args: str) -> list[str]:
+    return [sys.executable, "-m", "sim", "--out", f"udpout:127.0.0.1:{port}", *args]
+
+
+@dataclass
+class Proc:
+    popen: subprocess.Popen
+    out_path: Path
+    err_path: Path
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def wait(self, timeout: float) -> int:
+        return self.popen.wait(timeout=timeout)
+
+    def stdout(self) -> str:
+        return self.out_path.read_text()
+
+    def stderr(self) -> str:
+        return self.err_path.read_text()
+
+    def summary(self) -> dict[str, str]:
+        """The ``key=value`` fields of the sim's last ``sim: t=…`` line."""
+        lines = [ln for ln in self.stdout().splitlines() if ln.startswith("sim: t=")]
+        assert lines, f"no summary line; stdout={self.stdout()!r} stderr={self.stderr()!r}"
+        return dict(w.split("=", 1) for w in lines[-1].split()[1:] if "=" in w)
+
+
+class Procs:
+    def __init__(self, tmp: Path) -> None:
+        self.tmp = tmp
+        self.started: list[Proc] = []
+
+    def start(self, cmd: Sequence[str], name: str = "proc", **kw: Any) -> Proc:
+        out, err = self.tmp / f"{name}.out", self.tmp / f"{name}.err"
+        with open(out, "wb") as fo, open(err, "wb") as fe:
+            env = {**os.environ, "PYTHONPATH": str(ROOT)}
+            p = subprocess.Popen(list(cmd), stdout=fo, stderr=fe, cwd=ROOT, env=env, **kw)
+        proc = Proc(p, out, err)
+        self.started.append(proc)
+        return proc
+
+    def kill_all(self) -> None:
+        for proc in self.started:
+            p = proc.popen
+            if p.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(p.pid, signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):  # SIGKILL'd: cannot hang
+                p.wait(timeout=10)
+
+
+@pytest.fixture
+def procs(tmp_path: Path):
+    ps = Procs(tmp_path)
+    try:
+        yield ps
+    finally:
+        ps.kill_all()
+
+
+@dataclass
+class FakeAutopilot:
+    """Plays the autopilot: binds ``url`` (default a free port, see :attr:`port`), answers
+    samples."""
+
+    url: str = "udpin:127.0.0.1:0"
+    controls: Sequence[float] = (HOVER, HOVER, HOVER, HOVER)
+    answer: Callable[[Any], bool] = lambda msg: True  # answer this HIL_SENSOR?
+    link: Any = None
+    sensor_times: list[int] = field(default_factory=list)
+    received: dict[str, list] = field(default_factory=dict)
+    answers: int = 0
+
+    def __post_init__(self) -> None:
+        self.link = open_link(self.url, 1, 1)
+        self.sock: socket.socket = self.link.port
+        self.sock.setblocking(False)
+        self.peer: tuple | None = None
+
+    @property
+    def port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def close(self) -> None:
+        self.link.close()
+
+    def send(self, msg: Any) -> None:
+        assert self.peer is not None, "no sim heard yet"
+        self.sock.sendto(msg.pack(self.link.mav), self.peer)
+
+    def reply(self, time_usec: int, flags: int = ACTUATOR_FLAG_LOCKSTEP) -> None:
+        c = [*self.controls, *([0.0] * (16 - len(self.controls)))]
+        m = self.link.mav.hil_actuator_controls_encode(time_usec, c, MODE_FLAG_SAFETY_ARMED, flags)
+        self.send(m)
+        self.answers += 1
+
+    def pump(self, until: Callable[[], bool], timeout: float) -> None:
+        """Receive (and answer samples) until ``until()`` or ``timeout`` s; fail on timeout."""
+        import select
+
+        end = time.monotonic() + timeout
+        mav = self.link.mav
+        while not until():
+            left = end - time.monotonic()
+            if left <= 0:
+                raise AssertionError(f"timed out after {timeout} s (got {self.counts()})")
+            if not select.select((self.sock,), (), (), min(left, 0.1))[0]:
+                continue
+            try:
+                data, self.peer = self.sock.recvfrom(4096)
+            except BlockingIOError:
+                continue
+            for m in mav.parse_buffer(data) or ():
+                kind = m.get_type()
+                self.received.setdefault(kind, []).append(m)
+                if kind == "HIL_SENSOR":
+                    self.sensor_times.append(m.time_usec)
+                    if self.answer(m):
+                        self.reply(m.time_usec)
+
+    def counts(self) -> dict[str, int]:
+        return {k: len(v) for k, v in self.received.items()}
+
+
+@pytest.fixture
+def autopilot():
+    ap = FakeAutopilot()
+    try:
+        yield ap
+    finally:
+        ap.close()
+
+
+_HIL_SENSOR_ID = 107
+
+
+def fast_responder(port: int, stop_after_s: float, controls: Sequence[float] = (HOVER,) * 4):
+    """The fast responder for speed measurements: raw socket, no pymavlink on the hot path
+    (reads ``time_usec`` straight from a ``HIL_SENSOR`` datagram, frames the answer with
+    :class:`sim.server.Framer`). Returns the number of answers once the sim is silent for
+    ``stop_after_s``."""
+    import select
+
+    from protocol.link import mavutil
+    from sim.server import Framer
+
+    link = open_link(f"udpin:127.0.0.1:{port}", 1, 1)
+    sock = link.port
+    sock.setblocking(False)
+    framer = Framer(link.mav, mavutil.mavlink.MAVLink_hil_actuator_controls_message)
+    c = [*controls, *([0.0] * (16 - len(controls)))]
+    q = struct.Struct("<Q")
+    pad = bytes(8)
+    n = 0
+    poll = select.poll()
+    poll.register(sock.fileno(), select.POLLIN)
+    try:
+        while poll.poll(stop_after_s * 1000):
+            while True:
+                try:
+                    data, peer = sock.recvfrom(4096)
+                except BlockingIOError:
+                    break
+                if data[7] == _HIL_SENSOR_ID and data[8] == 0 and data[9] == 0:
+                    t = q.unpack((data[10:18] + pad)[:8])[0]
+                    sock.sendto(framer.frame(t, ACTUATOR_FLAG_LOCKSTEP, *c, 128), peer)
+                    n += 1
+    finally:
+        link.close()
+    return n

@@ -1,5 +1,8 @@
 """Failsafes: pilot-input (RC) loss, sensor loss and battery, judged on the vehicle clock.
 
+``FS_RC_TIMEOUT`` defaults to 3 s, ArduCopter's RC_OVERRIDE_TIME: pilot input arrives as
+RC_CHANNELS_OVERRIDE / MANUAL_CONTROL, which ground stations send at 1 Hz or more (MAVProxy: 1 Hz).
+
 The monitor only decides *which* failsafe is active; the vehicle acts: on the ground it disarms,
 in the air it levels and descends at ``FS_DESC_SPEED`` until it lands, then disarms.
 """
@@ -13,7 +16,7 @@ from autopilot.params import ParamDecl
 
 PARAMS = (
     ParamDecl("FS_RC_ENABLE", 1, 0, 1, "", "RC-loss failsafe: 0 off, 1 level and descend", True),
-    ParamDecl("FS_RC_TIMEOUT", 1.0, 0.1, 10.0, "s", "pilot input silent this long = RC loss"),
+    ParamDecl("FS_RC_TIMEOUT", 3.0, 0.1, 10.0, "s", "pilot input silent this long = RC loss"),
     ParamDecl("FS_DESC_SPEED", 0.8, 0.1, 5.0, "m/s", "descent rate of the failsafe descent"),
     ParamDecl("BATT_LOW_VOLT", 14.0, 0.0, 60.0, "V", "battery low warning below this (0 off)"),
     ParamDecl("BATT_CRT_VOLT", 13.2, 0.0, 60.0, "V", "battery critical: descend and land (0 off)"),
@@ -55,7 +58,7 @@ class FailsafeMonitor:
     def __init__(self) -> None:
         self.active = 0
         self.rc_enabled = True
-        self.rc_timeout_us = 1_000_000
+        self.rc_timeout_us = 3_000_000
         self.desc_speed_mps = 0.8
         self.batt_low_v = 14.0
         self.batt_crt_v = 13.2
@@ -132,7 +135,8 @@ _FS_TEXT = (
 def failsafe_messages(old: int, new: int, armed: bool) -> list[tuple[int, str]]:
     """(MAV_SEVERITY, text) for every failsafe that started or cleared between two states.
 
-    RC and battery failsafes only matter (and are only announced) while armed.
+    RC and battery failsafes only matter (and are only announced, started or cleared) while
+    armed.
     """
     started = new & ~old
     cleared = old & ~new
@@ -142,6 +146,6 @@ def failsafe_messages(old: int, new: int, armed: bool) -> list[tuple[int, str]]:
             if armed or flag == _SENSORS:
                 sev = 4 if flag == _BATT_LOW else 2  # WARNING, CRITICAL
                 msgs.append((sev, f"Failsafe: {text}{action}"))
-        elif cleared & flag:
+        elif cleared & flag and (armed or flag == _SENSORS):
             msgs.append((5, f"Failsafe cleared: {text}"))  # NOTICE
     return msgs

@@ -167,7 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
     # The process front ends (SITL): each module declares its own subcommand and flags.
     from autopilot.service import add_parser as add_autopilot_parser
     from quadpilot import sitl
-    from sim.server import add_parser as add_sim_parser
+    from sim.server_cli import add_parser as add_sim_parser
 
     add_sim_parser(sub)
     add_autopilot_parser(sub)

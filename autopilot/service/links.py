@@ -141,22 +141,11 @@ class Endpoint:
             self.stats.send_errors += 1
             return
         mav.seq = (mav.seq + 1) % 256
-        try:
-            if self.udp is None:
-                self.conn.write(buf)
-            elif addr is not None:
-                self.udp.sendto(buf, addr)
-            elif self.destination is not None:
-                self.udp.sendto(buf, self.destination)
-            else:
-                for a in self.clients:
-                    self.udp.sendto(buf, a)
-            self.stats.sent += 1
-        except OSError:
-            self.stats.send_errors += 1
+        self.send_bytes(buf, addr)
 
     def send_bytes(self, buf: bytes, addr: object = None) -> None:
-        """Send an already framed message (the lockstep hot path)."""
+        """Send an already framed message (the lockstep hot path) to ``addr`` or, with None, to
+        every destination of this link."""
         try:
             if self.udp is not None and addr is not None:
                 self.udp.sendto(buf, addr)

@@ -25,13 +25,13 @@ from autopilot.params import make_registry
 from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
 from autopilot.service.command_server import CommandServer
-from autopilot.service.fastpath import decode_hil_sensor, frame_actuator_controls
 from autopilot.service.ground import GroundHandler
 from autopilot.service.links import Endpoint
 from autopilot.service.param_server import ParamServer
 from autopilot.service.pilot import PilotMapper
 from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING
 from autopilot.vehicle import Vehicle
+from protocol.fastframe import HIL_ACTUATOR_CONTROLS, Framer, decode_hil_sensor
 from protocol.hil import (
     ACTUATOR_FLAG_LOCKSTEP,
     MODE_FLAG_SAFETY_ARMED,
@@ -78,6 +78,7 @@ class Service:
             self.vehicle, self.scheduler, self.build, self.sim_attached, self.relay_to_sim
         )
         self.sim = Endpoint(sim_url, sysid, 1)
+        self._frame_actuator = Framer(self.sim.mav, HIL_ACTUATOR_CONTROLS).frame
         self.ground = [Endpoint(u, sysid, 1) for u in outs]
         self.handler = GroundHandler(self)
         self.sim_addr: object = None
@@ -180,12 +181,11 @@ class Service:
         out = self.vehicle.step(frame, self.pilot.input, t_us)
         self.steps += 1
         self.sim.send_bytes(
-            frame_actuator_controls(
-                self.sim.mav,
+            self._frame_actuator(
                 t_us,
-                motor_commands_from_pwm(out.motor_pwm_us),
-                MODE_FLAG_SAFETY_ARMED if out.armed else 0,
                 ACTUATOR_FLAG_LOCKSTEP,
+                *motor_commands_from_pwm(out.motor_pwm_us),
+                MODE_FLAG_SAFETY_ARMED if out.armed else 0,
             ),
             self.sim_addr,
         )

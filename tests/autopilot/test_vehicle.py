@@ -176,7 +176,7 @@ def test_rc_loss_on_the_ground_disarms():
     b.pilot.time_us = b.t_us
     # Stop refreshing the pilot input: freeze its timestamp.
     t_frozen = b.t_us
-    for _ in range(round(1.5e6 / DT_US)):
+    for _ in range(round(3.5e6 / DT_US)):  # FS_RC_TIMEOUT (3 s) and a margin
         b.t_us += DT_US
         b.frame.time_us = b.t_us
         b.out = b.v.step(b.frame, b.pilot, b.t_us)

@@ -181,12 +181,12 @@ _HIL_SENSOR_ID = 107
 def fast_responder(port: int, stop_after_s: float, controls: Sequence[float] = (HOVER,) * 4):
     """The fast responder for speed measurements: raw socket, no pymavlink on the hot path
     (reads ``time_usec`` straight from a ``HIL_SENSOR`` datagram, frames the answer with
-    :class:`sim.server.Framer`). Returns the number of answers once the sim is silent for
+    :class:`protocol.fastframe.Framer`). Returns the number of answers once the sim is silent for
     ``stop_after_s``."""
     import select
 
+    from protocol.fastframe import Framer
     from protocol.link import mavutil
-    from sim.server import Framer
 
     link = open_link(f"udpin:127.0.0.1:{port}", 1, 1)
     sock = link.port

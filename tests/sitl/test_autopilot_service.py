@@ -26,16 +26,11 @@ import protocol.link  # noqa: F401
 from autopilot.params import make_registry
 from autopilot.service import scheduler as sch
 from autopilot.service.command_server import ACCEPTED, DENIED, UNSUPPORTED, CommandServer
-from autopilot.service.fastpath import decode_hil_sensor, frame_actuator_controls
 from autopilot.service.param_server import ParamServer, f32, from_wire
 from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
 from protocol.hil import (
     CMD_SIM_PUSH,
-    SensorFrame,
-    hil_sensor_to_sensor_frame,
-    motor_commands_from_pwm,
-    sensor_frame_to_hil_sensor,
 )
 from tests.sitl._fake_sim import FakeSim
 
@@ -122,28 +117,6 @@ def test_command_server_results_and_retry() -> None:
     assert relayed == [CMD_SIM_PUSH]
     assert cs.handle((1, 1), 400, [1, 0, 0, 0, 0, 0, 0])[0] != ACCEPTED  # no sensors: refused
     assert any(e.text.startswith("PreArm") for e in v.pop_events())
-
-
-def test_fastpath_matches_pymavlink() -> None:
-    mav = mavlink.MAVLink(None, 1, 200)
-    f = SensorFrame(123456789, 0.1, -0.2, -9.8, 0.01, 0.02, -0.03, 0.2, 0.0, 0.4, 1000.5, 12.5)
-    data = bytes(sensor_frame_to_hil_sensor(mav, f).pack(mav))
-    got = decode_hil_sensor(data, 16.0, 2.5)
-    ref = hil_sensor_to_sensor_frame(mav.decode(bytearray(data)), 16.0, 2.5)
-    assert got == ref
-    bad = bytearray(data)
-    bad[-1] ^= 1
-    assert decode_hil_sensor(bytes(bad), 16.0, 2.5) is None
-    assert decode_hil_sensor(data + data, 16.0, 2.5) is None  # two in one: the full parser
-    a, b = mavlink.MAVLink(None, 1, 1), mavlink.MAVLink(None, 1, 1)
-    c = motor_commands_from_pwm((1100.0, 1500.0, 1900.0, 1234.5))
-    ours = frame_actuator_controls(a, 42, c, 128, 1)
-    theirs = bytes(mavlink.MAVLink_hil_actuator_controls_message(42, c, 128, 1).pack(b))
-    assert ours == theirs and a.seq == 1
-    b.seq = 1  # pymavlink's pack does not advance seq (send does)
-    assert frame_actuator_controls(a, 0, [0.0] * 16, 0, 0) == bytes(
-        mavlink.MAVLink_hil_actuator_controls_message(0, [0.0] * 16, 0, 0).pack(b)
-    )
 
 
 # ---------------------------------------------------------------------------- the rig

@@ -1,5 +1,6 @@
 """The simulator process (``python -m sim``) over real loopback UDP, the test playing the
-autopilot (:class:`tests.sitl.conftest.FakeAutopilot`); plus the fast framing against pymavlink.
+autopilot (:class:`tests.sitl.conftest.FakeAutopilot`). The fast framing against pymavlink is
+checked in :mod:`tests.protocol.test_fastframe`.
 
 Every wait has a timeout; every started process is killed by PID in teardown (``procs``).
 """
@@ -17,58 +18,12 @@ import time
 
 import pytest
 
-from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND, SensorFrame, sensor_frame_to_hil_sensor
-from protocol.link import mavutil, open_link
-from sim.server import ActuatorDecoder, Framer
+from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
+from protocol.link import mavutil
 from tests.sitl.conftest import FakeAutopilot, sim_command
 
 ML = mavutil.mavlink
 STARTUP_S = 30.0  # generous bound for a process start (numba cache load) on a busy machine
-
-
-# ---- framing (in-process) ------------------------------------------------------------------
-@pytest.fixture
-def mav():
-    link = open_link("udpout:127.0.0.1:9", 3, 51)  # never sent to: pack/decode only
-    yield link.mav
-    link.close()
-
-
-def test_framer_is_byte_identical_to_pymavlink(mav):
-    f = SensorFrame(time_us=2_500, accel_z_mps2=-9.7, gyro_x_rps=0.01, pressure_alt_m=1.5)
-    fields = (
-        f.time_us, f.accel_x_mps2, f.accel_y_mps2, f.accel_z_mps2, f.gyro_x_rps, f.gyro_y_rps,
-        f.gyro_z_rps, f.mag_x_gauss, f.mag_y_gauss, f.mag_z_gauss, f.abs_pressure_hpa, 0.0,
-        f.pressure_alt_m, f.temperature_c, f.fields_updated, 0,
-    )  # fmt: skip
-    fr = Framer(mav, ML.MAVLink_hil_sensor_message)
-    for _ in range(300):  # across a sequence-number wrap
-        seq = mav.seq
-        ours = fr.frame(*fields)
-        mav.seq = seq
-        assert ours == sensor_frame_to_hil_sensor(mav, f).pack(mav)
-    zero = Framer(mav, ML.MAVLink_hil_state_quaternion_message)
-    seq = mav.seq
-    ours = zero.frame(0, 1.0, 0.0, 0.0, 0.0, *([0] * 14))
-    mav.seq = seq
-    ref = mav.hil_state_quaternion_encode(
-        0, [1.0, 0, 0, 0], 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
-    )
-    assert ours == ref.pack(mav)
-
-
-def test_actuator_decoder_matches_pymavlink_and_rejects_others(mav):
-    dec = ActuatorDecoder(ML.MAVLink_hil_actuator_controls_message)
-    for controls, mode in (([0.25, 0.5, 0.75, 1.0] + [0.0] * 12, 128), ([0.0] * 16, 0)):
-        wire = mav.hil_actuator_controls_encode(123_456, controls, mode, 1).pack(mav)
-        got = dec.decode(wire)
-        assert got == (123_456, 1, *controls[:4], mode)
-        bad = bytearray(wire)
-        bad[-1] ^= 0xFF  # CRC
-        assert dec.decode(bytes(bad)) is None
-    assert dec.decode(mav.heartbeat_encode(2, 3, 0, 0, 0).pack(mav)) is None
-    two = mav.hil_actuator_controls_encode(1, [0.5] * 16, 0, 1).pack(mav) * 2
-    assert dec.decode(two) is None  # not exactly one frame: pymavlink's parser takes it
 
 
 # ---- the command line ----------------------------------------------------------------------

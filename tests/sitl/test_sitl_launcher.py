@@ -117,3 +117,93 @@ def test_a_dying_child_stops_the_launcher(sitl):
     os.kill(kids[-1], signal.SIGKILL)
     assert proc.wait(timeout=15) != 0 or True  # it exits, with the child's status
     assert _wait_until(lambda: not any(_alive(k) for k in kids), 10.0), "orphans left"
+
+
+# --- MAVProxy (from PyPI) as a real ground station against `quadpilot sitl --no-gcs` -----------
+
+
+class _Console:
+    """A subprocess's stdout read by a thread into a queue; ``expect`` waits for a pattern."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        import queue
+        import threading
+
+        self.proc = proc
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.seen: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.put(line)
+
+    def send(self, text: str) -> None:
+        self.proc.stdin.write(text + "\n")
+        self.proc.stdin.flush()
+
+    def expect(self, pattern: str, timeout_s: float) -> str:
+        import queue
+        import re
+
+        rx = re.compile(pattern)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                line = self.lines.get(timeout=max(0.01, deadline - time.monotonic()))
+            except queue.Empty:
+                break
+            self.seen.append(line)
+            if rx.search(line):
+                return line
+        raise AssertionError(f"no {pattern!r} within {timeout_s} s; MAVProxy said:\n"
+                             + "".join(self.seen[-40:]))  # fmt: skip
+
+
+MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
+
+
+@pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy not installed (.ci/run installs it)")
+def test_mavproxy_drives_the_vehicle(sitl, tmp_path):
+    _proc, instance, _kids = sitl
+    cmd = [sys.executable, str(MAVPROXY), "--master", f"udpin:127.0.0.1:{GCS_BASE + 10 * instance}",
+           "--nodtr"]  # fmt: skip
+    mp = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True, cwd=tmp_path, bufsize=1)  # fmt: skip
+    con = _Console(mp)
+    try:
+        con.expect(rf"Detected vehicle {1 + instance}:1", 20)
+        con.expect(r"STABILIZE>", 10)  # the mode name from our heartbeat, in the prompt
+        con.expect(r"Received (\d+) parameters", 40)  # MAVProxy tries MAVFTP first, then the list
+        count = int(con.seen[-1].split("Received")[1].split()[0])
+        from autopilot.params import make_registry
+
+        assert count == len(make_registry())
+        for mode in ("ACRO", "ALT_HOLD", "STABILIZE"):
+            con.send(f"mode {mode}")
+            con.expect(r"DO_SET_MODE: ACCEPTED", 10)
+            con.expect(rf"{mode}>|Mode {mode}", 10)
+        con.send("rc 3 1000")  # throttle low: pilot input present from the next RC packet
+        for _ in range(10):  # the first try may beat the RC override to the vehicle
+            con.send("arm throttle")
+            if "ACCEPTED" in con.expect(r"COMPONENT_ARM_DISARM: (ACCEPTED|FAILED)", 15):
+                break
+        else:
+            raise AssertionError("MAVProxy could not arm")
+        con.expect(r"ARMED", 10)
+        con.send("disarm")
+        con.expect(r"DISARMED", 10)
+        for _ in range(5):  # `param set` + `param fetch` round trip (MAVProxy may drop a
+            con.send("param set RAT_RLL_P 2.5")  # set typed in the same instant as another)
+            time.sleep(0.5)  # let MAVProxy send the set before the fetch
+            con.send("param fetch RAT_RLL_P")
+            if "2.5" in con.expect(r"RAT_RLL_P = ", 15):
+                break
+        else:
+            raise AssertionError("param set never took effect")
+        con.send("param set RAT_RLL_P nan")  # refused: the old value comes back
+        con.expect(r"RAT_RLL_P: NaN refused|RAT_RLL_P = 2\.5", 15)
+    finally:
+        if mp.poll() is None:
+            mp.kill()
+        mp.wait(timeout=10)

@@ -1,0 +1,307 @@
+"""The ``sim`` command line (``quadpilot sim`` and ``python -m sim``): flag parsing and
+validation, and :func:`run`, which opens the link and runs :class:`sim.server.SimServer`
+until the duration, SIGINT or SIGTERM, then prints its one-line summary."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from protocol import hil
+from sim.publisher import DEFAULT_HOME
+from sim.server import SIM_COMPONENT_ID, SimServer
+from sim.transport import transport_for
+
+DEFAULT_URL = "udpout:127.0.0.1:4560"
+
+
+def _url(text: str) -> str:
+    u = text.strip()
+    scheme, sep, rest = u.partition(":")
+    if sep and scheme in ("udpout", "udpin", "udp", "tcp", "tcpin", "udpbcast"):
+        host, sep2, port = rest.rpartition(":")
+        if not sep2 or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+            raise argparse.ArgumentTypeError(f"expected {scheme}:HOST:PORT, got {text!r}")
+        return u
+    if "," in u:  # serial DEVICE,BAUD
+        dev, _, baud = u.partition(",")
+        if dev and baud.isdigit():
+            return u
+    raise argparse.ArgumentTypeError(
+        f"not a connection string: {text!r} (udpout:HOST:PORT, udpin:…, tcp:…, DEVICE,BAUD)"
+    )
+
+
+def _speedup(text: str) -> float | None:
+    if text.strip().lower() == "max":
+        return None
+    v = _finite(text)
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"speedup must be > 0 or 'max', got {text!r}")
+    return v
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = _finite(text)
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return v
+
+
+def _non_negative(text: str) -> float:
+    v = _finite(text)
+    if v < 0.0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return v
+
+
+def _rate(text: str) -> float:
+    v = _positive(text)
+    if not 10.0 <= v <= 10_000.0:
+        raise argparse.ArgumentTypeError(f"control rate must be 10..10000 Hz, got {text!r}")
+    return v
+
+
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+
+
+def _sysid(text: str) -> int:
+    v = _integer(text)
+    if not 1 <= v <= 255:
+        raise argparse.ArgumentTypeError(f"sysid must be 1..255, got {v}")
+    return v
+
+
+def _seed(text: str) -> int:
+    v = _integer(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"seed must be >= 0, got {v}")
+    return v
+
+
+def _triple(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected three comma-separated numbers, got {text!r}")
+    a, b, c = (_finite(p) for p in parts)
+    return a, b, c
+
+
+def _home(text: str) -> tuple[float, float, float]:
+    lat, lon, alt = _triple(text)
+    if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
+        raise argparse.ArgumentTypeError(f"home LAT,LON out of range: {text!r}")
+    return lat, lon, alt
+
+
+def _start_ned(text: str) -> tuple[float, float, float]:
+    n, e, d = _triple(text)
+    if d > 0.0:
+        raise argparse.ArgumentTypeError(f"start D must be <= 0 (the ground is D = 0): {text!r}")
+    return n, e, d
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The ``sim`` flags (shared by ``quadpilot sim`` and ``python -m sim``)."""
+    p.add_argument(
+        "--out",
+        type=_url,
+        default=DEFAULT_URL,
+        metavar="URL",
+        help=f"sim link, pymavlink syntax (default {DEFAULT_URL}; the autopilot binds udpin on it)",
+    )
+    p.add_argument(
+        "--sysid",
+        type=_sysid,
+        default=1,
+        metavar="N",
+        help=f"system id of the vehicle (default 1); the sim is component {SIM_COMPONENT_ID}",
+    )
+    p.add_argument(
+        "--rate-hz",
+        type=_rate,
+        default=400.0,
+        metavar="HZ",
+        help="control rate: one HIL_SENSOR ↔ HIL_ACTUATOR_CONTROLS exchange per "
+        "period (default 400; physics runs at >= 1 kHz)",
+    )
+    p.add_argument(
+        "--speedup",
+        type=_speedup,
+        default=1.0,
+        metavar="N|max",
+        help="N > 0 paces to the wall clock (1 = real time; a late answer steps on "
+        "the last command and is counted); 'max' runs as fast as the loop goes, "
+        "strictly in lockstep (default 1)",
+    )
+    p.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--wind",
+        type=_non_negative,
+        default=0.0,
+        metavar="SPEED",
+        help="steady wind speed, m/s (default 0)",
+    )
+    p.add_argument(
+        "--wind-from",
+        type=_finite,
+        default=0.0,
+        metavar="DEG",
+        help="direction the wind blows from, deg (0 = north, 90 = east; default 0)",
+    )
+    p.add_argument(
+        "--gust",
+        type=_non_negative,
+        default=0.0,
+        metavar="M/S",
+        help="gust RMS per axis, m/s (default 0)",
+    )
+    p.add_argument(
+        "--battery-mah",
+        type=_positive,
+        default=2200.0,
+        metavar="MAH",
+        help="pack capacity, mAh (default 2200; also sets the pack mass)",
+    )
+    p.add_argument(
+        "--home",
+        type=_home,
+        default=DEFAULT_HOME,
+        metavar="LAT,LON,ALT",
+        help="position of NED origin: deg, deg, m AMSL (default "
+        f"{DEFAULT_HOME[0]},{DEFAULT_HOME[1]},{DEFAULT_HOME[2]:g})",
+    )
+    p.add_argument(
+        "--start-ned",
+        type=_start_ned,
+        default=(0.0, 0.0, 0.0),
+        metavar="N,E,D",
+        help="initial position from home, m (D <= 0; default 0,0,0 on the ground)",
+    )
+    p.add_argument(
+        "--no-noise", action="store_true", help="sensors without noise, bias and vibration"
+    )
+    p.add_argument(
+        "--duration",
+        type=_positive,
+        default=None,
+        metavar="S",
+        help="stop after S seconds of sim time (default: run until Ctrl-C/SIGTERM)",
+    )
+    p.add_argument(
+        "--record",
+        metavar="FILE.csv",
+        default=None,
+        help="write the true trajectory every step (time_us, NED position, "
+        "quaternion, body rates, motor rpm; repr floats)",
+    )
+
+
+DESCRIPTION = (
+    "The simulator process: 6-DOF physics in lockstep with an autopilot over MAVLink "
+    "(HIL_SENSOR + HIL_GPS 10 Hz + HIL_STATE_QUATERNION out, HIL_ACTUATOR_CONTROLS in). "
+    f"Accepts COMMAND_LONG {hil.CMD_SIM_PUSH} (push: p1..3 force N NED, p4 duration s, p5..7 "
+    f"torque N·m body) and {hil.CMD_SIM_WIND} (wind: p1 speed m/s, p2 from deg, p3 gust m/s) on "
+    "the link. Prints a one-line summary on exit (also on Ctrl-C / SIGTERM)."
+)
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``sim`` subcommand to a ``quadpilot`` subparsers object."""
+    p = subparsers.add_parser(
+        "sim", help="run the simulator process (lockstep over MAVLink)", description=DESCRIPTION
+    )
+    add_arguments(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def build_parser(prog: str = "python -m sim") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description=DESCRIPTION)
+    add_arguments(p)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the simulator; 0 on a clean end (duration, SIGINT, SIGTERM), 1 if the link fails."""
+    from protocol.link import open_link
+    from sim.world import SimConfig, Simulation
+
+    try:
+        cfg = SimConfig(
+            seed=args.seed,
+            battery_mah=args.battery_mah,
+            control_rate_hz=args.rate_hz,
+            noise=not args.no_noise,
+            wind_speed_mps=args.wind,
+            wind_from_deg=args.wind_from,
+            gust_mps=args.gust,
+            initial_position_ned_m=tuple(args.start_ned),
+        )
+        sim = Simulation(cfg)
+    except ValueError as exc:
+        print(f"sim: {exc}", file=sys.stderr)
+        return 2
+    try:
+        link = open_link(args.out, args.sysid, SIM_COMPONENT_ID)
+        transport = transport_for(link)
+    except (OSError, ValueError) as exc:
+        print(f"sim: cannot open {args.out}: {exc}", file=sys.stderr)
+        return 1
+    record = None
+    if args.record:
+        try:
+            record = open(args.record, "w", encoding="ascii", buffering=1 << 16)  # noqa: SIM115
+        except OSError as exc:
+            print(f"sim: cannot write {args.record}: {exc}", file=sys.stderr)
+            transport.close()
+            return 1
+    server = SimServer(
+        sim, transport, link.mav, speedup=args.speedup, duration_s=args.duration,
+        home=tuple(args.home), record=record,
+    )  # fmt: skip
+
+    def _stop(signum: int, _frame: object) -> None:
+        server.stop_requested = True
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    mode = "max" if args.speedup is None else f"{args.speedup:g}x"
+    print(
+        f"sim: {args.out} sysid {args.sysid} comp {SIM_COMPONENT_ID}, {args.rate_hz:g} Hz, "
+        f"speedup {mode}, seed {args.seed}, pid {os.getpid()}",
+        flush=True,
+    )
+    try:
+        server.run()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if record is not None:
+            record.close()
+        transport.close()
+    print(server.summary(), flush=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return run(args)

@@ -5,6 +5,8 @@
   the simulator (substeps + sensors).
 * ``rtf_inprocess_400hz`` / ``rtf_inprocess_1khz``: simulated seconds per wall second of the
   whole closed loop in-process (vehicle + physics at ≥ 1 kHz).
+* ``rtf_udp_400hz`` / ``rtf_udp_1khz``, ``param_download_ms``, ``command_ack_rtt_ms``: the SITL
+  processes over loopback UDP (:mod:`sim.bench_sitl`).
 * ``core_compiled``: whether the flight core ran compiled (mypyc) or as pure Python
   (``QUADPILOT_PURE=1``); run both to compare.
 """
@@ -16,6 +18,7 @@ import time
 
 import autopilot
 from autopilot.types import PilotInput
+from sim import bench_sitl
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig
 from sim.world import bench_physics
 
@@ -72,9 +75,14 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
         samples["sim_step_400hz_us"].append(phys["step_us"])
         samples["rtf_inprocess_400hz"].append(_rtf(400.0, sim_s))
         samples["rtf_inprocess_1khz"].append(_rtf(1000.0, sim_s / 2))
+    udp_400 = [bench_sitl.lockstep_rtf(400.0, sim_s / 2) for _ in range(min(repeats, 3))]
+    udp_1k = [bench_sitl.lockstep_rtf(1000.0, sim_s / 4) for _ in range(min(repeats, 3))]
+    samples["rtf_udp_400hz"] = udp_400
+    samples["rtf_udp_1khz"] = udp_1k
     figures: dict[str, float | bool] = {
         k: round(statistics.median(v), 3) for k, v in samples.items()
     }
+    figures.update(bench_sitl.ground_figures(repeats=3 if quick else 5))
     figures["repeats"] = repeats
     figures["core_compiled"] = autopilot.COMPILED
     return figures
@@ -84,6 +92,10 @@ GOALS = {
     "vehicle_step_us": ("<=", 8.0),
     "physics_step_us": ("<=", 15.0),
     "rtf_inprocess_400hz": (">=", 150.0),
+    "rtf_udp_400hz": (">=", 40.0),
+    "rtf_udp_1khz": (">=", 12.0),
+    "param_download_ms": ("<=", 100.0),
+    "command_ack_rtt_ms": ("<=", 2.0),
 }
 
 

@@ -1,0 +1,128 @@
+"""SITL speed figures for ``quadpilot bench``: real processes over loopback UDP.
+
+* ``rtf_udp_400hz`` / ``rtf_udp_1khz``: lockstep real-time factor of ``quadpilot sim
+  --speedup max`` against ``quadpilot autopilot`` (each on a core of its own, as
+  ``quadpilot sitl`` runs them), from the sim's exit summary.
+* ``param_download_ms``: a full PARAM_REQUEST_LIST download by a pymavlink client.
+* ``command_ack_rtt_ms``: COMMAND_LONG → COMMAND_ACK round trip (REQUEST_MESSAGE of
+  AUTOPILOT_VERSION), median.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+
+from protocol.link import open_link
+
+MAV_CMD_REQUEST_MESSAGE = 512
+AUTOPILOT_VERSION_ID = 148
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _pin(core: int | None) -> list[str]:
+    cores = sorted(os.sched_getaffinity(0))
+    if core is None or len(cores) < 2:
+        return []
+    return ["taskset", "-c", str(cores[core])]
+
+
+@contextlib.contextmanager
+def _processes(rate_hz: float, speedup: str, duration_s: float | None) -> Iterator[tuple]:
+    """autopilot (core 0) + sim (core 1) on free ports; both killed by PID on the way out."""
+    sim_port, gcs_port = _free_udp_port(), _free_udp_port()
+    py = sys.executable
+    with tempfile.TemporaryDirectory() as state:
+        ap = subprocess.Popen(
+            [*_pin(0), py, "-m", "autopilot.service", "--sim", f"udpin:127.0.0.1:{sim_port}",
+             "--out", f"udpin:127.0.0.1:{gcs_port}", "--state-dir", state],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        sim_cmd = [*_pin(-1), py, "-m", "sim", "--out", f"udpout:127.0.0.1:{sim_port}",
+                   "--speedup", speedup, "--rate-hz", f"{rate_hz:g}"]  # fmt: skip
+        if duration_s is not None:
+            sim_cmd += ["--duration", f"{duration_s:g}"]
+        sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            yield ap, sim, gcs_port
+        finally:
+            for p in (sim, ap):
+                if p.poll() is None:
+                    p.kill()
+                p.wait(timeout=10)
+
+
+def lockstep_rtf(rate_hz: float, sim_seconds: float) -> float:
+    with _processes(rate_hz, "max", sim_seconds) as (_ap, sim, _port):
+        out, _ = sim.communicate(timeout=sim_seconds * 10 + 60)
+    m = re.search(r"rtf=([0-9.]+)x", out)
+    if not m:
+        raise RuntimeError(f"sim printed no rtf: {out[-400:]!r}")
+    return float(m.group(1))
+
+
+def _connect(port: int, timeout_s: float = 20.0):  # type: ignore[no-untyped-def]
+    link = open_link(f"udpout:127.0.0.1:{port}", 255, 190)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        link.mav.heartbeat_send(6, 8, 0, 0, 0)  # GCS heartbeat: the udpin endpoint learns us
+        if link.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5):
+            return link
+    link.close()
+    raise RuntimeError("no heartbeat from the autopilot")
+
+
+def ground_figures(repeats: int) -> dict[str, float]:
+    """Param download time and COMMAND_ACK round trip against a vehicle in real time."""
+    with _processes(400.0, "1", None) as (_ap, _sim, gcs_port):
+        link = _connect(gcs_port)
+        try:
+            downloads = [_download_ms(link) for _ in range(repeats)]
+            rtts = [_ack_rtt_ms(link) for _ in range(20 * repeats)]
+        finally:
+            link.close()
+    return {
+        "param_download_ms": round(statistics.median(downloads), 3),
+        "command_ack_rtt_ms": round(statistics.median(rtts), 3),
+    }
+
+
+def _download_ms(link) -> float:  # type: ignore[no-untyped-def]
+    t0 = time.perf_counter()
+    link.mav.param_request_list_send(1, 1)
+    seen: set[int] = set()
+    count = None
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and (count is None or len(seen) < count):
+        m = link.recv_match(type="PARAM_VALUE", blocking=True, timeout=1.0)
+        if m is not None:
+            count = m.param_count
+            seen.add(m.param_index)
+    if count is None or len(seen) < count:
+        raise RuntimeError(f"param download incomplete: {len(seen)}/{count}")
+    return (time.perf_counter() - t0) * 1e3
+
+
+def _ack_rtt_ms(link) -> float:  # type: ignore[no-untyped-def]
+    t0 = time.perf_counter()
+    link.mav.command_long_send(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, AUTOPILOT_VERSION_ID,
+                               0, 0, 0, 0, 0, 0)  # fmt: skip
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        m = link.recv_match(type="COMMAND_ACK", blocking=True, timeout=2.0)
+        if m is not None and m.command == MAV_CMD_REQUEST_MESSAGE:
+            return (time.perf_counter() - t0) * 1e3
+    raise RuntimeError("no COMMAND_ACK")

@@ -115,7 +115,7 @@ def test_children_die_with_a_killed_launcher(sitl):
 def test_a_dying_child_stops_the_launcher(sitl):
     proc, _instance, kids = sitl
     os.kill(kids[-1], signal.SIGKILL)
-    assert proc.wait(timeout=15) != 0 or True  # it exits, with the child's status
+    assert proc.wait(timeout=15) == 1  # it exits, reporting the failure
     assert _wait_until(lambda: not any(_alive(k) for k in kids), 10.0), "orphans left"
 
 

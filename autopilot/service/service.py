@@ -82,6 +82,7 @@ class Service:
         self.ground = [Endpoint(u, sysid, 1) for u in outs]
         self.handler = GroundHandler(self)
         self.sim_addr: object = None
+        self.foreign_sim_datagrams = 0
         self.last_sensor_wall = -math.inf
         self.last_t_us = -1
         self.battery_v = math.nan
@@ -134,10 +135,20 @@ class Service:
             self.statustext(ev.severity, ev.text)
 
     # ------------------------------------------------------------------ sim link
+    def accept_sim_peer(self, addr: object) -> bool:
+        """The sim link serves one sim: while it is attached, a sample from anywhere else is
+        ignored (and counted), so a stray or spoofed datagram cannot take over the lockstep."""
+        if addr == self.sim_addr or not self.sim_attached():
+            self.sim_addr = addr
+            return True
+        self.foreign_sim_datagrams += 1
+        return False
+
     def on_sim_message(self, msg: object, addr: object) -> None:
+        if not self.accept_sim_peer(addr):
+            return
         t = msg.get_type()  # type: ignore[attr-defined]
         if t == "HIL_SENSOR":
-            self.sim_addr = addr
             self.on_hil_sensor(msg)
         elif t == "BATTERY_STATUS":
             if msg.id == SIM_BATTERY_ID:  # type: ignore[attr-defined]
@@ -157,8 +168,8 @@ class Service:
         frame = decode_hil_sensor(data, self.battery_v, self.battery_a)
         if frame is None:
             return False
-        self.sim_addr = addr
-        self.on_sensor_frame(frame)
+        if self.accept_sim_peer(addr):
+            self.on_sensor_frame(frame)
         return True
 
     def on_hil_sensor(self, msg: object) -> None:
@@ -309,6 +320,7 @@ def run(args: argparse.Namespace) -> int:
         if args.verbose:
             for link in [svc.sim, *svc.ground]:
                 print(f"{link.url}: {link.stats}", file=sys.stderr)
+            print(f"sim samples from a foreign peer: {svc.foreign_sim_datagrams}", file=sys.stderr)
         svc.close()
     return 0
 

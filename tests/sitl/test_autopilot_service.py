@@ -396,8 +396,17 @@ def test_param_set_accepted_refused_and_persisted(rig: Rig, state_dir: Path) -> 
     assert _param_set(rig, "ANGLE_MAX", 500.0).param_value == 35.0
     rig.collect(0.3)
     assert any("NaN" in t for t in rig.texts) and any("out of range" in t for t in rig.texts)
-    text = (state_dir / f"params-{SYSID}.parm").read_text()
-    assert any(line.split() == ["ANGLE_MAX", "35"] for line in text.splitlines())
+    parm = state_dir / f"params-{SYSID}.parm"
+
+    def saved() -> bool:  # written SAVE_DELAY_S after the last accepted set, by the loop
+        return parm.exists() and any(
+            line.split() == ["ANGLE_MAX", "35"] for line in parm.read_text().splitlines()
+        )
+
+    deadline = time.monotonic() + 10.0
+    while not saved() and time.monotonic() < deadline:
+        rig.collect(0.1)
+    assert saved(), parm.read_text() if parm.exists() else "no parameter file"
 
 
 def test_rc_override_throttle_climbs_in_alt_hold(rig: Rig) -> None:

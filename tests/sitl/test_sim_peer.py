@@ -1,0 +1,40 @@
+"""The autopilot serves one sim: while it is attached, samples from another address are ignored."""
+
+from __future__ import annotations
+
+import socket
+
+from autopilot.service.service import Service
+from protocol.hil import SensorFrame, sensor_frame_to_hil_sensor
+from protocol.link import open_link
+
+
+def _port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_foreign_sample_cannot_take_over_the_lockstep(tmp_path):
+    svc = Service(f"udpin:127.0.0.1:{_port()}", [f"udpout:127.0.0.1:{_port()}"], 1, tmp_path)
+    packer = open_link(f"udpout:127.0.0.1:{_port()}")
+    try:
+
+        def datagram(t_us: int) -> bytes:
+            msg = sensor_frame_to_hil_sensor(packer.mav, SensorFrame(time_us=t_us))
+            return bytes(msg.pack(packer.mav))
+
+        sim, intruder = ("127.0.0.1", 40001), ("127.0.0.1", 40002)
+        assert svc.fast_sensor(datagram(2500), sim)
+        assert svc.last_t_us == 2500 and svc.sim_addr == sim
+        assert svc.fast_sensor(datagram(9_000_000), intruder)  # decoded, but not stepped on
+        assert svc.last_t_us == 2500 and svc.sim_addr == sim
+        assert svc.foreign_sim_datagrams == 1
+        assert svc.fast_sensor(datagram(5000), sim)
+        assert svc.last_t_us == 5000
+        svc.last_sensor_wall -= 10.0  # the sim has been silent: a new sim may attach
+        assert svc.fast_sensor(datagram(7500), intruder)
+        assert svc.sim_addr == intruder and svc.last_t_us == 7500
+    finally:
+        packer.close()
+        svc.close()

@@ -172,25 +172,14 @@ class Mixer:
         self.limit_thr_low = ltl
         self.limit_thr_high = lth
         self.throttle_out_us = thr
-        m1 = thr + a1
-        m2 = thr + a2
-        m3 = thr + a3
-        m4 = thr + a4
         # Rounding can put an output a hair outside the range.
-        if m1 < lo:
-            m1 = lo
-        elif m1 > hi:
-            m1 = hi
-        if m2 < lo:
-            m2 = lo
-        elif m2 > hi:
-            m2 = hi
-        if m3 < lo:
-            m3 = lo
-        elif m3 > hi:
-            m3 = hi
-        if m4 < lo:
-            m4 = lo
-        elif m4 > hi:
-            m4 = hi
-        return (m1, m2, m3, m4)
+        return (
+            _clamp(thr + a1, lo, hi),
+            _clamp(thr + a2, lo, hi),
+            _clamp(thr + a3, lo, hi),
+            _clamp(thr + a4, lo, hi),
+        )
+
+
+def _clamp(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x

@@ -53,8 +53,3 @@ class Outputs:
     motor_pwm_us: tuple[float, float, float, float] = (1100.0, 1100.0, 1100.0, 1100.0)
     armed: bool = False
     mode: int = 0
-
-    def motor_commands(self, pwm_min_us: float = 1100.0, pwm_max_us: float = 1900.0) -> tuple:
-        """Normalized commands for the sim link: (pwm − min)/(max − min) ∈ [0, 1]."""
-        span = pwm_max_us - pwm_min_us
-        return tuple((p - pwm_min_us) / span for p in self.motor_pwm_us)

@@ -38,7 +38,6 @@ from autopilot.types import (
 from protocol.hil import SensorFrame
 
 RAD2DEG = 180.0 / math.pi
-DEG2RAD = math.pi / 180.0
 NOMINAL_DT_S = 0.0025
 MAX_DT_S = 0.05
 YAW_LEAD_MAX_DEG = 45.0  # heading target never runs further than this ahead of the vehicle

@@ -9,6 +9,7 @@ into ``HIL_SENSOR`` (body FRD, accel m/s² specific force, gyro rad/s, ``abs_pre
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 # HIL_SENSOR.fields_updated bits (MAVLink HIL_SENSOR_UPDATED_FLAGS).
 FIELD_ACCEL = 0b111
@@ -61,9 +62,9 @@ CMD_SIM_PUSH = 31010  # MAV_CMD_USER_1: p1..3 force N (NED), p4 duration s, p5..
 CMD_SIM_WIND = 31011  # MAV_CMD_USER_2: p1 speed m/s, p2 direction (deg, from), p3 gust m/s
 
 
-def sensor_frame_to_hil_sensor(mav: object, f: SensorFrame) -> object:
+def sensor_frame_to_hil_sensor(mav: Any, f: SensorFrame) -> Any:
     """The ``HIL_SENSOR`` message for a frame (``mav`` is a pymavlink ``MAVLink`` object)."""
-    return mav.hil_sensor_encode(  # type: ignore[attr-defined]
+    return mav.hil_sensor_encode(
         f.time_us,
         f.accel_x_mps2,
         f.accel_y_mps2,
@@ -84,31 +85,34 @@ def sensor_frame_to_hil_sensor(mav: object, f: SensorFrame) -> object:
 
 
 def hil_sensor_to_sensor_frame(
-    msg: object, battery_voltage_v: float, battery_current_a: float
+    m: Any, battery_voltage_v: float, battery_current_a: float
 ) -> SensorFrame:
     """A frame from a received ``HIL_SENSOR`` plus the last battery reading."""
-    m = msg
     return SensorFrame(
-        m.time_usec,  # type: ignore[attr-defined]
-        m.xacc,  # type: ignore[attr-defined]
-        m.yacc,  # type: ignore[attr-defined]
-        m.zacc,  # type: ignore[attr-defined]
-        m.xgyro,  # type: ignore[attr-defined]
-        m.ygyro,  # type: ignore[attr-defined]
-        m.zgyro,  # type: ignore[attr-defined]
-        m.xmag,  # type: ignore[attr-defined]
-        m.ymag,  # type: ignore[attr-defined]
-        m.zmag,  # type: ignore[attr-defined]
-        m.abs_pressure,  # type: ignore[attr-defined]
-        m.pressure_alt,  # type: ignore[attr-defined]
-        m.temperature,  # type: ignore[attr-defined]
+        m.time_usec,
+        m.xacc,
+        m.yacc,
+        m.zacc,
+        m.xgyro,
+        m.ygyro,
+        m.zgyro,
+        m.xmag,
+        m.ymag,
+        m.zmag,
+        m.abs_pressure,
+        m.pressure_alt,
+        m.temperature,
         battery_voltage_v,
         battery_current_a,
-        m.fields_updated,  # type: ignore[attr-defined]
+        m.fields_updated,
     )
+
+
+ESC_PWM_MIN_US = 1100.0  # the ESCs' calibration (the actuator contract), not a parameter
+ESC_PWM_SPAN_US = 800.0
 
 
 def motor_commands_from_pwm(pwm_us: tuple[float, ...]) -> list[float]:
     """HIL_ACTUATOR_CONTROLS.controls[0..3] = (pwm − 1100)/800 ∈ [0, 1] (DESIGN.md §3), 16 long."""
-    controls = [(p - 1100.0) / 800.0 for p in pwm_us]
+    controls = [(p - ESC_PWM_MIN_US) / ESC_PWM_SPAN_US for p in pwm_us]
     return controls + [0.0] * (16 - len(controls))

@@ -14,10 +14,8 @@ from autopilot.modes import ALT_HOLD
 from autopilot.params import make_registry
 from autopilot.types import PilotInput
 from autopilot.vehicle import Vehicle
+from protocol.hil import ESC_PWM_MIN_US, ESC_PWM_SPAN_US
 from sim.world import SimConfig, Simulation
-
-ESC_PWM_MIN_US = 1100.0  # the ESCs' calibration (HIL_ACTUATOR_CONTROLS contract), not a param
-ESC_PWM_SPAN_US = 800.0
 
 
 class ScenarioError(RuntimeError):

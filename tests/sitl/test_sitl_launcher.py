@@ -195,7 +195,6 @@ def test_mavproxy_drives_the_vehicle(sitl, tmp_path):
         con.expect(r"DISARMED", 10)
         for _ in range(5):  # `param set` + `param fetch` round trip (MAVProxy may drop a
             con.send("param set RAT_RLL_P 2.5")  # set typed in the same instant as another)
-            time.sleep(0.5)  # let MAVProxy send the set before the fetch
             con.send("param fetch RAT_RLL_P")
             if "2.5" in con.expect(r"RAT_RLL_P = ", 15):
                 break

@@ -101,13 +101,16 @@ _SENSOR_ID, _SENSOR_SIZE, _SENSOR_EXTRA, _SENSOR_UNPACK, _SENSOR_PADS = _lone_fr
 def decode_hil_sensor(
     data: bytes, battery_voltage_v: float, battery_current_a: float
 ) -> SensorFrame | None:
-    """The frame in ``data`` if it is exactly one valid unsigned HIL_SENSOR, else None."""
-    n = len(data) - 12
+    """The frame in ``data`` if ``data`` starts with a valid unsigned HIL_SENSOR (more frames may
+    follow it: they start at ``12 + data[1]``), else None."""
+    if len(data) < 13:
+        return None
+    n = data[1]
     if (
         n < 1
         or n > _SENSOR_SIZE
+        or len(data) < 12 + n
         or data[0] != MAGIC_V2
-        or data[1] != n
         or data[2] != 0
         or data[7] != _SENSOR_ID
         or data[8] != 0
@@ -122,6 +125,20 @@ def decode_hil_sensor(
         v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[12], v[13],
         battery_voltage_v, battery_current_a, v[14],
     )  # fmt: skip
+
+
+def is_frame_of(data: bytes, msg_id: int) -> bool:
+    """Whether ``data`` is exactly one unsigned MAVLink 2 frame with id ``msg_id`` (< 256) by its
+    header — no CRC check: for skipping a frame nobody here reads."""
+    return (
+        len(data) >= 13
+        and data[0] == MAGIC_V2
+        and len(data) == 12 + data[1]
+        and data[2] == 0
+        and data[7] == msg_id
+        and data[8] == 0
+        and data[9] == 0
+    )
 
 
 class ActuatorDecoder:

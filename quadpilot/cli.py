@@ -38,6 +38,7 @@ def cmd_scenario(args: argparse.Namespace) -> int:
         control_rate_hz=args.rate_hz,
         noise=not args.no_noise,
         motor_lag=not args.no_motor_lag,
+        transport=args.transport,
     )
     try:
         result = run(args.name, cfg)
@@ -49,6 +50,7 @@ def cmd_scenario(args: argparse.Namespace) -> int:
             "scenario": result.name,
             "preset": cfg.preset,
             "seed": cfg.seed,
+            "transport": cfg.transport,
             "params": cfg.params,
             "figures": {k: _json_safe(v) for k, v in result.figures.items()},
         }
@@ -116,8 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     sc = sub.add_parser(
         "scenario",
-        help="fly a scripted experiment in-process and print its figures",
-        description="Fly a closed loop (Vehicle + simulator, in-process, no sockets) and print "
+        help="fly a scripted experiment and print its figures",
+        description="Fly a closed loop (Vehicle + simulator, in-process, no sockets; or with "
+        "--transport udp through a real `quadpilot autopilot` process over MAVLink) and print "
         "the figures, taken from the simulator's true state. Same seed, same figures.",
     )
     sc.add_argument("name", choices=sorted(SCENARIOS), help="the scenario")
@@ -140,6 +143,13 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--rate-hz", type=float, default=400.0, help="control rate (400)")
     sc.add_argument("--no-noise", action="store_true", help="sensors without noise/bias/vibration")
     sc.add_argument("--no-motor-lag", action="store_true", help="ideal motors (no lag)")
+    sc.add_argument(
+        "--transport",
+        default="inprocess",
+        choices=["inprocess", "udp"],
+        help="inprocess (default): the flight core in this process; udp: a real autopilot "
+        "process, this one the simulator and the pilot, all over MAVLink 2 on loopback",
+    )
     sc.add_argument("--json", action="store_true", help="print one JSON object")
     sc.add_argument("--plot", metavar="FILE.png", help="save a plot of the response")
     sc.set_defaults(func=cmd_scenario)

@@ -50,7 +50,7 @@ class Endpoints:
         return API_PORT + 10 * self.instance
 
 
-def _child_setup(core: int | None) -> None:
+def child_setup(core: int | None) -> None:
     """In the child before exec: die with the launcher, and keep to its core."""
     try:
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
@@ -139,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         for name in ("autopilot", "sim"):
             core = pins[name]
             children[name] = subprocess.Popen(
-                cmds[name], preexec_fn=lambda core=core: _child_setup(core)
+                cmds[name], preexec_fn=lambda core=core: child_setup(core)
             )
         print(
             f"quadpilot sitl -I {ep.instance}: sysid {ep.sysid}, sim link 127.0.0.1:{ep.sim_port}\n"
@@ -161,10 +161,10 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 0
     finally:
-        _stop_all(children)
+        stop_all(children)
 
 
-def _stop_all(children: dict[str, subprocess.Popen[bytes]]) -> None:
+def stop_all(children: dict[str, subprocess.Popen[bytes]]) -> None:
     for proc in children.values():
         if proc.poll() is None:
             proc.terminate()

@@ -1,7 +1,11 @@
-"""What the sim sends every step (DESIGN.md §3): ``HIL_SENSOR`` for sim time ``t`` first (the
-autopilot can start on it), ``HIL_GPS`` and ``BATTERY_STATUS`` every 0.1 s of sim time, then
-``HIL_STATE_QUATERNION`` — the ground truth at ``t`` (logs and tests only) — one message per
-datagram; and the truth CSV (``--record``).
+"""What the sim sends every step (DESIGN.md §3): one datagram of two frames, ``HIL_SENSOR`` for
+sim time ``t`` (first: the autopilot steps on it), then ``HIL_STATE_QUATERNION`` — the ground
+truth of the *previous* sample (stamped with its own time; logs and tests only, the autopilot
+skips it unparsed; the last one goes out alone on :meth:`Publisher.flush`); then ``HIL_GPS``
+and ``BATTERY_STATUS`` every 0.1 s of sim time, a datagram each; and the truth CSV
+(``--record``). The truth is computed after the sample is sent, while the autopilot steps, and
+rides with the next sample: one datagram a step instead of two, and the truth off the lockstep's
+critical path (measured in the module docstring of :mod:`sim.server`).
 
 ``HIL_STATE_QUATERNION`` accelerations are the true specific force in body FRD
 (``R^T·(Δv/Δt − g)`` over the last period) in mG, as an ideal accelerometer; airspeed is the
@@ -59,12 +63,13 @@ class Publisher:
         self.wind = sim.environment.wind_ned_mps
         self._prev_vel: tuple[float, float, float] | None = None
         self.sensor_bytes = b""
+        self._truth = b""
         if record is not None:
             record.write(RECORD_HEADER + "\n")
 
     def publish(self, frame: hil.SensorFrame) -> None:
-        """Send the sample (first: the autopilot can start), GPS/battery when due, the truth
-        (one message per datagram); record the truth."""
+        """Send the sample (with the previous sample's truth after it, one datagram), then
+        GPS/battery when due; compute, keep and record this sample's truth."""
         f = frame
         t = f.time_us
         self.sensor_bytes = data = self._sensor.frame(
@@ -73,7 +78,7 @@ class Publisher:
             f.pressure_alt_m, f.temperature_c, f.fields_updated, 0,
         )  # fmt: skip
         send = self.transport.send
-        send(data)
+        send(data + self._truth)  # the previous sample's truth rides along: a syscall less
         s = self.sim._s.tolist()  # the kernel's state vector (read-only use)
         ip, iv, iq, ir, irpm, ig = self._ix
         x, y, z = s[ip], s[ip + 1], s[ip + 2]
@@ -84,9 +89,6 @@ class Publisher:
         lon = self.home[1] + math.degrees(y / (EARTH_RADIUS_M * self._coslat0))
         alt_mm = round((self.home[2] - z) * 1000.0)
         lat_e7, lon_e7 = round(lat * 1e7), round(lon * 1e7)
-        if t >= self._next_gps_us:
-            self._next_gps_us += GPS_PERIOD_US
-            self._send_gps_battery(t, lat_e7, lon_e7, alt_mm, vn, ve, vd, f)
         # true specific force, body FRD, from the velocity change over the last period
         pv = self._prev_vel
         if pv is None:
@@ -125,12 +127,21 @@ class Publisher:
                 _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), _u16(air), _u16(air),
                 _i16(bx), _i16(by), _i16(bz),
             )  # fmt: skip
-        send(truth)
+        self._truth = truth  # sent with the next sample, or by flush()
+        if t >= self._next_gps_us:
+            self._next_gps_us += GPS_PERIOD_US
+            self._send_gps_battery(t, lat_e7, lon_e7, alt_mm, vn, ve, vd, f)
         if self.record is not None:
             self.record.write(
                 f"{t},{x!r},{y!r},{z!r},{qw!r},{qx!r},{qy!r},{qz!r},{p!r},{q!r},{r!r},"
                 f"{s[irpm]!r},{s[irpm + 1]!r},{s[irpm + 2]!r},{s[irpm + 3]!r}\n"
             )
+
+    def flush(self) -> None:
+        """Send the last sample's truth now (at the end of a run: nothing follows it)."""
+        if self._truth:
+            self.transport.send(self._truth)
+            self._truth = b""
 
     def _send_gps_battery(
         self, t: int, lat_e7: int, lon_e7: int, alt_mm: int, vn: float, ve: float, vd: float,

@@ -205,7 +205,29 @@ class SimServer:
             left = deadline - clock()
             if left <= 0.0:
                 return
-            tr.wait(min(left, 0.1))
+            tr.wait(min(left, 0.1), spin=False)  # nothing is awaited: sleep
+
+    # -- one step at a time (a driver that is its own sim: sim.scenarios.udp_loop) ----------
+    def exchange(self, frame: hil.SensorFrame, timeout_s: float) -> bool:
+        """Publish ``frame`` and wait for its lockstep answer (then in :attr:`last_cmd`),
+        resending it every 0.1 s of silence; False after ``timeout_s`` of wall time."""
+        self.out.publish(frame)
+        deadline = self.clock() + timeout_s
+        while True:
+            left = deadline - self.clock()
+            if left <= 0.0:
+                return False
+            if self._poll_until(frame.time_us, self.clock() + min(left, FIRST_RESEND_S), 0.0):
+                self.stats.steps += 1
+                return True
+            self.transport.send(self.out.sensor_bytes)
+            self.stats.resends += 1
+
+    def drain(self) -> None:
+        """Handle every datagram waiting now (sim commands relayed by the autopilot)."""
+        t_us = self.sim.time_us
+        while (data := self.transport.recv()) is not None:
+            self._handle(data, t_us)
 
     def run(self) -> ServerStats:
         """Run until ``duration_s`` of sim time, or :attr:`stop_requested`."""
@@ -233,6 +255,7 @@ class SimServer:
             stats.steps += 1
             if self.stop_requested or (end_us is not None and frame.time_us >= end_us):
                 publish(frame)  # the final state goes out (and into the record)
+                self.out.flush()
                 break
             if paced:
                 slot += period_wall
@@ -247,6 +270,7 @@ class SimServer:
                 publish(frame)
                 answered = poll_until(frame.time_us, None, STALL_RESEND_S)
             if self.stop_requested:
+                self.out.flush()
                 break
         stats.wall_s = clock() - t0
         return stats

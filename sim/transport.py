@@ -7,10 +7,14 @@ A pymavlink ``mavudp`` is read raw (``recv`` + ``poll``/``select`` on its socket
 
 from __future__ import annotations
 
+import os
 import select
 import socket
 import time
 from typing import Any
+
+# Busy-wait budget for a lockstep answer (µs; QUADPILOT_SPIN_US=0 turns spinning off).
+SPIN_S = float(os.environ.get("QUADPILOT_SPIN_US", "200")) * 1e-6
 
 
 class UdpTransport:
@@ -53,10 +57,25 @@ class UdpTransport:
         except (BlockingIOError, InterruptedError, ConnectionRefusedError):
             return None
 
-    def wait(self, timeout_s: float) -> bool:
-        """Block until readable or ``timeout_s``; True if readable. Sub-millisecond precise."""
+    def wait(self, timeout_s: float, spin: bool = True) -> bool:
+        """Block until readable or ``timeout_s``; True if readable. Sub-millisecond precise.
+
+        With ``spin`` (waiting for a lockstep answer) the first :data:`SPIN_S` are spent
+        polling without sleeping: the answer usually comes within tens of µs, and a sleeping
+        process takes about as long again to be woken (measured: see :mod:`sim.server`)."""
         if timeout_s <= 0.0:
             return False
+        if spin and SPIN_S > 0.0:
+            poll, clock = self._poll.poll, time.perf_counter
+            end = clock() + min(SPIN_S, timeout_s)
+            while True:
+                if poll(0):
+                    return True
+                if clock() >= end:
+                    break
+            timeout_s -= SPIN_S
+            if timeout_s <= 0.0:
+                return False
         if timeout_s >= 0.02:  # poll is cheaper; its 1 ms granularity does not matter here
             return bool(self._poll.poll(timeout_s * 1000.0))
         return bool(select.select((self.sock,), (), (), timeout_s)[0])
@@ -85,7 +104,7 @@ class LinkTransport:
             return None
         return bytes(data) if data else None
 
-    def wait(self, timeout_s: float) -> bool:
+    def wait(self, timeout_s: float, spin: bool = True) -> bool:
         if timeout_s <= 0.0:
             return False
         fd = getattr(self.link, "fd", None)

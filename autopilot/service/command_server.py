@@ -9,7 +9,11 @@ send back to the requester (extra replies first, the ACK last). Results:
 * ``SET_MESSAGE_INTERVAL`` (511) / ``GET_MESSAGE_INTERVAL`` (510): DENIED for a message this
   vehicle does not stream.
 * ``REQUEST_MESSAGE`` (512), ``REQUEST_AUTOPILOT_CAPABILITIES`` (520): the message, then
-  ACCEPTED; DENIED when it cannot be produced.
+  ACCEPTED; DENIED when it cannot be produced. ``AVAILABLE_MODES`` (435) takes p2 = mode index
+  (1-based; 0 or NaN = every mode, one message each); an index out of range is DENIED.
+* ``CONDITION_YAW`` (115): p1 heading (deg), p2 rate (ignored), p3 direction (−1 ccw, 1 cw,
+  0 by the angle's sign; relative only), p4 0 absolute / 1 relative to the heading target →
+  ACCEPTED when armed in a heading-holding mode (STABILIZE, ALT_HOLD), else DENIED.
 * ``NAV_TAKEOFF`` (22) / ``NAV_LAND`` (21): DENIED in every mode implemented so far
   (STABILIZE, ACRO, ALT_HOLD are pilot-flown; they belong to GUIDED/LAND).
 * sim push/wind (31010/31011): relayed to the sim, ACCEPTED when a sim is attached, else DENIED.
@@ -17,6 +21,10 @@ send back to the requester (extra replies first, the ACK last). Results:
 
 A retry (``confirmation`` > 0) of the command last acted on for that sender is ACKed with the
 same result without acting again.
+
+Mode changes, however made (command, SET_MODE, RC ch5, the core itself), are announced with
+CURRENT_MODE to every ground link: the server ties that message to ``vehicle.mode`` with
+:meth:`~autopilot.service.scheduler.Scheduler.watch`, so it goes out on the first step after.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
 from autopilot.vehicle import Vehicle
 from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
+from protocol.modes import FlightMode
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -45,6 +54,8 @@ CMD_REQUEST_MESSAGE = mavlink.MAV_CMD_REQUEST_MESSAGE
 CMD_CAPABILITIES = mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
 CMD_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
 CMD_LAND = mavlink.MAV_CMD_NAV_LAND
+CMD_CONDITION_YAW = mavlink.MAV_CMD_CONDITION_YAW
+HEADING_HOLD_MODES = frozenset({int(FlightMode.STABILIZE), int(FlightMode.ALT_HOLD)})
 FORCE_CODES = (21196.0, 2989.0)
 SET_MODE_MSG = 11  # ArduPilot ACKs the SET_MODE message with command = its message id
 
@@ -75,6 +86,7 @@ class CommandServer:
         self.relay = relay
         self.last: dict[Hashable, tuple[int, int]] = {}  # sender → (command, result)
         self.handled = 0
+        scheduler.watch(sch.CURRENT_MODE, lambda: vehicle.mode)
 
     def handle(
         self, sender: Hashable, command: int, params: list[float], confirmation: int = 0
@@ -127,8 +139,16 @@ class CommandServer:
             return ACCEPTED, [reply]
         if command == CMD_REQUEST_MESSAGE:
             msgid = _num(p[0], -1)
-            msg = self._message(int(msgid)) if msgid == int(msgid) and msgid >= 0 else None
+            if msgid != int(msgid) or msgid < 0:
+                return DENIED, []
+            if msgid == sch.AVAILABLE_MODES:
+                index = _num(p[1])
+                modes = tm.available_modes(int(index)) if index == int(index) else None
+                return (ACCEPTED, modes) if modes else (DENIED, [])
+            msg = self._message(int(msgid))
             return (ACCEPTED, [msg]) if msg is not None else (DENIED, [])
+        if command == CMD_CONDITION_YAW:
+            return self._condition_yaw(p), []
         if command == CMD_CAPABILITIES:
             return ACCEPTED, [self._message(sch.AUTOPILOT_VERSION)]
         if command in (CMD_TAKEOFF, CMD_LAND):
@@ -139,6 +159,21 @@ class CommandServer:
             self.relay(command, [_num(x) for x in p])
             return ACCEPTED, []
         return UNSUPPORTED, []
+
+    def _condition_yaw(self, p: list[float]) -> int:
+        v = self.vehicle
+        angle_deg = p[0]
+        if not (v.armed and v.mode in HEADING_HOLD_MODES and math.isfinite(angle_deg)):
+            return DENIED
+        frame = _num(p[3])
+        if frame == 0.0:
+            v.set_heading_target(angle_deg)
+        elif frame == 1.0:
+            sign = -1.0 if _num(p[2]) < 0 else 1.0
+            v.set_heading_target(v.yaw_target_deg + sign * angle_deg)
+        else:
+            return DENIED
+        return ACCEPTED
 
     def _message(self, msgid: int) -> object | None:
         if msgid == sch.HOME_POSITION:

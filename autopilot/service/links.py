@@ -84,12 +84,12 @@ class Endpoint:
             if fast is not None and fast(data, addr):
                 self.stats.received += 1
                 continue
-            for msg in self._parse_datagram(data):
+            for msg in self.parse_datagram(data):
                 if self.is_server:
                     self.clients.add(addr)
                 yield msg, addr
 
-    def _parse_datagram(self, data: bytes) -> list:
+    def parse_datagram(self, data: bytes) -> list:
         mav = self.mav
         mav.buf = bytearray()
         mav.buf_index = 0

@@ -9,6 +9,11 @@
 Every value travels as ``MAV_PARAM_TYPE_REAL32`` (integers too, as ArduPilot does). A float32
 on the wire (0.15 → 0.15000000596…) is read back as the shortest decimal with the same float32,
 so values typed in a GCS stay what was typed, and a bound sent as float32 is the bound.
+
+A *live* parameter is reported from the flight core instead of the registry: ``live`` maps its
+name to a getter (e.g. MOT_THST_HOVER → the learned hover throttle, as ArduCopter reports it).
+Setting one still sets the registry (which re-seeds the core); the .parm file keeps the
+registry's values.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from __future__ import annotations
 import math
 import struct
 from collections import OrderedDict
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Mapping
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -56,16 +61,35 @@ class ParamServer:
     """Answers the parameter protocol for one registry. ``save`` is called after every
     accepted change (it writes the .parm file); ``Key`` identifies a requester (link+address)."""
 
-    def __init__(self, params: ParamRegistry, save: Callable[[], None] | None = None) -> None:
+    def __init__(
+        self,
+        params: ParamRegistry,
+        save: Callable[[], None] | None = None,
+        live: Mapping[str, Callable[[], float]] | None = None,
+    ) -> None:
         self.params = params
         self.save = save
+        self.live: dict[str, Callable[[], float]] = dict(live or {})
+        for name in self.live:
+            if name not in params:
+                raise ValueError(f"live parameter {name!r} is not in the registry")
         self.queues: OrderedDict[Hashable, list[int]] = OrderedDict()
         self.save_errors = 0
+
+    def value(self, name: str) -> float:
+        """What PARAM_VALUE reports: the live value when there is a finite one, else the
+        registry's."""
+        getter = self.live.get(name)
+        if getter is not None:
+            x = float(getter())
+            if math.isfinite(x):
+                return x
+        return self.params[name]
 
     def value_msg(self, name: str) -> object:
         p = self.params
         return mavlink.MAVLink_param_value_message(
-            name.encode("ascii"), f32(p[name]), REAL32, len(p), p.index(name)
+            name.encode("ascii"), f32(self.value(name)), REAL32, len(p), p.index(name)
         )
 
     # ---- requests ------------------------------------------------------------------------

@@ -4,9 +4,16 @@ Pure: no sockets, no clocks. Each streamed message id has a default interval (DE
 ``SET_MESSAGE_INTERVAL`` changes one (µs; 0 = back to the default, −1 = off) and
 ``REQUEST_DATA_STREAM`` changes a group of them as ArduPilot maps its ``MAV_DATA_STREAM``s.
 A late tick never bursts: a message falls due at most once per call to :meth:`due`.
+
+A message can also be sent on change: :meth:`Scheduler.watch` ties it to a value (e.g. the
+flight mode for CURRENT_MODE); whenever :meth:`due` sees that value differ from the last one
+seen, the message is due at once (whatever its stream interval, −1 included) and its stream
+restarts from then.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 # Message ids (common dialect), so this module needs no pymavlink.
 HEARTBEAT = 0
@@ -19,11 +26,14 @@ SERVO_OUTPUT_RAW = 36
 RC_CHANNELS = 65
 VFR_HUD = 74
 ATTITUDE_TARGET = 83
+POSITION_TARGET_LOCAL_NED = 85
 BATTERY_STATUS = 147
 AUTOPILOT_VERSION = 148
 HOME_POSITION = 242
 EXTENDED_SYS_STATE = 245
+AVAILABLE_MODES = 435  # requested only (REQUEST_MESSAGE), never streamed
 CURRENT_MODE = 436
+AVAILABLE_MODES_MONITOR = 437
 
 DEFAULT_RATES_HZ: dict[int, float] = {
     HEARTBEAT: 1.0,
@@ -39,6 +49,8 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     EXTENDED_SYS_STATE: 1.0,
     HOME_POSITION: 0.2,
     CURRENT_MODE: 0.5,
+    AVAILABLE_MODES_MONITOR: 0.2,
+    POSITION_TARGET_LOCAL_NED: 0.0,  # off unless asked for (SET_MESSAGE_INTERVAL)
 }
 
 # MAV_DATA_STREAM → message ids, after ArduCopter's GCS_MAVLink stream tables.
@@ -68,7 +80,22 @@ class Scheduler:
         self.interval_us = dict(self.defaults)
         self.next_us: dict[int, int] = {}
         self._now = 0
+        self._watches: list[tuple[int, Callable[[], object], list[object]]] = []
         self.resync(0)
+
+    def watch(self, msgid: int, value: Callable[[], object]) -> None:
+        """Make ``msgid`` due on every change of ``value()`` (checked at each :meth:`due`)."""
+        self._watches.append((msgid, value, [value()]))
+
+    def changed(self) -> list[int]:
+        """The watched messages whose value changed since last seen (each reported once)."""
+        out = []
+        for msgid, value, last in self._watches:
+            now = value()
+            if now != last[0]:
+                last[0] = now
+                out.append(msgid)
+        return out
 
     def streamable(self, msgid: int) -> bool:
         return msgid in self.defaults
@@ -115,7 +142,11 @@ class Scheduler:
         if now_us < self._now:
             self.resync(now_us)
         self._now = now_us
-        out = []
+        out = self.changed() if self._watches else []
+        for m in out:  # sent now: the stream of that message restarts from here
+            iv = self.interval_us.get(m)
+            if iv is not None:
+                self.next_us[m] = now_us + max(iv, 0)
         for m, nxt in self.next_us.items():
             if now_us >= nxt:
                 iv = self.interval_us[m]

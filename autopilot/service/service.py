@@ -31,7 +31,7 @@ from autopilot.service.param_server import ParamServer
 from autopilot.service.pilot import PilotMapper
 from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING
 from autopilot.vehicle import Vehicle
-from protocol.fastframe import HIL_ACTUATOR_CONTROLS, Framer, decode_hil_sensor
+from protocol.fastframe import HIL_ACTUATOR_CONTROLS, Framer, decode_hil_sensor, is_frame_of
 from protocol.hil import (
     ACTUATOR_FLAG_LOCKSTEP,
     MODE_FLAG_SAFETY_ARMED,
@@ -44,9 +44,11 @@ from protocol.hil import (
 DEFAULT_SIM = "udpin:127.0.0.1:4560"
 DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
 SIM_TIMEOUT_S = 0.5
+HIL_STATE_QUATERNION_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 WALL_HEARTBEAT_S = 1.0
 SAVE_DELAY_S = 0.1  # parameter file written this long after the last accepted set
 PARAM_BUDGET = 8  # PARAM_VALUEs per loop iteration
+SPIN_S = float(os.environ.get("QUADPILOT_SPIN_US", "200")) * 1e-6  # see Service.run
 
 
 def default_state_dir() -> Path:
@@ -73,7 +75,10 @@ class Service:
         self.pilot = PilotMapper()
         self.simstate = tm.SimState()
         self.scheduler = sch.Scheduler()
-        self.params = ParamServer(reg, self.mark_params_dirty)
+        self.params = ParamServer(  # MOT_THST_HOVER reads live: the learned hover throttle
+            reg, self.mark_params_dirty,
+            live={"MOT_THST_HOVER": lambda: self.vehicle.alt.hover_throttle},
+        )  # fmt: skip
         self.commands = CommandServer(
             self.vehicle, self.scheduler, self.build, self.sim_attached, self.relay_to_sim
         )
@@ -81,9 +86,18 @@ class Service:
         self._frame_actuator = Framer(self.sim.mav, HIL_ACTUATOR_CONTROLS).frame
         self.ground = [Endpoint(u, sysid, 1) for u in outs]
         self.handler = GroundHandler(self)
+        # Ground datagrams waiting when a sample arrives are served before it is stepped: a
+        # script that sends RC override / a command and then lets the sim step sees it applied
+        # to exactly that step (deterministic lockstep for scripted pilots).
+        self._ground_ready = select.poll()
+        for link in self.ground:
+            if link.udp is not None:
+                self._ground_ready.register(link.udp.fileno(), select.POLLIN)
         self.sim_addr: object = None
         self.foreign_sim_datagrams = 0
         self.last_sensor_wall = -math.inf
+        self._last_step_clock = -math.inf
+        self._step_gap_s = math.inf  # wall time between the last two samples
         self.last_t_us = -1
         self.battery_v = math.nan
         self.battery_a = math.nan
@@ -164,12 +178,18 @@ class Service:
                 self.simstate.home = (msg.lat, msg.lon, msg.alt)  # type: ignore[attr-defined]
 
     def fast_sensor(self, data: bytes, addr: object) -> bool:
-        """The hot path: a datagram that is one HIL_SENSOR, decoded without pymavlink."""
+        """The hot path: a datagram that starts with a HIL_SENSOR, decoded without pymavlink.
+        The truth the sim appends to it is skipped unparsed; anything else after it goes
+        through pymavlink."""
         frame = decode_hil_sensor(data, self.battery_v, self.battery_a)
         if frame is None:
             return False
         if self.accept_sim_peer(addr):
             self.on_sensor_frame(frame)
+        rest = data[12 + data[1] :]
+        if rest and not is_frame_of(rest, HIL_STATE_QUATERNION_ID):
+            for msg in self.sim.parse_datagram(rest):
+                self.on_sim_message(msg, addr)
         return True
 
     def on_hil_sensor(self, msg: object) -> None:
@@ -177,6 +197,8 @@ class Service:
 
     def on_sensor_frame(self, frame: SensorFrame) -> None:
         """Step the core on one sample and answer the sim at once, then telemetry."""
+        if self._ground_ready.poll(0):
+            self.serve_ground()
         t_us = int(frame.time_us)
         was_attached = self.sim_attached()
         self.last_sensor_wall = time.monotonic()
@@ -189,6 +211,9 @@ class Service:
             self.scheduler.resync(t_us)
             self.pilot.restamp(t_us)
         self.last_t_us = t_us
+        now = time.perf_counter()
+        self._step_gap_s = now - self._last_step_clock
+        self._last_step_clock = now
         out = self.vehicle.step(frame, self.pilot.input, t_us)
         self.steps += 1
         self.sim.send_bytes(
@@ -220,6 +245,12 @@ class Service:
             self.broadcast(tm.sys_status(self.vehicle, self.pilot, self.simstate))
 
     # ------------------------------------------------------------------ loop
+    def serve_ground(self) -> None:
+        handle = self.handler.handle
+        for link in self.ground:
+            for msg, addr in link.poll():
+                handle(link, msg, addr)
+
     def run(self, duration_s: float = math.inf) -> None:
         for sev, text in self.boot_messages:
             self.statustext(sev, text)
@@ -230,17 +261,35 @@ class Service:
                 fds[fd] = link
         all_udp = all(link.udp is not None for link in [self.sim, *self.ground])
         end = time.monotonic() + duration_s
+        sim_ready = select.poll()
+        if self.sim.udp is not None:
+            sim_ready.register(self.sim.udp.fileno(), select.POLLIN)
+        clock = time.perf_counter
+        fd_list = list(fds)
         while self.running:
             timeout = 0.0005 if self.params.pending() else (0.05 if all_udp else 0.005)
-            try:
-                select.select(list(fds), [], [], timeout)
-            except (OSError, ValueError):
-                time.sleep(timeout)
+            if SPIN_S > 0.0 and self._step_gap_s < SPIN_S:
+                # Lockstep as fast as it goes: the next sample comes within tens of µs, so poll
+                # for it without sleeping (waking a sleeping process costs as long again), then
+                # block. Paced runs (samples ms apart) never spin.
+                spin_end = clock() + SPIN_S
+                while not (ready := sim_ready.poll(0)) and clock() < spin_end:
+                    pass
+            else:
+                ready = []
+            if not ready:
+                try:
+                    select.select(fd_list, [], [], timeout)
+                except (OSError, ValueError):
+                    time.sleep(timeout)
             for msg, addr in self.sim.poll(self.fast_sensor):
                 self.on_sim_message(msg, addr)
-            for link in self.ground:
-                for msg, addr in link.poll():
-                    self.handler.handle(link, msg, addr)
+            self.serve_ground()
+            if not self.simstate.attached:  # no steps: announce a mode change by command now
+                for msgid in self.scheduler.changed():
+                    m = self.build(msgid)
+                    if m is not None:
+                        self.broadcast(m)
             for (link, addr), msg in self.params.pump(PARAM_BUDGET):
                 link.send(msg, addr)
             now = time.monotonic()

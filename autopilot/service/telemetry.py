@@ -9,12 +9,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from pymavlink.dialects.v20 import all as mavall
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import protocol.link  # noqa: F401  (MAVLink 2 + ardupilotmega before pymavlink loads)
+from autopilot.failsafe import Failsafe
 from autopilot.service import scheduler as s
 from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
+from protocol.modes import MODE_TABLE, FlightMode, ModeInfo
 
 RAD2DEG = 180.0 / math.pi
 DEG2RAD = math.pi / 180.0
@@ -47,7 +50,35 @@ _RC = mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
 _BATT = mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
 _GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
 _PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-HAVE_CURRENT_MODE = hasattr(mavlink, "MAVLink_current_mode_message")
+
+# The standard-modes messages (CURRENT_MODE 436, AVAILABLE_MODES 435, AVAILABLE_MODES_MONITOR
+# 437) are not in pymavlink's ardupilotmega dialect: they are built from the ``all`` dialect's
+# classes, which carry their own id and crc_extra, so the ground links' ardupilotmega MAVLink
+# instances pack them unchanged.
+STANDARD_MODES: dict[int, int] = {
+    FlightMode.ALT_HOLD: mavall.MAV_STANDARD_MODE_ALTITUDE_HOLD,
+    FlightMode.LOITER: mavall.MAV_STANDARD_MODE_POSITION_HOLD,
+    FlightMode.POSHOLD: mavall.MAV_STANDARD_MODE_POSITION_HOLD,
+    FlightMode.RTL: mavall.MAV_STANDARD_MODE_SAFE_RECOVERY,
+    FlightMode.AUTO: mavall.MAV_STANDARD_MODE_MISSION,
+    FlightMode.LAND: mavall.MAV_STANDARD_MODE_LAND,
+}
+ADVANCED_MODES = frozenset({int(FlightMode.ACRO)})  # MAV_MODE_PROPERTY_ADVANCED
+AVAILABLE_MODES: tuple[ModeInfo, ...] = tuple(m for m in MODE_TABLE if m.implemented)
+AVAILABLE_MODES_SEQ = 1  # the set of available modes never changes at run time
+
+# POSITION_TARGET_LOCAL_NED: only the height (z) and climb-rate (vz) targets are meaningful.
+POSITION_TARGET_IGNORED = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
 
 
 @dataclass
@@ -204,9 +235,16 @@ def rc_channels(v: Vehicle, pilot: PilotMapper) -> object:
 def battery_status(v: Vehicle, sim: SimState) -> object:
     volt, cur = v._battery_v, sim.battery_current_a
     cells = [round(volt * 1000) if volt == volt else 65535] + [65535] * 9
+    active = v.failsafe.active
+    if active & Failsafe.BATTERY_CRITICAL:
+        charge = mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL
+    elif active & Failsafe.BATTERY_LOW:
+        charge = mavlink.MAV_BATTERY_CHARGE_STATE_LOW
+    else:
+        charge = mavlink.MAV_BATTERY_CHARGE_STATE_OK
     return mavlink.MAVLink_battery_status_message(
         0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, cells,
-        round(cur * 100) if cur == cur else -1, -1, -1, sim.battery_remaining_pct,
+        round(cur * 100) if cur == cur else -1, -1, -1, sim.battery_remaining_pct, 0, charge,
     )  # fmt: skip
 
 
@@ -226,10 +264,47 @@ def home_position(sim: SimState) -> object:
     )
 
 
-def current_mode(v: Vehicle) -> object | None:
-    if not HAVE_CURRENT_MODE:
-        return None
-    return mavlink.MAVLink_current_mode_message(0, v.mode, v.mode)  # pragma: no cover
+def standard_mode(custom_mode: int) -> int:
+    """MAV_STANDARD_MODE of an ArduCopter custom_mode (NON_STANDARD when it has none)."""
+    return STANDARD_MODES.get(custom_mode, mavall.MAV_STANDARD_MODE_NON_STANDARD)
+
+
+def current_mode(v: Vehicle) -> object:
+    """CURRENT_MODE (436): the mode flown is always the mode asked for (no fallbacks yet)."""
+    return mavall.MAVLink_current_mode_message(standard_mode(v.mode), v.mode, v.mode)
+
+
+def available_mode(index: int) -> object:
+    """AVAILABLE_MODES (435) for the ``index``-th (1-based) implemented mode."""
+    info = AVAILABLE_MODES[index - 1]
+    mode = int(info.mode)
+    props = mavall.MAV_MODE_PROPERTY_ADVANCED if mode in ADVANCED_MODES else 0
+    return mavall.MAVLink_available_modes_message(
+        len(AVAILABLE_MODES), index, standard_mode(mode), mode, props, info.mode.name.encode()
+    )
+
+
+def available_modes(index: int) -> list[object] | None:
+    """REQUEST_MESSAGE(435, index): every mode for index 0, else that one (1-based); None when
+    the index is out of range."""
+    n = len(AVAILABLE_MODES)
+    if index == 0:
+        return [available_mode(i) for i in range(1, n + 1)]
+    return [available_mode(index)] if 1 <= index <= n else None
+
+
+def available_modes_monitor() -> object:
+    """AVAILABLE_MODES_MONITOR (437): ``seq`` changes only when the set of modes does."""
+    return mavall.MAVLink_available_modes_monitor_message(AVAILABLE_MODES_SEQ)
+
+
+def position_target_local_ned(v: Vehicle) -> object:
+    """POSITION_TARGET_LOCAL_NED (85): z = −height target (m), vz = −climb-rate target (m/s);
+    every other field is marked ignored in ``type_mask``."""
+    return mavlink.MAVLink_position_target_local_ned_message(
+        v.t_us // 1000, mavlink.MAV_FRAME_LOCAL_NED, POSITION_TARGET_IGNORED,
+        0.0, 0.0, -v.alt_target_m, 0.0, 0.0, -v.climb_target_mps, 0.0, 0.0, 0.0, 0.0, 0.0,
+    )  # fmt: skip
 
 
 def autopilot_version(sysid: int) -> object:
@@ -268,6 +343,10 @@ def build(msgid: int, v: Vehicle, pilot: PilotMapper, sim: SimState, sysid: int)
         return home_position(sim) if sim.home is not None else None
     if msgid == s.CURRENT_MODE:
         return current_mode(v)
+    if msgid == s.AVAILABLE_MODES_MONITOR:
+        return available_modes_monitor()
+    if msgid == s.POSITION_TARGET_LOCAL_NED:
+        return position_target_local_ned(v)
     if msgid == s.AUTOPILOT_VERSION:
         return autopilot_version(sysid)
     return None

@@ -11,12 +11,11 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
-from autopilot.failsafe import Failsafe
 from autopilot.modes import ACRO, STABILIZE
 from sim.airframe import f450
 from sim.design import cascade_from_pd, design_poles, pd_gains
 from sim.metrics import recovery_time_s, rms, rms_error, step_metrics, wrap_deg
-from sim.scenarios.runner import ClosedLoop, ScenarioConfig, Trace
+from sim.scenarios.runner import ClosedLoop, ScenarioConfig, Trace, close_loops, open_loop
 from sim.world import SimConfig, roll_torque_per_us_nm
 
 HOVER_ALT_M = 2.0
@@ -48,7 +47,7 @@ class ScenarioResult:
 
 
 def _hover_start(cfg: ScenarioConfig, sim_config: SimConfig | None = None) -> ClosedLoop:
-    loop = ClosedLoop(cfg, sim_config)
+    loop = open_loop(cfg, sim_config)
     loop.arm()
     loop.takeoff(HOVER_ALT_M)
     return loop
@@ -81,18 +80,17 @@ def hover(cfg: ScenarioConfig, hold_s: float = 30.0) -> ScenarioResult:
         "roll_rms_deg": rms(tr.roll_deg[i0:i1]),
         "pitch_rms_deg": rms(tr.pitch_deg[i0:i1]),
         "yaw_drift_deg": float(wrap_deg(tr.yaw_deg[i1 - 1] - tr.yaw_deg[i0])),
-        "hover_throttle": loop.vehicle.alt.hover_throttle,
+        "hover_throttle": loop.hover_throttle(),
     }
     return ScenarioResult("hover", figures, tr, ("alt_m", "roll_deg", "pitch_deg"))
 
 
 def _angle_step(cfg: ScenarioConfig, axis: str) -> ScenarioResult:
     loop = _hover_start(cfg)
-    v = loop.vehicle
-    v.set_mode(STABILIZE)
+    loop.set_mode(STABILIZE)
     loop.pilot_alt_m = HOVER_ALT_M
     loop.run_for(1.0)
-    amax = v.params["ANGLE_MAX"]
+    amax = loop.param("ANGLE_MAX")
     signal = loop.trace.roll_deg if axis == "roll" else loop.trace.pitch_deg
     figures: dict[str, float] = {}
     for size in (10.0, 30.0):
@@ -131,7 +129,7 @@ def step_yaw(cfg: ScenarioConfig, size_deg: float = 45.0) -> ScenarioResult:
     tr = loop.trace
     yaw0 = sum(tr.yaw_deg[-40:]) / 40
     t0 = loop.t_s
-    loop.vehicle.set_heading_target(yaw0 + size_deg)
+    loop.set_heading(yaw0 + size_deg)
     # Unwrapped relative to the start heading so a step across ±180° stays continuous.
     rel = _UnwrappedYaw(tr.yaw_deg, yaw0)
     _hold_step(loop, rel, yaw0 + size_deg, 0.02 * size_deg)
@@ -160,14 +158,13 @@ def rate_step(
     then reversed for as long to bring the vehicle back near level, then STABILIZE levels it.
     """
     loop = _hover_start(cfg)
-    v = loop.vehicle
-    v.set_mode(ACRO)
+    loop.set_mode(ACRO)
     loop.pilot_alt_m = HOVER_ALT_M
     loop.run_for(0.5)
     tr = loop.trace
     initial = sum(tr.p_dps[-40:]) / 40
     t0 = loop.t_s
-    stick = rate_dps / v.params["ACRO_RP_RATE"]
+    stick = rate_dps / loop.param("ACRO_RP_RATE")
     loop.sticks(roll=stick)
     n_band = round(0.2 * cfg.control_rate_hz)
     band = 0.02 * abs(rate_dps - initial)
@@ -182,7 +179,7 @@ def rate_step(
     loop.sticks(roll=-stick)
     loop.run_for(t1 - t0)
     loop.sticks(roll=0.0)
-    v.set_mode(STABILIZE)
+    loop.set_mode(STABILIZE)
     loop.run_for(3.0)
     return ScenarioResult("rate-step", figures, tr, ("p_dps", "roll_rate_target_dps"))
 
@@ -197,7 +194,7 @@ def push(cfg: ScenarioConfig) -> ScenarioResult:
     0.1 s); time until the attitude is back within ±0.5° of level and stays (paper: ≈2.2 s)."""
     loop = _hover_start(cfg)
     t0 = loop.t_s
-    loop.sim.push(PUSH_FORCE_N, PUSH_TORQUE_NM, PUSH_DURATION_S)
+    loop.push(PUSH_FORCE_N, PUSH_TORQUE_NM, PUSH_DURATION_S)
     loop.run_for(6.0)
     tr = loop.trace
     i0, i1 = tr.window(t0, loop.t_s + 1.0)
@@ -242,21 +239,17 @@ def battery(cfg: ScenarioConfig) -> ScenarioResult:
         (2200.0, 4000.0) if cfg.battery_mah == ScenarioConfig.battery_mah else (cfg.battery_mah,)
     )
     for mah in packs:
-        loop = ClosedLoop(replace(cfg, battery_mah=mah))
+        loop = open_loop(replace(cfg, battery_mah=mah))
         loop.record_every = 0
         loop.arm()
         loop.takeoff(HOVER_ALT_M)
         t0 = loop.t_s
         loop.record_every = 400
-        v = loop.vehicle
-
-        def spent(v=v) -> bool:
-            return bool(v.failsafe.active & Failsafe.BATTERY_CRITICAL)
-
-        loop.run_until(spent, 40 * 60.0, "battery critical")
+        loop.run_until(loop.battery_critical, 40 * 60.0, "battery critical")
         t_spent = loop.t_s
-        loop.run_until(lambda v=v: not v.armed, 60.0, "landing and disarm")
+        loop.run_until(lambda loop=loop: not loop.armed(), 60.0, "landing and disarm")
         truth = loop.sim.truth()
+        loop.close()
         figures[f"hover_time_{mah:.0f}mah_min"] = (t_spent - t0) / 60.0
         figures[f"consumed_{mah:.0f}mah"] = truth.battery_consumed_mah
         if mah == cfg.battery_mah:
@@ -268,15 +261,14 @@ def saturation(cfg: ScenarioConfig, roll_deg: float = 20.0) -> ScenarioResult:
     """Full yaw stick with a large roll command near full throttle (STABILIZE): roll tracking
     is kept (mixer: roll/pitch first, yaw gets the headroom left, throttle last)."""
     loop = _hover_start(cfg)
-    v = loop.vehicle
-    v.set_mode(STABILIZE)
+    loop.set_mode(STABILIZE)
     loop.run_for(1.0)
     tr = loop.trace
     initial = sum(tr.roll_deg[-40:]) / 40
     loop.sticks(throttle=0.95, yaw=1.0)
     loop.run_for(0.5)
     t0 = loop.t_s
-    loop.sticks(roll=roll_deg / v.params["ANGLE_MAX"])
+    loop.sticks(roll=roll_deg / loop.param("ANGLE_MAX"))
     loop.run_for(2.0)
     i0, i1 = tr.window(t0 + 0.5, loop.t_s + 1.0)
     figures = _step_figures("roll", tr, tr.roll_deg, t0, loop.t_s, initial, initial + roll_deg)
@@ -307,13 +299,13 @@ def design(cfg: ScenarioConfig) -> ScenarioResult:
             }
         )
     loop = _hover_start(replace(cfg, params=params))
-    loop.vehicle.set_mode(STABILIZE)
+    loop.set_mode(STABILIZE)
     loop.pilot_alt_m = HOVER_ALT_M
     loop.run_for(1.0)
     tr = loop.trace
     initial = sum(tr.roll_deg[-40:]) / 40
     t0 = loop.t_s
-    loop.sticks(roll=10.0 / loop.vehicle.params["ANGLE_MAX"])
+    loop.sticks(roll=10.0 / loop.param("ANGLE_MAX"))
     loop.run_for(4.0)
     figures = {
         "design_kp_nm_per_rad": kp,
@@ -347,7 +339,10 @@ def run(name: str, cfg: ScenarioConfig) -> ScenarioResult:
         fn = SCENARIOS[name]
     except KeyError:
         raise KeyError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}") from None
-    result = fn(cfg)
+    try:
+        result = fn(cfg)
+    finally:
+        close_loops()
     result.figures = {
         k: (round(x, 6) if math.isfinite(x) else x) for k, x in result.figures.items()
     }

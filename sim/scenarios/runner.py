@@ -10,6 +10,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from autopilot.failsafe import Failsafe
 from autopilot.modes import ALT_HOLD
 from autopilot.params import make_registry
 from autopilot.types import PilotInput
@@ -33,6 +34,31 @@ class ScenarioConfig:
     control_rate_hz: float = 400.0
     noise: bool = True
     motor_lag: bool = True
+    transport: str = "inprocess"  # or "udp": through a real autopilot process (udp_loop)
+
+
+TRANSPORTS = ("inprocess", "udp")
+_open_loops: list[ClosedLoop] = []
+
+
+def open_loop(cfg: ScenarioConfig, sim_config: SimConfig | None = None) -> ClosedLoop:
+    """The closed loop ``cfg.transport`` asks for; :func:`close_loops` releases them all."""
+    if cfg.transport == "inprocess":
+        loop = ClosedLoop(cfg, sim_config)
+    elif cfg.transport == "udp":
+        from sim.scenarios.udp_loop import UdpLoop  # processes and sockets: only when asked
+
+        loop = UdpLoop(cfg, sim_config)
+    else:
+        raise ScenarioError(f"unknown transport {cfg.transport!r}; known: {', '.join(TRANSPORTS)}")
+    _open_loops.append(loop)
+    return loop
+
+
+def close_loops() -> None:
+    """Close every loop :func:`open_loop` opened (stops the autopilot processes)."""
+    while _open_loops:
+        _open_loops.pop().close()
 
 
 @dataclass
@@ -196,18 +222,58 @@ class ClosedLoop:
 
     def takeoff(self, alt_m: float = 2.0, settle_s: float = 4.0) -> None:
         """ALT_HOLD take-off with the throttle stick, like a pilot: climb, centre, settle."""
-        v = self.vehicle
-        v.set_mode(ALT_HOLD)
+        self.set_mode(ALT_HOLD)
         self.sticks(throttle=0.85)
-        accel = v.params["PILOT_ACCEL_Z"]
+        accel = self.param("PILOT_ACCEL_Z")
 
         def near() -> bool:  # centre the stick one stopping distance early
-            c = max(v.est.climb_mps, 0.0)
-            return v.est.alt_m >= alt_m - c * c / (2.0 * accel)
+            alt, climb = self.alt_climb()
+            c = max(climb, 0.0)
+            return alt >= alt_m - c * c / (2.0 * accel)
 
         self.run_until(near, 20.0, f"climb to {alt_m} m")
         self.sticks(throttle=0.5)
         self.run_for(settle_s)
+
+    # ------------------------------------------------------------------ the vehicle, as a
+    # scenario sees it (a remote vehicle answers the same over MAVLink: sim.scenarios.udp_loop)
+    def set_mode(self, mode: int) -> None:
+        ok, text = self.vehicle.set_mode(mode)
+        if not ok:
+            raise ScenarioError(text)
+
+    def param(self, name: str) -> float:
+        return self.vehicle.params[name]
+
+    def set_heading(self, heading_deg: float) -> None:
+        """Hold this heading (MAV_CMD_CONDITION_YAW, absolute)."""
+        self.vehicle.set_heading_target(heading_deg)
+
+    def alt_climb(self) -> tuple[float, float]:
+        """The vehicle's estimate: altitude (m) and climb rate (m/s)."""
+        return self.vehicle.est.alt_m, self.vehicle.est.climb_mps
+
+    def hover_throttle(self) -> float:
+        """The learned hover throttle (0..1)."""
+        return self.vehicle.alt.hover_throttle
+
+    def armed(self) -> bool:
+        return self.vehicle.armed
+
+    def battery_critical(self) -> bool:
+        return bool(self.vehicle.failsafe.active & Failsafe.BATTERY_CRITICAL)
+
+    def push(
+        self,
+        force_n: tuple[float, float, float],
+        torque_nm: tuple[float, float, float],
+        duration_s: float,
+    ) -> None:
+        """A shove on the airframe (body frame), from the next step on."""
+        self.sim.push(force_n, torque_nm, duration_s)
+
+    def close(self) -> None:
+        """Release what the loop holds (processes, sockets); nothing in process."""
 
     def true_alt_m(self) -> float:
         return -self.sim.truth().z_m

@@ -12,6 +12,7 @@ from protocol.fastframe import (
     Framer,
     decode_hil_sensor,
     frame_actuator_controls,
+    is_frame_of,
 )
 from protocol.hil import (
     SensorFrame,
@@ -80,7 +81,18 @@ def test_fastpath_matches_pymavlink() -> None:
     bad = bytearray(data)
     bad[-1] ^= 1
     assert decode_hil_sensor(bytes(bad), 16.0, 2.5) is None
-    assert decode_hil_sensor(data + data, 16.0, 2.5) is None  # two in one: the full parser
+    # the sim appends the previous sample's truth: the first frame is decoded, the rest left
+    truth = bytes(
+        mav.hil_state_quaternion_encode(
+            1, [1, 0, 0, 0], 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+        ).pack(mav)
+    )  # fmt: skip
+    assert decode_hil_sensor(data + truth, 16.0, 2.5) == ref
+    assert decode_hil_sensor(data[:-1], 16.0, 2.5) is None  # truncated
+    assert decode_hil_sensor(truth + data, 16.0, 2.5) is None  # not first: the full parser
+    assert is_frame_of(truth, mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+    assert not is_frame_of(truth + b"x", mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+    assert not is_frame_of(data, mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
     a, b = mavlink.MAVLink(None, 1, 1), mavlink.MAVLink(None, 1, 1)
     c = motor_commands_from_pwm((1100.0, 1500.0, 1900.0, 1234.5))
     ours = frame_actuator_controls(a, 42, c, 128, 1)

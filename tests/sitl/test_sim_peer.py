@@ -38,3 +38,35 @@ def test_a_foreign_sample_cannot_take_over_the_lockstep(tmp_path):
     finally:
         packer.close()
         svc.close()
+
+
+def test_frames_after_the_sample_in_one_datagram(tmp_path):
+    """The sim appends the truth to each sample: skipped unparsed. Any other frame after the
+    sample (a battery report here) is still parsed and used."""
+    svc = Service(f"udpin:127.0.0.1:{_port()}", [f"udpout:127.0.0.1:{_port()}"], 1, tmp_path)
+    packer = open_link(f"udpout:127.0.0.1:{_port()}")
+    try:
+        mav = packer.mav
+        sim = ("127.0.0.1", 40001)
+        sample = bytes(sensor_frame_to_hil_sensor(mav, SensorFrame(time_us=2500)).pack(mav))
+        truth = bytes(
+            mav.hil_state_quaternion_encode(
+                2500, [1, 0, 0, 0], 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+            ).pack(mav)
+        )  # fmt: skip
+        battery = bytes(
+            mav.battery_status_encode(
+                0, 0, 1, 32767, [15500] + [65535] * 9, 1234, 0, -1, 80
+            ).pack(mav)
+        )  # fmt: skip
+        assert svc.fast_sensor(sample + truth, sim)
+        assert svc.last_t_us == 2500 and svc.battery_v != svc.battery_v  # NaN: no report yet
+        assert svc.fast_sensor(
+            bytes(sensor_frame_to_hil_sensor(mav, SensorFrame(time_us=5000)).pack(mav)) + battery,
+            sim,
+        )
+        assert svc.last_t_us == 5000
+        assert svc.battery_v == 15.5 and svc.battery_a == 12.34
+    finally:
+        packer.close()
+        svc.close()

@@ -13,6 +13,24 @@ os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
 
 from pymavlink import mavutil  # after the environment above: pymavlink reads it on import
 
+SPIN_ENV = "QUADPILOT_SPIN_US"
+
+
+def lockstep_spin_s() -> float:
+    """How long a lockstep peer polls for the next message before sleeping (s).
+
+    ``$QUADPILOT_SPIN_US`` (µs) if set, else 200 µs on a machine with more than one CPU and 0
+    on one. Waking a sleeping process costs about as much as a loopback round trip, so when sim
+    and autopilot run on cores of their own, polling for the answer is faster; on one shared
+    core it would only steal the time the peer needs (``quadpilot sitl --pin same`` sets 0)."""
+    raw = os.environ.get(SPIN_ENV)
+    if raw is not None:
+        try:
+            return max(0.0, float(raw)) * 1e-6
+        except ValueError:
+            return 0.0
+    return 200e-6 if (os.cpu_count() or 1) > 1 else 0.0
+
 
 def open_link(
     url: str, source_system: int = 1, source_component: int = 1, **kwargs: object

@@ -21,6 +21,8 @@ import sys
 import time
 from dataclasses import dataclass
 
+from protocol.link import SPIN_ENV
+
 SIM_PORT = 4560
 GCS_PORT = 14550
 API_PORT = 14540
@@ -136,10 +138,13 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, stop)
     try:
+        env = dict(os.environ)
+        if pins["autopilot"] is not None and pins["autopilot"] == pins["sim"]:
+            env.setdefault(SPIN_ENV, "0")  # one core: polling would starve the peer
         for name in ("autopilot", "sim"):
             core = pins[name]
             children[name] = subprocess.Popen(
-                cmds[name], preexec_fn=lambda core=core: child_setup(core)
+                cmds[name], env=env, preexec_fn=lambda core=core: child_setup(core)
             )
         print(
             f"quadpilot sitl -I {ep.instance}: sysid {ep.sysid}, sim link 127.0.0.1:{ep.sim_port}\n"

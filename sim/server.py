@@ -27,13 +27,14 @@ Sim identity on the link: ``--sysid`` (default 1, the vehicle's) and component
 Speed: the per-step messages are framed and a lone ``HIL_ACTUATOR_CONTROLS`` datagram decoded by
 :mod:`protocol.fastframe`; everything else goes through pymavlink's parser. The UDP socket is
 read raw (:class:`sim.transport.UdpTransport`). Signing is not supported on the sim link. One
-message per datagram, as the autopilot's own fast path expects (putting the truth in the
-sensor's datagram measured +20 % on one core, but would push the autopilot onto pymavlink's
-parser). Measured lockstep RTF with the raw test responder
-(``tests/sitl/conftest.py:fast_responder``) on this 2-vCPU VM: 400 Hz ~20x both pinned to one
-core, ~39x on two cores; 1 kHz ~8x one core, ~16x two cores. Here one core is *slower*: the
-per-process cost of a context switch (cold caches) outweighs the loopback round trip (15 µs one
-core vs 22 µs across cores).
+datagram per step: the sample, with the previous sample's truth after it (the truth is computed
+while the autopilot steps; see :mod:`sim.publisher`). Waiting for an answer polls without
+sleeping for the first 200 µs (``QUADPILOT_SPIN_US``), and so does the autopilot between
+samples when they come faster than that: waking a sleeping process costs as much as the
+loopback round trip. Measured on this 2-vCPU VM, sim and autopilot on a core each, lockstep
+max, median of 5 runs each, A/B in one session: 400 Hz 27.0× → 41.3× with both
+(truth in its own datagram, no spin: 27.6×); 1 kHz 11.2× → 17.8×. Both on one core is slower:
+the per-process cost of a context switch (cold caches) outweighs the loopback round trip.
 """
 
 from __future__ import annotations

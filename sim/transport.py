@@ -7,14 +7,14 @@ A pymavlink ``mavudp`` is read raw (``recv`` + ``poll``/``select`` on its socket
 
 from __future__ import annotations
 
-import os
 import select
 import socket
 import time
 from typing import Any
 
-# Busy-wait budget for a lockstep answer (µs; QUADPILOT_SPIN_US=0 turns spinning off).
-SPIN_S = float(os.environ.get("QUADPILOT_SPIN_US", "200")) * 1e-6
+from protocol.link import lockstep_spin_s
+
+SPIN_S = lockstep_spin_s()  # busy-wait budget for a lockstep answer
 
 
 class UdpTransport:

@@ -40,6 +40,7 @@ from protocol.hil import (
     hil_sensor_to_sensor_frame,
     motor_commands_from_pwm,
 )
+from protocol.link import lockstep_spin_s
 
 DEFAULT_SIM = "udpin:127.0.0.1:4560"
 DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
@@ -48,7 +49,7 @@ HIL_STATE_QUATERNION_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 WALL_HEARTBEAT_S = 1.0
 SAVE_DELAY_S = 0.1  # parameter file written this long after the last accepted set
 PARAM_BUDGET = 8  # PARAM_VALUEs per loop iteration
-SPIN_S = float(os.environ.get("QUADPILOT_SPIN_US", "200")) * 1e-6  # see Service.run
+SPIN_S = lockstep_spin_s()  # see Service.run
 
 
 def default_state_dir() -> Path:

@@ -33,9 +33,16 @@ def lockstep_spin_s() -> float:
 
 
 def open_link(
-    url: str, source_system: int = 1, source_component: int = 1, **kwargs: object
+    url: str,
+    source_system: int = 1,
+    source_component: int = 1,
+    dialect: str = "ardupilotmega",
+    **kwargs: object,
 ) -> mavutil.mavfile:
-    """Open ``url`` speaking MAVLink 2; raises ``ValueError`` with the URL on a bad string."""
+    """Open ``url`` speaking MAVLink 2; raises ``ValueError`` with the URL on a bad string.
+
+    ``dialect``: pymavlink's ArduPilot dialect by default; ``"all"`` also decodes the newer
+    common messages it lacks (AVAILABLE_MODES, CURRENT_MODE …), as a ground station wants."""
     url = url.strip()
     if not url:
         raise ValueError("empty connection string")
@@ -49,7 +56,7 @@ def open_link(
         url,
         source_system=source_system,
         source_component=source_component,
-        dialect="ardupilotmega",
+        dialect=dialect,
         autoreconnect=True,
         **kwargs,  # type: ignore[arg-type]
     )

@@ -146,27 +146,56 @@ def run(args: argparse.Namespace) -> int:
             children[name] = subprocess.Popen(
                 cmds[name], env=env, preexec_fn=lambda core=core: child_setup(core)
             )
-        print(
+        banner = (
             f"quadpilot sitl -I {ep.instance}: sysid {ep.sysid}, sim link 127.0.0.1:{ep.sim_port}\n"
             f"  GCS:     udpin:0.0.0.0:{ep.gcs_port}   (e.g. mavproxy.py --master "
             f"udpin:0.0.0.0:{ep.gcs_port})\n"
             f"  scripts: udpin:0.0.0.0:{ep.api_port}\n"
-            f"  cores: autopilot {pins['autopilot']}, sim {pins['sim']}; Ctrl-C stops everything",
-            flush=True,
+            f"  cores: autopilot {pins['autopilot']}, sim {pins['sim']}; Ctrl-C stops everything"
         )
+        print(banner, flush=True)
         if not args.no_gcs:
-            print("  (the terminal GCS is not built yet: running as --no-gcs)", flush=True)
+            return _run_gcs(args, ep, children)
         while True:
-            for name, proc in children.items():
-                code = proc.poll()
-                if code is not None:
-                    print(f"quadpilot sitl: {name} exited ({code}); stopping", file=sys.stderr)
-                    return 1 if code else 0
+            code = _dead_child(children)
+            if code is not None:
+                return code
             time.sleep(0.2)  # supervising children, not waiting on a condition
     except KeyboardInterrupt:
         return 0
     finally:
         stop_all(children)
+
+
+def _dead_child(children: dict[str, subprocess.Popen[bytes]]) -> int | None:
+    """The launcher's exit status if a child has exited (it says which), else None."""
+    for name, proc in children.items():
+        code = proc.poll()
+        if code is not None:
+            print(f"quadpilot sitl: {name} exited ({code}); stopping", file=sys.stderr)
+            return 1 if code else 0
+    return None
+
+
+def _run_gcs(args: argparse.Namespace, ep: Endpoints, children: dict) -> int:
+    """The terminal GCS in this process (it needs the terminal); the children are watched
+    from its timer: if one dies, the GCS says so and quits."""
+    from pathlib import Path
+
+    from gcs.app import build_app
+    from gcs.cli import state_dir_or_default
+
+    state = state_dir_or_default(Path(args.state_dir) if args.state_dir else None)
+    app = build_app(f"udpin:0.0.0.0:{ep.gcs_port}", state)
+
+    def watch() -> None:
+        for name, proc in children.items():
+            if proc.poll() is not None:
+                app.exit(message=f"quadpilot sitl: {name} exited ({proc.returncode}); stopping")
+
+    app.watchers.append(watch)
+    app.run()
+    return 1 if any(p.poll() is not None for p in children.values()) else 0
 
 
 def stop_all(children: dict[str, subprocess.Popen[bytes]]) -> None:

@@ -1,0 +1,273 @@
+"""``quadpilot gcs``: the terminal ground station (Textual).
+
+The app owns a :class:`gcs.link.GcsLink` (the link thread), the keyboard sticks and the
+parameter client, and refreshes the screens from the link's state on a timer (``REFRESH_HZ``);
+no widget ever waits for the link. Keys are the app's, so they work on every screen; the ":"
+command line (:mod:`gcs.cmdline`) and Textual's command palette (ctrl+p) reach every action.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import ClassVar
+
+from rich.text import Text
+from textual.app import App
+from textual.binding import Binding
+from textual.widgets import Input
+
+from gcs.commands import CommandRunner
+from gcs.flight_screen import FlightScreen
+from gcs.link import GcsLink, mavlink
+from gcs.modes import ModeEntry, assign_keys, table_for
+from gcs.params import ParamClient
+from gcs.sticks import SEND_HZ, KeyboardSticks
+
+REFRESH_HZ = 10.0
+PARAM_TICK_HZ = 10.0
+MESSAGE_HOLD_S = 8.0
+VERSION_WAIT_S = 1.5  # wait this long for AUTOPILOT_VERSION before the parameter download
+ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+
+
+class GcsApp(App):
+    """The ground station (see module)."""
+
+    TITLE = "quadpilot gcs"
+    CSS = """
+    #cmdline { dock: bottom; height: 1; border: none; display: none; }
+    #cmdline.open { display: block; }
+    """
+    BINDINGS: ClassVar[list[Binding]] = [
+        Binding("A", "arm", "arm", key_display="A"),
+        Binding("D", "disarm", "disarm", key_display="D"),
+        Binding("w", "throttle(1)", "thr+"),
+        Binding("s", "throttle(-1)", "thr-"),
+        Binding("a", "stick('yaw', -1)", "yaw", show=False),
+        Binding("d", "stick('yaw', 1)", "yaw", show=False),
+        Binding("up", "stick('pitch', -1)", "pitch", show=False),
+        Binding("down", "stick('pitch', 1)", "pitch", show=False),
+        Binding("left", "stick('roll', -1)", "roll", show=False),
+        Binding("right", "stick('roll', 1)", "roll", show=False),
+        Binding("space", "centre", "centre", show=False),
+        Binding("x", "release_sticks", "release"),
+        Binding("m", "mode_list", "modes"),
+        Binding("colon", "command_line", ":cmd", key_display=":"),
+        Binding("p", "params", "params"),
+        Binding("t", "tuning", "tune"),
+        Binding("v", "pick_vehicle", "vehicle", show=False),
+        Binding("q", "quit", "quit"),
+        *(Binding(str(n), f"mode_key('{n}')", show=False) for n in range(1, 10)),
+    ]
+
+    def __init__(self, link: GcsLink, logs_note: str = "") -> None:
+        super().__init__()
+        self.link = link
+        self.sticks = KeyboardSticks()
+        self.params = ParamClient()
+        self.runner = CommandRunner(self)
+        self.logs_note = logs_note
+        self._message: Text = Text(logs_note, style="dim")
+        self._message_s = time.monotonic()
+        self._results_seen = 0
+        self._sticks_sent_active = False
+        self._param_vehicle: int | None = None
+        self.watchers: list[Callable[[], None]] = []  # called on the refresh timer
+        link.listeners.append(self._on_link_message)
+
+    # ------------------------------------------------------------------ lifecycle
+    def on_mount(self) -> None:
+        self.push_screen(FlightScreen())
+        self.set_interval(1.0 / REFRESH_HZ, self.refresh_view)
+        self.set_interval(1.0 / SEND_HZ, self.send_sticks)
+        self.set_interval(1.0 / PARAM_TICK_HZ, self.tick_params)
+        if not self.link._thread.is_alive():
+            self.link.start()
+
+    def on_unmount(self) -> None:
+        self.release_sticks_now()
+        self.link.stop()
+
+    # ------------------------------------------------------------------ link → model
+    def _on_link_message(self, msg: object, now_s: float) -> None:
+        """In the link thread (lock held): parameters go to the client."""
+        if msg.get_type() != "PARAM_VALUE":  # type: ignore[attr-defined]
+            return
+        v = self.link.state.vehicle
+        if v is None or msg.get_srcSystem() != v.sysid:  # type: ignore[attr-defined]
+            return
+        m = msg
+        self.params.on_param_value(m.param_id, m.param_value, m.param_type, m.param_count,  # type: ignore[attr-defined]
+                                   m.param_index, now_s)  # type: ignore[attr-defined]  # fmt: skip
+
+    def tick_params(self) -> None:
+        now = time.monotonic()
+        with self.link.lock:
+            v = self.link.state.vehicle
+            if v is None:
+                return
+            if self._param_vehicle != v.sysid:  # a new vehicle: fetch its parameters
+                if not v.version_known and now - v.first_heartbeat_s < VERSION_WAIT_S:
+                    return  # who it is decides what we know about its parameters
+                self._param_vehicle = v.sysid
+                self.params = ParamClient(self.runner.known_params(v))
+                self.runner.send_param_requests(self.params.start_download(now))
+                return
+            requests = self.params.tick(now)
+        self.runner.send_param_requests(requests)
+
+    # ------------------------------------------------------------------ model → screen
+    def refresh_view(self) -> None:
+        for watch in self.watchers:
+            watch()
+        now = time.monotonic()
+        self._collect_results(now)
+        if now - self._message_s > MESSAGE_HOLD_S:
+            self._message = Text("")
+        screen = self.screen
+        update = getattr(screen, "update_view", None)
+        if update is None:
+            return
+        sticks = (*self.sticks.values(now), self.sticks.active)
+        with self.link.lock:
+            update(self.link.state, self.link.url, self.link.status, sticks, now, self._message)
+
+    def _collect_results(self, now: float) -> None:
+        results = list(self.link.results)
+        fresh = results[self._results_seen :] if len(results) >= self._results_seen else results
+        self._results_seen = len(results)
+        for r in fresh:
+            reason = self.runner.reason_for(r) if not r.ok else ""
+            self.say(r.text + (f" — {reason}" if reason else ""), ok=r.ok)
+
+    def say(self, text: str, ok: bool | None = None) -> None:
+        style = "green" if ok else ("bold red" if ok is False else "default")
+        self._message = Text(text, style=style)
+        self._message_s = time.monotonic()
+
+    # ------------------------------------------------------------------ sticks
+    def send_sticks(self) -> None:
+        now = time.monotonic()
+        if self.sticks.active:
+            self.runner.send_sticks(self.sticks, now)
+            self._sticks_sent_active = True
+        elif self._sticks_sent_active:
+            self.release_sticks_now()
+
+    def release_sticks_now(self) -> None:
+        """Hand channels 1–4 back to the vehicle's own RC (sent once; also on quit)."""
+        self.sticks.release()
+        self.runner.send_sticks(self.sticks, time.monotonic())
+        self._sticks_sent_active = False
+
+    def action_stick(self, axis: str, direction: float) -> None:
+        self.sticks.press(axis, direction, time.monotonic())
+
+    def action_throttle(self, steps: int) -> None:
+        self.sticks.throttle_by(steps)
+
+    def action_centre(self) -> None:
+        self.sticks.centre()
+
+    def action_release_sticks(self) -> None:
+        self.release_sticks_now()
+        self.say("sticks released: the vehicle's own RC has control")
+
+    # ------------------------------------------------------------------ vehicle actions
+    def action_arm(self) -> None:
+        self.runner.arm(force=False)
+
+    def action_disarm(self) -> None:
+        self.runner.disarm(force=False)
+
+    def mode_entries(self) -> list[ModeEntry]:
+        with self.link.lock:
+            v = self.link.state.vehicle
+            if v is None:
+                return []
+            if v.modes.complete:
+                return assign_keys(v.modes.entries())
+            return assign_keys(table_for(v.autopilot, v.mav_type))
+
+    def action_mode_key(self, key: str) -> None:
+        for e in self.mode_entries():
+            if e.key == key:
+                self.runner.set_mode(e)
+                return
+        self.say(f"no mode on key {key}")
+
+    def action_mode_list(self) -> None:
+        entries = self.mode_entries()
+        if not entries:
+            self.say("this vehicle offers no mode list")
+            return
+        self.say("modes: " + "  ".join(f"{e.key or '·'} {e.name}" for e in entries[:12]))
+
+    def action_command_line(self) -> None:
+        boxes = self.screen.query("#cmdline")
+        if not boxes:
+            self.say("the : command line is on the flight and tuning screens (esc: back)")
+            return
+        box = boxes.first(Input)
+        box.add_class("open")
+        box.value = ""
+        box.focus()
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        if event.input.id != "cmdline":
+            return
+        line = event.value.strip()
+        event.input.remove_class("open")
+        event.input.value = ""
+        self.screen.focus_next()  # leave the input: keys fly again
+        if line:
+            self.runner.run_line(line)
+
+    def on_key(self, event) -> None:  # type: ignore[no-untyped-def]
+        if event.key == "escape":
+            boxes = self.screen.query("#cmdline")
+            box = boxes.first(Input) if boxes else None
+            if box is not None and box.has_class("open"):
+                box.remove_class("open")
+                event.stop()
+
+    def action_params(self) -> None:
+        from gcs.params_screen import ParamsScreen
+
+        self.push_screen(ParamsScreen())
+
+    def action_tuning(self) -> None:
+        from gcs.tuning_screen import TuningScreen
+
+        self.push_screen(TuningScreen())
+
+    def action_pick_vehicle(self) -> None:
+        with self.link.lock:
+            ids = sorted(self.link.state.vehicles)
+            cur = self.link.state.selected
+        if len(ids) < 2:
+            self.say("one vehicle on the link" if ids else "no vehicle yet")
+            return
+        nxt = ids[(ids.index(cur) + 1) % len(ids)] if cur in ids else ids[0]
+        self.runner.pick_vehicle(nxt)
+
+
+def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0) -> GcsApp:
+    """The GCS on ``url`` (or replaying ``replay``), recording a .tlog unless replaying."""
+    from gcs.tlog import TlogReplay, TlogWriter
+
+    if replay is not None:
+        link = GcsLink(url=f"replay {replay}", replay=TlogReplay(replay, speed))
+        note = f"replaying {replay} (read-only)"
+    else:
+        tlog = TlogWriter.open(Path(state_dir) / "logs" / time.strftime("%Y-%m-%d"), prefix="")
+        link = GcsLink(url=url, tlog=tlog)
+        note = f"recording {tlog.path}"
+    return GcsApp(link, note)
+
+
+def run_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0) -> int:
+    build_app(url, state_dir, replay, speed).run()
+    return 0

@@ -1,0 +1,51 @@
+"""``quadpilot gcs``: the command line of the terminal ground station."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "gcs",
+        help="the terminal ground station (Textual)",
+        description="Fly, arm, switch modes and tune the gains of any MAVLink vehicle from a "
+        "terminal (80x24 and up). Records every session as a .tlog in <state dir>/logs/DATE/.",
+    )
+    p.add_argument("--connect", default=DEFAULT_CONNECT, metavar="URL",
+                   help=f"pymavlink connection string (default {DEFAULT_CONNECT}); tcp:HOST:PORT, "
+                   "udpout:HOST:PORT and serial DEVICE,BAUD work too")  # fmt: skip
+    p.add_argument("--replay", type=Path, metavar="FILE.tlog",
+                   help="play a recorded session back into the screens (read-only)")  # fmt: skip
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="replay speed (1 = as recorded, 0 = as fast as possible)")  # fmt: skip
+    p.add_argument("--state-dir", type=Path, default=None, metavar="DIR",
+                   help="where logs/ goes (default $XDG_DATA_HOME/quadpilot)")  # fmt: skip
+    p.set_defaults(func=run)
+    return p
+
+
+def state_dir_or_default(path: Path | None) -> Path:
+    from autopilot.service.service import default_state_dir
+
+    return path if path is not None else default_state_dir()
+
+
+def run(args: argparse.Namespace) -> int:
+    from gcs.app import run_app
+
+    if args.replay is not None and not args.replay.is_file():
+        print(f"quadpilot gcs: no such log file: {args.replay}", file=sys.stderr)
+        return 2
+    if not args.speed >= 0:
+        print("quadpilot gcs: --speed must be >= 0", file=sys.stderr)
+        return 2
+    try:
+        return run_app(args.connect, state_dir_or_default(args.state_dir), args.replay, args.speed)
+    except (OSError, ValueError) as exc:
+        print(f"quadpilot gcs: {exc}", file=sys.stderr)
+        return 2

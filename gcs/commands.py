@@ -1,0 +1,282 @@
+"""What the operator's actions send: arming (with confirmations where the vehicle could fall),
+modes, parameters, sticks, sim disturbances, and the ":" command line (:mod:`gcs.cmdline`).
+
+Everything goes through the app's :class:`gcs.link.GcsLink`; commands are tracked until their
+ACK there, and a refusal is shown with the vehicle's own reason (the STATUSTEXT it sent just
+before the ACK, e.g. ``PreArm: …``)."""
+
+from __future__ import annotations
+
+import fnmatch
+import math
+import time
+from typing import TYPE_CHECKING
+
+from autopilot.params import all_declarations
+from gcs import cmdline as c
+from gcs.confirm import ConfirmScreen
+from gcs.link import CommandResult, mavlink
+from gcs.modes import ModeEntry, find_mode, px4_split
+from gcs.params import RequestList, RequestRead, SetParam
+from gcs.sticks import KeyboardSticks
+from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
+
+if TYPE_CHECKING:
+    from gcs.app import GcsApp
+    from gcs.state import VehicleView
+
+ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+FORCE_MAGIC = 21196.0
+QUADPILOT_UID_TAG = 0x5150  # AUTOPILOT_VERSION.uid >> 16 of our vehicle ("QP")
+REASON_WINDOW_S = 2.0
+PX4 = mavlink.MAV_AUTOPILOT_PX4
+
+
+class CommandRunner:
+    def __init__(self, app: GcsApp) -> None:
+        self.app = app
+
+    @property
+    def link(self):  # type: ignore[no-untyped-def]
+        return self.app.link
+
+    def _vehicle(self) -> VehicleView | None:
+        return self.link.state.vehicle
+
+    # ------------------------------------------------------------------ arming
+    def arm(self, force: bool = False) -> None:
+        if self._vehicle() is None:
+            self.app.say("no vehicle", ok=False)
+            return
+        self.link.command(ARM, 1, FORCE_MAGIC if force else 0, label="arm")
+        self.app.say("arming…")
+
+    def disarm(self, force: bool = False) -> None:
+        v = self._vehicle()
+        if v is None:
+            self.app.say("no vehicle", ok=False)
+            return
+        in_air = v.in_air
+
+        def send(yes: bool | None = True) -> None:
+            if yes:
+                self.link.command(ARM, 0, FORCE_MAGIC if force else 0,
+                                  label="force disarm" if force else "disarm")  # fmt: skip
+                self.app.say("disarming…")
+            else:
+                self.app.say("disarm cancelled")
+
+        if force:
+
+            def second(yes: bool | None) -> None:
+                if yes:
+                    self.app.push_screen(
+                        ConfirmScreen("Really force-disarm?",
+                                      "The motors stop at once, whatever the vehicle is doing."),
+                        send,
+                    )  # fmt: skip
+                else:
+                    send(False)
+
+            self.app.push_screen(ConfirmScreen("Force disarm?", "Skips the vehicle's checks."),
+                                 second)  # fmt: skip
+        elif in_air:
+            self.app.push_screen(
+                ConfirmScreen("Disarm in the air?", "The vehicle is flying: it will fall."), send
+            )
+        else:
+            send(True)
+
+    # ------------------------------------------------------------------ modes
+    def set_mode(self, entry: ModeEntry) -> None:
+        v = self._vehicle()
+        if v is None:
+            self.app.say("no vehicle", ok=False)
+            return
+        if v.autopilot == PX4:
+            main, sub = px4_split(entry.custom_mode)
+            self.link.command(mavlink.MAV_CMD_DO_SET_MODE, entry.base_mode, main, sub,
+                              label=f"mode {entry.name}")  # fmt: skip
+        else:
+            self.link.command(mavlink.MAV_CMD_DO_SET_MODE, entry.base_mode, entry.custom_mode,
+                              label=f"mode {entry.name}")  # fmt: skip
+        self.app.say(f"mode {entry.name}…")
+
+    # ------------------------------------------------------------------ sticks
+    def send_sticks(self, sticks: KeyboardSticks, now_s: float) -> None:
+        v = self._vehicle()
+        if v is None:
+            return
+        if v.autopilot == PX4 or v.autopilot not in (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,):
+            if sticks.active:
+                x, y, z, r = sticks.manual_control(now_s)
+                self.link.send(lambda mav: mav.manual_control_send(v.sysid, x, y, z, r, 0))
+            return
+        chans = sticks.rc_override(now_s)
+        self.link.send(lambda mav: mav.rc_channels_override_send(v.sysid, v.compid, *chans))
+
+    # ------------------------------------------------------------------ parameters
+    def known_params(self, v: VehicleView) -> dict | None:
+        """Our declarations when the vehicle is a quadpilot one (AUTOPILOT_VERSION's uid)."""
+        if (v.uid >> 16) == QUADPILOT_UID_TAG:
+            return {d.name: d for d in all_declarations()}
+        return None
+
+    def send_param_requests(self, requests: list) -> None:
+        v = self._vehicle()
+        if v is None:
+            return
+        for r in requests:
+            if isinstance(r, RequestList):
+                self.link.send(lambda mav: mav.param_request_list_send(v.sysid, v.compid))
+            elif isinstance(r, RequestRead):
+                name = (r.name or "").encode()
+                self.link.send(lambda mav, r=r, n=name: mav.param_request_read_send(
+                    v.sysid, v.compid, n, r.index
+                ))  # fmt: skip
+            elif isinstance(r, SetParam):
+                self.link.send(lambda mav, r=r: mav.param_set_send(
+                    v.sysid, v.compid, r.name.encode(), r.value, r.type
+                ))  # fmt: skip
+
+    def param_set(self, name: str, value: float) -> bool:
+        with self.link.lock:
+            requests, reason = self.app.params.set(name, value, time.monotonic())
+        if reason:
+            self.app.say(reason, ok=False)
+            return False
+        self.send_param_requests(requests)
+        self.app.say(f"{name} → {value:g} sent, waiting for the vehicle's echo…")
+        return True
+
+    # ------------------------------------------------------------------ reasons
+    def reason_for(self, result: CommandResult) -> str:
+        """The vehicle's last warning text shortly before ``result`` (its reason)."""
+        v = self._vehicle()
+        if v is None:
+            return ""
+        for line in reversed(v.status):
+            if result.t_s - line.t_s > REASON_WINDOW_S:
+                break
+            if line.severity <= 4:
+                return line.text
+        return ""
+
+    def pick_vehicle(self, sysid: int) -> None:
+        with self.link.lock:
+            ok = self.link.state.select(sysid)
+        self.app.say(f"vehicle {sysid}" if ok else f"no vehicle {sysid} on the link", ok=ok)
+
+    # ------------------------------------------------------------------ the command line
+    def run_line(self, line: str) -> None:
+        action = c.parse(line)
+        if isinstance(action, c.ParseError):
+            self.app.say(action.message, ok=False)
+            return
+        self.run(action)
+
+    def run(self, a: object) -> None:
+        app = self.app
+        if isinstance(a, c.Arm):
+            self.arm(a.force)
+        elif isinstance(a, c.Disarm):
+            self.disarm(a.force)
+        elif isinstance(a, c.SetMode):
+            entry = find_mode(app.mode_entries(), a.name)
+            if entry is None:
+                app.say(f"unknown mode {a.name}; known: "
+                        + " ".join(e.name for e in app.mode_entries()), ok=False)  # fmt: skip
+            else:
+                self.set_mode(entry)
+        elif isinstance(a, c.ListModes):
+            app.action_mode_list()
+        elif isinstance(a, c.ParamSet):
+            self.param_set(a.name, a.value)
+        elif isinstance(a, c.ParamShow):
+            with self.link.lock:
+                hits = [p for p in app.params.all() if fnmatch.fnmatchcase(p.name, a.pattern)]
+            shown = "  ".join(f"{p.name}={p.value:g}" for p in hits[:12])
+            more = f"  (+{len(hits) - 12} more: see p)" if len(hits) > 12 else ""
+            app.say(shown + more if hits else f"no parameter matches {a.pattern}")
+        elif isinstance(a, c.ParamFetch):
+            with self.link.lock:
+                reqs = ([RequestRead(a.name, -1)] if a.name
+                        else app.params.start_download(time.monotonic()))  # fmt: skip
+            self.send_param_requests(reqs)
+            app.say(f"fetching {a.name or 'all parameters'}…")
+        elif isinstance(a, c.ParamSave):
+            with self.link.lock:
+                err = app.params.save_parm(a.path)
+            app.say(err or f"saved {len(app.params)} parameters to {a.path}", ok=err is None)
+        elif isinstance(a, c.ParamLoad):
+            with self.link.lock:
+                reqs, errors = app.params.load_parm(a.path, time.monotonic())
+            self.send_param_requests(reqs)
+            n = sum(1 for r in reqs if isinstance(r, SetParam))
+            app.say(f"{a.path}: {n} changes sent" + (f"; {'; '.join(errors[:3])}" if errors
+                                                      else ""), ok=not errors)  # fmt: skip
+        elif isinstance(a, c.ParamDiff):
+            with self.link.lock:
+                diff = app.params.changed_from_default()
+            app.say("  ".join(f"{p.name}={p.value:g} (default {p.default:g})" for p in diff[:8])
+                    or "all parameters at their defaults (or defaults unknown)")  # fmt: skip
+        elif isinstance(a, c.ParamUndo):
+            with self.link.lock:
+                reqs, reason = app.params.undo(time.monotonic())
+            if reason:
+                app.say(reason, ok=False)
+            else:
+                self.send_param_requests(reqs)
+                app.say("undo sent")
+        elif isinstance(a, c.Push):
+            self.link.command(CMD_SIM_PUSH, 0.0, a.force_n, 0.0, a.duration_s, a.roll_nm, 0, 0,
+                              label="push")  # fmt: skip
+        elif isinstance(a, c.Wind):
+            self.link.command(CMD_SIM_WIND, a.speed_mps, a.dir_deg, a.gust_mps, label="wind")
+        elif isinstance(a, c.Takeoff):
+            alt = a.alt_m if a.alt_m is not None else 2.0
+            self.link.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan,
+                              math.nan, alt, label="takeoff")  # fmt: skip
+        elif isinstance(a, c.Land):
+            self.link.command(mavlink.MAV_CMD_NAV_LAND, label="land")
+        elif isinstance(a, c.Rtl):
+            self.link.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, label="rtl")
+        elif isinstance(a, c.Sticks):
+            if a.state == "on":
+                app.sticks.active = True
+                app.say("sticks active: arrows roll/pitch, a/d yaw, w/s throttle, x release")
+            else:
+                app.action_release_sticks()
+        elif isinstance(a, c.Throttle):
+            app.sticks.set_throttle(a.pct / 100.0)
+        elif isinstance(a, c.Rate):
+            self._rate(a.message, a.hz)
+        elif isinstance(a, c.Vehicle):
+            self.pick_vehicle(a.sysid)
+        elif isinstance(a, c.Link):
+            app.say(f"link {self.link.url}: {self.link.status}"
+                    + (" (reconnect with quadpilot gcs --connect URL)" if a.url else ""))  # fmt: skip
+        elif isinstance(a, c.Tune):
+            app.action_tuning()
+            app.screen.set_axis(a.axis)  # type: ignore[attr-defined]
+        elif isinstance(a, c.Step):
+            step = getattr(app.screen, "start_step", None)
+            if step is None:
+                app.say("step tests run on the tuning screen (t)", ok=False)
+            else:
+                step(a.size_deg)
+        elif isinstance(a, c.ShowLog):
+            app.say(app.logs_note)
+        elif isinstance(a, c.Help):
+            app.say(c.HELP.get(a.verb or "", "verbs: " + " ".join(c.VERBS)))
+        elif isinstance(a, c.Quit):
+            app.exit()
+
+    def _rate(self, name: str, hz: float) -> None:
+        msgid = getattr(mavlink, f"MAVLINK_MSG_ID_{name}", None)
+        if msgid is None:
+            self.app.say(f"unknown message {name}", ok=False)
+            return
+        interval = 1e6 / hz if hz > 0 else -1
+        self.link.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msgid, interval,
+                          label=f"rate {name} {hz:g} Hz")  # fmt: skip

@@ -1,0 +1,170 @@
+"""The operator's main screen: link, attitude, flight data, motors, sticks, the STATUSTEXT log
+and "why not ready?". Everything is read from :class:`gcs.state.GroundState` on a timer; nothing
+here waits for the link."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import Footer, Input, RichLog, Static
+
+from gcs.state import GroundState, StatusLine, VehicleView
+from gcs.widgets.gauges import age_text, battery_text
+from gcs.widgets.horizon import Horizon
+from gcs.widgets.motors import Motors
+from gcs.widgets.sticks import Sticks
+
+SEVERITY_STYLE = {
+    0: "bold white on red", 1: "bold red", 2: "bold red", 3: "red", 4: "yellow", 5: "cyan",
+    6: "default", 7: "dim",
+}  # fmt: skip
+AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
+TYPE_NAMES = {2: "quadrotor", 13: "hexarotor", 14: "octorotor", 1: "fixed wing", 10: "rover"}
+# SYS_STATUS sensor bits → names for "why not ready?"
+SENSOR_NAMES = {
+    0x1: "gyro", 0x2: "accelerometer", 0x4: "magnetometer", 0x8: "barometer", 0x20: "GPS",
+    0x400: "rate control", 0x800: "attitude control", 0x1000: "yaw control",
+    0x2000: "altitude control", 0x8000: "motor outputs", 0x10000: "RC receiver",
+    0x200000: "AHRS", 0x2000000: "battery",
+}  # fmt: skip
+
+
+def _num(x: float, fmt: str, unit: str = "") -> str:
+    return f"{x:{fmt}}{unit}" if isinstance(x, float | int) and math.isfinite(x) else "—"
+
+
+def link_line(state: GroundState, url: str, status: str, now_s: float) -> Text:
+    """The top line: connection, heartbeat age, rate, loss, identity."""
+    lk = state.link
+    v = state.vehicle
+    t = Text()
+    t.append(f" {url} ", style="bold")
+    if v is None:
+        t.append(f" {status} · no vehicle yet", style="yellow")
+    else:
+        t.append(" hb ")
+        t.append_text(age_text(v.heartbeat_age_s(now_s)))
+        t.append(f" · {lk.rate_hz(now_s):4.0f} msg/s · loss {lk.loss_pct:4.1f} %")
+        t.append(f" · sys {v.sysid} {TYPE_NAMES.get(v.mav_type, f'type {v.mav_type}')}"
+                 f" {AUTOPILOT_NAMES.get(v.autopilot, f'ap {v.autopilot}')}")  # fmt: skip
+        if len(state.vehicles) > 1:
+            t.append(f" · {len(state.vehicles)} vehicles (v: pick)", style="cyan")
+    return t
+
+
+def flight_text(v: VehicleView | None) -> Text:
+    """Armed/mode, altitude, climb, heading, speed, throttle, battery."""
+    t = Text()
+    if v is None:
+        t.append("waiting for a heartbeat…", style="yellow")
+        return t
+    if v.armed:
+        t.append(" ARMED ", style="bold white on red")
+    else:
+        t.append(" DISARMED ", style="bold black on green")
+    t.append(f"  {v.mode_name}\n", style="bold")
+    t.append(f"alt   {_num(v.alt_m, '7.2f', ' m')}\n")
+    t.append(f"climb {_num(v.climb_mps, '+7.2f', ' m/s')}\n")
+    t.append(f"hdg   {_num(v.heading_deg, '7.0f', '°')}\n")
+    t.append(f"speed {_num(v.groundspeed_mps, '7.1f', ' m/s')}\n")
+    t.append(f"thr   {_num(v.throttle_pct, '7.0f', ' %')}\n")
+    t.append("batt  ")
+    t.append_text(battery_text(v.battery_v, v.battery_a, v.battery_pct))
+    return t
+
+
+def not_ready_text(v: VehicleView | None, now_s: float) -> Text:
+    """ "Why not ready?": the pre-arm bit, unhealthy sensors, recent PreArm: texts."""
+    t = Text()
+    if v is None:
+        return t
+    ok = v.prearm_ok
+    if v.armed:
+        t.append("armed\n", style="green")
+    elif ok is True:
+        t.append("ready to arm\n", style="bold green")
+    elif ok is False:
+        t.append("NOT READY\n", style="bold red")
+    else:
+        t.append("pre-arm state not reported\n", style="dim")
+    bad = v.unhealthy_sensors()
+    for bit, name in SENSOR_NAMES.items():
+        if bad & bit:
+            t.append(f"• {name} unhealthy\n", style="red")
+    for text in [] if v.armed else v.recent_prearm(now_s)[-6:]:
+        t.append(f"• {text.removeprefix('PreArm: ')}\n", style="yellow")
+    return t
+
+
+def status_line(line: StatusLine) -> Text:
+    stamp = time.strftime("%H:%M:%S", time.localtime(time.time() - (time.monotonic() - line.t_s)))
+    t = Text(f"{stamp} ", style="dim")
+    t.append(line.text, style=SEVERITY_STYLE.get(line.severity, "default"))
+    return t
+
+
+class FlightScreen(Screen):
+    """The main screen (see module)."""
+
+    DEFAULT_CSS = """
+    FlightScreen { layout: vertical; }
+    #link { height: 1; background: $boost; }
+    #top { height: 13; }
+    #horizon { width: 2fr; min-width: 24; border: round $primary; }
+    #middle { width: 26; }
+    #motors { height: 8; border: round $primary; }
+    #sticks { height: 5; }
+    #flight { width: 1fr; min-width: 22; border: round $primary; padding: 0 1; }
+    #bottom { height: 1fr; }
+    #log { width: 2fr; border: round $primary; }
+    #ready { width: 1fr; min-width: 24; border: round $primary; padding: 0 1; }
+    #message { height: 1; color: $warning; }
+    """
+
+    def compose(self) -> ComposeResult:
+        yield Static(id="link")
+        with Horizontal(id="top"):
+            yield Horizon(id="horizon")
+            with Vertical(id="middle"):
+                yield Motors(id="motors")
+                yield Sticks(id="sticks")
+            yield Static(id="flight")
+        with Horizontal(id="bottom"):
+            yield RichLog(id="log", max_lines=500, wrap=True, markup=False)
+            yield Static(id="ready")
+        yield Static(id="message")
+        yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.query_one("#horizon").border_title = "attitude"
+        self.query_one("#motors").border_title = "motors"
+        self.query_one("#flight").border_title = "flight"
+        self.query_one("#log").border_title = "messages"
+        self.query_one("#ready").border_title = "why not ready?"
+        self._log_seen = 0
+
+    def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
+                    message: Text | str) -> None:  # fmt: skip
+        """Copy what the widgets show from ``state`` (the caller holds the link's lock)."""
+        v = state.vehicle
+        self.query_one("#link", Static).update(link_line(state, url, status, now_s))
+        hz = self.query_one(Horizon)
+        if v is not None:
+            hz.roll_deg, hz.pitch_deg, hz.heading_deg = v.roll_deg, v.pitch_deg, v.heading_deg
+            mo = self.query_one(Motors)
+            mo.pwm_us, mo.armed = v.servo_pwm_us, v.armed
+        st = self.query_one(Sticks)
+        st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks
+        self.query_one("#flight", Static).update(flight_text(v))
+        self.query_one("#ready", Static).update(not_ready_text(v, now_s))
+        lines, self._log_seen = state.new_log_lines(self._log_seen)
+        log = self.query_one(RichLog)
+        for line in lines:
+            log.write(status_line(line))
+        self.query_one("#message", Static).update(message)

@@ -1,0 +1,328 @@
+"""The ground station's link: a background thread that reads one MAVLink connection (or replays
+a ``.tlog``), records every frame, and keeps :class:`gcs.state.GroundState` up to date.
+
+* Connects with :func:`protocol.link.open_link` (any pymavlink connection string: ``udpin:``,
+  ``udpout:``, ``tcp:``, serial ``DEV,BAUD``); on an error it closes and reconnects every
+  ``RECONNECT_S`` (TCP included), saying so in :attr:`GcsLink.status`.
+* Sends a GCS heartbeat at 1 Hz. When a vehicle is first heard it asks for the streams the
+  screens need with ``SET_MESSAGE_INTERVAL`` and falls back to the legacy ``REQUEST_DATA_STREAM``
+  when a vehicle refuses or does not answer (real autopilots send little unasked), and asks for
+  ``AVAILABLE_MODES``.
+* Commands (``COMMAND_LONG``) are tracked until their ``COMMAND_ACK``: resent with
+  ``confirmation`` + 1 after ``COMMAND_RETRY_S``, at most ``COMMAND_ATTEMPTS`` times; the outcome
+  (result name, or "no answer") lands in :attr:`GcsLink.results`.
+* The UI reads the state under :attr:`GcsLink.lock` at its own pace; it never waits for the link.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import select
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import all as mavlink
+
+from gcs.state import GroundState, VehicleView
+from gcs.tlog import TlogWriter
+from protocol.link import mavutil, open_link
+
+DIALECT = "all"  # ArduPilot's messages and the newer common ones (AVAILABLE_MODES …)
+GCS_SYSID = 255
+GCS_COMPID = 190  # MAV_COMP_ID_MISSIONPLANNER, as MAVProxy/QGC use
+RECONNECT_S = 1.0
+HEARTBEAT_S = 1.0
+COMMAND_RETRY_S = 1.0
+COMMAND_ATTEMPTS = 3
+STREAM_ANSWER_S = 1.5  # no ACK to SET_MESSAGE_INTERVAL by then → REQUEST_DATA_STREAM
+
+# What the screens need, Hz (SET_MESSAGE_INTERVAL); the legacy streams cover the same.
+STREAMS_HZ: dict[int, float] = {
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 2.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 20.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+    mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
+    mavlink.MAVLINK_MSG_ID_RC_CHANNELS: 5.0,
+    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+}
+LEGACY_STREAMS_HZ = (
+    (mavlink.MAV_DATA_STREAM_EXTENDED_STATUS, 2),
+    (mavlink.MAV_DATA_STREAM_POSITION, 5),
+    (mavlink.MAV_DATA_STREAM_EXTRA1, 20),
+    (mavlink.MAV_DATA_STREAM_EXTRA2, 4),
+    (mavlink.MAV_DATA_STREAM_EXTRA3, 2),
+    (mavlink.MAV_DATA_STREAM_RC_CHANNELS, 5),
+)
+AVAILABLE_MODES_ID = 435
+RESULT_NAMES = {
+    v: k.removeprefix("MAV_RESULT_")
+    for k, v in vars(mavlink).items()
+    if k.startswith("MAV_RESULT_")
+}
+
+
+@dataclass
+class PendingCommand:
+    target: tuple[int, int]
+    command: int
+    params: tuple[float, ...]
+    label: str
+    sent_s: float
+    attempts: int = 1
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    label: str
+    command: int
+    result: int  # MAV_RESULT, or −1 for "no answer"
+    t_s: float
+
+    @property
+    def ok(self) -> bool:
+        return self.result == mavlink.MAV_RESULT_ACCEPTED
+
+    @property
+    def text(self) -> str:
+        if self.result < 0:
+            return f"{self.label}: no answer"
+        return f"{self.label}: {RESULT_NAMES.get(self.result, str(self.result))}"
+
+
+@dataclass
+class _StreamSetup:
+    asked_s: float
+    answered: int = 0
+    refused: int = 0
+    legacy: bool = False
+
+
+@dataclass
+class GcsLink:
+    """One connection (``url``) or one replay (``replay`` = a :class:`gcs.tlog.TlogReplay`)."""
+
+    url: str
+    state: GroundState = field(default_factory=GroundState)
+    tlog: TlogWriter | None = None
+    replay: object | None = None
+    request_streams: bool = True
+    clock: Callable[[], float] = time.monotonic
+
+    def __post_init__(self) -> None:
+        self.lock = threading.RLock()
+        self.status = "starting"
+        self.connected = False
+        self.results: deque[CommandResult] = deque(maxlen=50)
+        self.listeners: list[Callable[[object, float], None]] = []
+        self._conn: mavutil.mavfile | None = None
+        self._pending: dict[tuple[int, int], PendingCommand] = {}
+        self._streams: dict[int, _StreamSetup] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="gcs-link", daemon=True)
+        self._next_hb = 0.0
+        self.read_only = self.replay is not None
+
+    # ------------------------------------------------------------------ lifecycle
+    def start(self) -> GcsLink:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=3.0)
+        self._close()
+        if self.tlog is not None:
+            self.tlog.close()
+
+    def _close(self) -> None:
+        conn, self._conn = self._conn, None
+        self.connected = False
+        if conn is not None:
+            with contextlib.suppress(Exception):
+                conn.close()
+
+    # ------------------------------------------------------------------ the thread
+    def _run(self) -> None:
+        if self.replay is not None:
+            self._run_replay()
+            return
+        while not self._stop.is_set():
+            try:
+                self._conn = open_link(self.url, GCS_SYSID, GCS_COMPID, dialect=DIALECT)
+                self._conn.mav.robust_parsing = True
+            except Exception as exc:
+                self.status = f"cannot open {self.url}: {exc}"
+                self._stop.wait(RECONNECT_S)
+                continue
+            self.status = f"listening on {self.url}" if "in:" in self.url else f"{self.url}"
+            self.connected = True
+            try:
+                self._serve(self._conn)
+            except Exception as exc:
+                self.status = f"link lost ({exc}); reconnecting"
+            self._close()
+            if not self._stop.is_set():
+                self._stop.wait(RECONNECT_S)
+
+    def _serve(self, conn: mavutil.mavfile) -> None:
+        fd = getattr(conn, "fd", None)
+        while not self._stop.is_set():
+            now = self.clock()
+            self._housekeeping(now)
+            if fd is not None:
+                select.select([fd], [], [], 0.05)
+            msg = conn.recv_msg()
+            while msg is not None:
+                self._on_message(msg)
+                msg = conn.recv_msg()
+            if fd is None:
+                self._stop.wait(0.01)
+
+    def _run_replay(self) -> None:
+        parser = mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        self.status = "replay"
+        self.connected = True
+        for frame in self.replay.frames(sleep=self._stop.wait):  # type: ignore[attr-defined]
+            if self._stop.is_set():
+                return
+            try:
+                msgs = parser.parse_buffer(frame) or ()
+            except Exception:
+                with self.lock:
+                    self.state.link.on_bad()
+                continue
+            for m in msgs:
+                self._on_message(m, record=False)
+        self.status = "replay finished"
+
+    def _on_message(self, msg: object, record: bool = True) -> None:
+        now = self.clock()
+        kind = msg.get_type()  # type: ignore[attr-defined]
+        with self.lock:
+            if kind == "BAD_DATA":
+                self.state.link.on_bad()
+                return
+            if record and self.tlog is not None:
+                self.tlog.write(bytes(msg.get_msgbuf()))  # type: ignore[attr-defined]
+            v = self.state.on_message(msg, now)
+            if kind == "COMMAND_ACK":
+                self._on_ack(msg, now)
+            if v is not None and kind == "HEARTBEAT" and v.sysid not in self._streams:
+                self._setup_streams(v, now)
+            for listener in self.listeners:
+                listener(msg, now)
+
+    # ------------------------------------------------------------------ housekeeping
+    def _housekeeping(self, now: float) -> None:
+        if now >= self._next_hb:
+            self._next_hb = now + HEARTBEAT_S
+            self._send(lambda mav: mav.heartbeat_send(
+                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+            ))  # fmt: skip
+        with self.lock:
+            for key, pc in list(self._pending.items()):
+                if now - pc.sent_s < COMMAND_RETRY_S:
+                    continue
+                if pc.attempts >= COMMAND_ATTEMPTS:
+                    del self._pending[key]
+                    self.results.append(CommandResult(pc.label, pc.command, -1, now))
+                    continue
+                pc.attempts += 1
+                pc.sent_s = now
+                self._send_command(pc, confirmation=pc.attempts - 1)
+            for sysid, st in self._streams.items():
+                if not st.legacy and not st.answered and now - st.asked_s > STREAM_ANSWER_S:
+                    self._legacy_streams(sysid)
+
+    def _setup_streams(self, v: VehicleView, now: float) -> None:
+        self._streams[v.sysid] = _StreamSetup(now)
+        if not self.request_streams:
+            return
+        target = (v.sysid, v.compid)
+        for msgid, hz in STREAMS_HZ.items():
+            self._send(lambda mav, m=msgid, hz=hz: mav.command_long_send(
+                *target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, m, 1e6 / hz, 0, 0, 0, 0, 0
+            ))  # fmt: skip
+        for msgid in (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, AVAILABLE_MODES_ID):
+            self._send(lambda mav, m=msgid: mav.command_long_send(
+                *target, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, m, 0, 0, 0, 0, 0, 0
+            ))  # fmt: skip
+
+    def _legacy_streams(self, sysid: int) -> None:
+        st = self._streams[sysid]
+        st.legacy = True
+        v = self.state.vehicles.get(sysid)
+        comp = v.compid if v is not None else 1
+        for stream, hz in LEGACY_STREAMS_HZ:
+            self._send(lambda mav, s=stream, hz=hz: mav.request_data_stream_send(
+                sysid, comp, s, hz, 1
+            ))  # fmt: skip
+
+    def _on_ack(self, m: object, now: float) -> None:
+        src = m.get_srcSystem()  # type: ignore[attr-defined]
+        cmd, result = m.command, m.result  # type: ignore[attr-defined]
+        if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and src in self._streams:
+            st = self._streams[src]
+            if result == mavlink.MAV_RESULT_ACCEPTED:
+                st.answered += 1
+            else:
+                st.refused += 1
+                if not st.legacy and st.refused >= len(STREAMS_HZ) // 2:
+                    self._legacy_streams(src)
+            return
+        if result == mavlink.MAV_RESULT_IN_PROGRESS:
+            return
+        pc = self._pending.pop((src, cmd), None)
+        if pc is not None:
+            self.results.append(CommandResult(pc.label, cmd, result, now))
+
+    # ------------------------------------------------------------------ sending
+    def _send(self, fn: Callable[[object], None]) -> bool:
+        conn = self._conn
+        if conn is None or self.read_only:
+            return False
+        with self.lock:
+            try:
+                fn(conn.mav)
+            except Exception:
+                return False
+        return True
+
+    def send(self, fn: Callable[[object], None]) -> bool:
+        """Send with the link's pymavlink ``mav`` (e.g. ``lambda mav: mav.rc_channels_...``).
+        False when there is no connection (or in a replay)."""
+        return self._send(fn)
+
+    def command(self, cmd: int, *params: float, label: str = "") -> bool:
+        """COMMAND_LONG to the selected vehicle, tracked until its ACK (see module)."""
+        v = self.state.vehicle
+        if v is None:
+            self.results.append(CommandResult(label or str(cmd), cmd, -1, self.clock()))
+            return False
+        p = tuple(float(x) for x in params) + (0.0,) * (7 - len(params))
+        pc = PendingCommand((v.sysid, v.compid), cmd, p, label or str(cmd), self.clock())
+        with self.lock:
+            self._pending[(v.sysid, cmd)] = pc
+        return self._send_command(pc, 0)
+
+    def _send_command(self, pc: PendingCommand, confirmation: int) -> bool:
+        return self._send(lambda mav: mav.command_long_send(
+            *pc.target, pc.command, confirmation, *pc.params
+        ))  # fmt: skip
+
+    def pending_commands(self) -> list[str]:
+        with self.lock:
+            return [pc.label for pc in self._pending.values()]
+
+
+def finite(x: float) -> bool:
+    return isinstance(x, float | int) and math.isfinite(x)

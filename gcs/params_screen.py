@@ -1,0 +1,220 @@
+"""The parameter screen: every parameter with a download progress bar, search by name or
+description, value / default / range / unit (our vehicle's declarations; other vehicles: name and
+value), edit in place → PARAM_SET → confirmed only by the vehicle's PARAM_VALUE echo, the
+"changed from default" view, undo of the last change, load/save of ``.parm`` files."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING, ClassVar
+
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Input, ProgressBar, Static
+
+from gcs.params import CONFIRMED, PENDING, REFUSED, TIMED_OUT, ParamClient, ParamInfo
+
+if TYPE_CHECKING:
+    from gcs.state import GroundState
+
+STATE_STYLE = {PENDING: "yellow", CONFIRMED: "green", REFUSED: "bold red", TIMED_OUT: "red"}
+
+
+def _fmt(x: float | None) -> str:
+    if x is None or not math.isfinite(x):
+        return "" if x is None else str(x)
+    return f"{x:.7g}"
+
+
+def change_text(client: ParamClient) -> Text:
+    """The last change and how it went."""
+    ch = client.last_change()
+    if ch is None:
+        return Text("enter: edit · /: search · c: changed only · u: undo · s/l: save/load .parm",
+                    style="dim")  # fmt: skip
+    t = Text(f"{ch.name}: {_fmt(ch.old)} → {_fmt(ch.requested)}  ")
+    t.append(str(ch.state), style=STATE_STYLE.get(ch.state, "default"))
+    if ch.state == REFUSED and ch.reported is not None:
+        t.append(f" (the vehicle kept {_fmt(ch.reported)})", style="red")
+    if ch.state == TIMED_OUT:
+        t.append(f" (no echo after {ch.attempts} tries)", style="red")
+    return t
+
+
+class ParamsScreen(Screen):
+    DEFAULT_CSS = """
+    ParamsScreen { layout: vertical; }
+    #ptop { height: 1; }
+    #pprogress { width: 30; }
+    #pcount { width: 1fr; padding-left: 1; }
+    #psearch { height: 1; border: none; display: none; }
+    #psearch.open { display: block; }
+    #ptable { height: 1fr; }
+    #pedit { height: 1; border: none; display: none; }
+    #pedit.open { display: block; }
+    #pchange { height: 1; }
+    """
+    BINDINGS: ClassVar[list[Binding]] = [
+        Binding("escape", "back", "back"),
+        Binding("slash", "search", "search", key_display="/"),
+        Binding("enter", "edit", "edit", show=False),
+        Binding("c", "changed", "changed"),
+        Binding("u", "undo", "undo"),
+        Binding("r", "refetch", "refetch"),
+        Binding("s", "save", "save .parm"),
+        Binding("l", "load", "load .parm"),
+    ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.filter_text = ""
+        self.changed_only = False
+        self._shown: list[str] = []
+        self._file_action = ""
+
+    def compose(self) -> ComposeResult:
+        with Horizontal(id="ptop"):
+            yield ProgressBar(total=1.0, show_eta=False, id="pprogress")
+            yield Static(id="pcount")
+        yield Input(placeholder="search name or description (esc: done)", id="psearch")
+        yield DataTable(id="ptable", cursor_type="row", zebra_stripes=True)
+        yield Input(id="pedit")
+        yield Static(id="pchange")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        table = self.query_one(DataTable)
+        table.add_columns("name", "value", "default", "range", "unit", "description")
+        table.focus()
+
+    # ------------------------------------------------------------------ refresh
+    def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
+                    message: Text | str) -> None:  # fmt: skip
+        client: ParamClient = self.app.params  # type: ignore[attr-defined]
+        bar = self.query_one(ProgressBar)
+        bar.update(progress=client.progress)
+        count = client.count if client.count is not None else "?"
+        note = " · download stalled" if client.stalled else ""
+        self.query_one("#pcount", Static).update(
+            f"{len(client)}/{count} parameters{note}"
+            + (f" · filter '{self.filter_text}'" if self.filter_text else "")
+            + (" · changed from default" if self.changed_only else "")
+        )
+        self.query_one("#pchange", Static).update(message or change_text(client))
+        self._fill(client)
+
+    def _rows(self, client: ParamClient) -> list[ParamInfo]:
+        rows = client.changed_from_default() if self.changed_only else client.all()
+        if self.filter_text:
+            hits = {p.name for p in client.search(self.filter_text)}
+            rows = [p for p in rows if p.name in hits]
+        return rows
+
+    def _fill(self, client: ParamClient) -> None:
+        table = self.query_one(DataTable)
+        rows = self._rows(client)
+        names = [p.name for p in rows]
+        pending = {c.name for c in client.changes if c.state == PENDING}
+        if names != self._shown:
+            table.clear()
+            for p in rows:
+                table.add_row(*self._cells(p, p.name in pending), key=p.name)
+            self._shown = names
+            return
+        for p in rows:  # same rows: update values in place (keeps the cursor)
+            cells = self._cells(p, p.name in pending)
+            table.update_cell(p.name, table.ordered_columns[1].key, cells[1])
+
+    @staticmethod
+    def _cells(p: ParamInfo, pending: bool) -> tuple:
+        rng = f"{_fmt(p.min)}..{_fmt(p.max)}" if p.min is not None else ""
+        value = Text(_fmt(p.value), style="yellow" if pending else (
+            "bold" if p.default is not None and not p.is_default else ""))  # fmt: skip
+        return (p.name, value, _fmt(p.default), rng, p.unit, p.description)
+
+    # ------------------------------------------------------------------ actions
+    def action_back(self) -> None:
+        for box in self.query(Input):
+            if box.has_class("open"):
+                box.remove_class("open")
+                self.query_one(DataTable).focus()
+                return
+        self.app.pop_screen()
+
+    def action_search(self) -> None:
+        box = self.query_one("#psearch", Input)
+        box.add_class("open")
+        box.value = self.filter_text
+        box.focus()
+
+    def on_input_changed(self, event: Input.Changed) -> None:
+        if event.input.id == "psearch":
+            self.filter_text = event.value.strip()
+
+    def selected_name(self) -> str | None:
+        table = self.query_one(DataTable)
+        if not self._shown or table.cursor_row is None:
+            return None
+        return self._shown[min(table.cursor_row, len(self._shown) - 1)]
+
+    def action_edit(self) -> None:
+        name = self.selected_name()
+        if name is None:
+            return
+        p = self.app.params.get(name)  # type: ignore[attr-defined]
+        box = self.query_one("#pedit", Input)
+        box.placeholder = f"{name} = (enter: send, esc: cancel)"
+        box.value = _fmt(p.value) if p is not None else ""
+        box.add_class("open")
+        box.focus()
+        self._file_action = "edit:" + name
+
+    def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
+        self.action_edit()
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        box = event.input
+        box.remove_class("open")
+        self.query_one(DataTable).focus()
+        if box.id != "pedit":
+            return
+        action, _, arg = self._file_action.partition(":")
+        text = event.value.strip()
+        runner = self.app.runner  # type: ignore[attr-defined]
+        if action == "edit":
+            try:
+                value = float(text)
+            except ValueError:
+                self.app.say(f"{arg}: '{text}' is not a number", ok=False)  # type: ignore[attr-defined]
+                return
+            runner.param_set(arg, value)
+        elif action in ("save", "load") and text:
+            runner.run_line(f"param {action} {text}")
+        event.stop()
+
+    def action_changed(self) -> None:
+        self.changed_only = not self.changed_only
+
+    def action_undo(self) -> None:
+        self.app.runner.run_line("param undo")  # type: ignore[attr-defined]
+
+    def action_refetch(self) -> None:
+        self.app.runner.run_line("param fetch")  # type: ignore[attr-defined]
+
+    def _ask_file(self, action: str) -> None:
+        box = self.query_one("#pedit", Input)
+        box.placeholder = f"{action} .parm file path (enter: {action}, esc: cancel)"
+        box.value = time.strftime("params-%Y%m%d-%H%M%S.parm") if action == "save" else ""
+        box.add_class("open")
+        box.focus()
+        self._file_action = action + ":"
+
+    def action_save(self) -> None:
+        self._ask_file("save")
+
+    def action_load(self) -> None:
+        self._ask_file("load")

@@ -1,0 +1,353 @@
+"""What the ground station knows, updated from MAVLink messages (pure: no sockets, no clocks —
+every update takes ``now_s``, a monotonic wall time in seconds).
+
+* :class:`LinkHealth` — messages per second, packet loss from the sequence numbers (per sender),
+  bad data, the age of the last message.
+* :class:`VehicleView` — one system: identity, armed state and mode, attitude and its setpoint,
+  position/altitude, battery, motor outputs, RC, sensor health and the pre-arm state, landed
+  state, the STATUSTEXT log, the recent ``PreArm:`` reasons, the standard modes it offers, and
+  short histories for the plots.
+* :class:`GroundState` — every system heard on the link (the vehicle picker), the selected one.
+
+Attribute names carry units (``roll_deg``, ``alt_m``, ``pwm_us``); unknown values are NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import protocol.link  # noqa: F401  (MAVLink 2, ArduPilot dialect)
+from gcs.modes import AvailableModes, mode_name
+
+NAN = math.nan
+RAD2DEG = 180.0 / math.pi
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
+STATUS_LOG_LEN = 300
+PREARM_MEMORY_S = 30.0  # a PreArm: text is shown this long after it was last said
+HISTORY_S = 20.0  # plot history kept per signal
+GCS_TYPES = (6,)  # MAV_TYPE_GCS: heartbeats from other ground stations are not vehicles
+MAV_AUTOPILOT_INVALID = 8  # components that are not flight controllers
+RATE_WINDOW_S = 2.0
+
+
+@dataclass
+class LinkHealth:
+    """Counters of one link, over every sender on it."""
+
+    received: int = 0
+    bad: int = 0
+    lost: int = 0
+    last_rx_s: float = -math.inf
+    _seq: dict[tuple[int, int], int] = field(default_factory=dict)
+    _times: deque[float] = field(default_factory=deque)
+
+    def on_message(self, sysid: int, compid: int, seq: int, now_s: float) -> None:
+        key = (sysid, compid)
+        last = self._seq.get(key)
+        if last is not None:
+            gap = (seq - last - 1) & 0xFF
+            if gap < 128:  # a larger "gap" is a reordering or a restarted sender
+                self.lost += gap
+        self._seq[key] = seq
+        self.received += 1
+        self.last_rx_s = now_s
+        t = self._times
+        t.append(now_s)
+        while t and t[0] < now_s - RATE_WINDOW_S:
+            t.popleft()
+
+    def on_bad(self) -> None:
+        self.bad += 1
+
+    def rate_hz(self, now_s: float) -> float:
+        t = self._times
+        while t and t[0] < now_s - RATE_WINDOW_S:
+            t.popleft()
+        return len(t) / RATE_WINDOW_S
+
+    @property
+    def loss_pct(self) -> float:
+        total = self.received + self.lost
+        return 100.0 * self.lost / total if total else 0.0
+
+    def age_s(self, now_s: float) -> float:
+        return now_s - self.last_rx_s
+
+
+@dataclass(frozen=True)
+class StatusLine:
+    t_s: float
+    severity: int  # MAV_SEVERITY: 0 emergency … 7 debug
+    text: str
+    sysid: int
+
+
+class History:
+    """Time series for the plots: (t_s, value) pairs, the last HISTORY_S seconds."""
+
+    def __init__(self, span_s: float = HISTORY_S) -> None:
+        self.span_s = span_s
+        self.t_s: deque[float] = deque()
+        self.values: deque[float] = deque()
+
+    def add(self, t_s: float, value: float) -> None:
+        self.t_s.append(t_s)
+        self.values.append(value)
+        while self.t_s and self.t_s[0] < t_s - self.span_s:
+            self.t_s.popleft()
+            self.values.popleft()
+
+    def since(self, t0_s: float) -> tuple[list[float], list[float]]:
+        pairs = [(t, v) for t, v in zip(self.t_s, self.values, strict=True) if t >= t0_s]
+        return [p[0] for p in pairs], [p[1] for p in pairs]
+
+    def clear(self) -> None:
+        self.t_s.clear()
+        self.values.clear()
+
+
+SIGNALS = (
+    "roll_deg", "pitch_deg", "yaw_deg", "roll_target_deg", "pitch_target_deg", "yaw_target_deg",
+    "p_dps", "q_dps", "r_dps", "p_target_dps", "q_target_dps", "r_target_dps", "alt_m",
+    "climb_mps",
+)  # fmt: skip
+
+
+def _quat_euler_deg(q: list[float]) -> tuple[float, float, float]:
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll * RAD2DEG, pitch * RAD2DEG, yaw * RAD2DEG
+
+
+def _text(raw: object) -> str:
+    if isinstance(raw, bytes | bytearray):
+        raw = raw.decode("utf-8", "replace")
+    return str(raw).split("\x00", 1)[0]
+
+
+@dataclass
+class VehicleView:
+    """One vehicle as the operator sees it."""
+
+    sysid: int
+    compid: int = 1
+    mav_type: int = 0
+    autopilot: int = 0
+    base_mode: int = 0
+    custom_mode: int = 0
+    system_status: int = 0
+    last_heartbeat_s: float = -math.inf
+    roll_deg: float = NAN
+    pitch_deg: float = NAN
+    yaw_deg: float = NAN
+    p_dps: float = NAN
+    q_dps: float = NAN
+    r_dps: float = NAN
+    roll_target_deg: float = NAN
+    pitch_target_deg: float = NAN
+    yaw_target_deg: float = NAN
+    p_target_dps: float = NAN
+    q_target_dps: float = NAN
+    r_target_dps: float = NAN
+    alt_m: float = NAN  # above home (GLOBAL_POSITION_INT.relative_alt, else VFR_HUD.alt)
+    climb_mps: float = NAN
+    heading_deg: float = NAN
+    groundspeed_mps: float = NAN
+    throttle_pct: float = NAN
+    battery_v: float = NAN
+    battery_a: float = NAN
+    battery_pct: float = NAN
+    servo_pwm_us: tuple[float, float, float, float] = (NAN, NAN, NAN, NAN)
+    rc_pwm_us: tuple[int, ...] = ()
+    sensors_present: int = 0
+    sensors_enabled: int = 0
+    sensors_health: int = 0
+    have_sys_status: bool = False
+    landed_state: int = 0  # MAV_LANDED_STATE: 0 undefined, 1 on ground, 2 in air, …
+    status: deque[StatusLine] = field(default_factory=lambda: deque(maxlen=STATUS_LOG_LEN))
+    prearm_texts: dict[str, float] = field(default_factory=dict)  # text → last said (s)
+    modes: AvailableModes = field(default_factory=AvailableModes)
+    uid: int = 0  # AUTOPILOT_VERSION.uid (ours: 0x5150… "QP")
+    version_known: bool = False
+    first_heartbeat_s: float = math.nan
+    history: dict[str, History] = field(default_factory=lambda: {s: History() for s in SIGNALS})
+
+    # ---- derived ---------------------------------------------------------------------------
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def mode_name(self) -> str:
+        return mode_name(self.autopilot, self.mav_type, self.custom_mode, self.base_mode)
+
+    @property
+    def prearm_ok(self) -> bool | None:
+        """The pre-arm bit of SYS_STATUS; None when the vehicle does not report it."""
+        if not self.have_sys_status or not self.sensors_present & MAV_SYS_STATUS_PREARM_CHECK:
+            return None
+        return bool(self.sensors_health & MAV_SYS_STATUS_PREARM_CHECK)
+
+    @property
+    def in_air(self) -> bool:
+        """Flying, as far as the vehicle says (EXTENDED_SYS_STATE), else armed and above 0.3 m."""
+        if self.landed_state in (2, 3, 4):  # IN_AIR, TAKEOFF, LANDING
+            return True
+        if self.landed_state == 1:
+            return False
+        return self.armed and self.alt_m == self.alt_m and self.alt_m > 0.3
+
+    def unhealthy_sensors(self) -> int:
+        """Bits present and enabled but not healthy (the pre-arm bit left out)."""
+        bad = self.sensors_present & self.sensors_enabled & ~self.sensors_health
+        return bad & ~MAV_SYS_STATUS_PREARM_CHECK
+
+    def recent_prearm(self, now_s: float) -> list[str]:
+        return [t for t, at in self.prearm_texts.items() if now_s - at <= PREARM_MEMORY_S]
+
+    def heartbeat_age_s(self, now_s: float) -> float:
+        return now_s - self.last_heartbeat_s
+
+    # ---- updates ---------------------------------------------------------------------------
+    def on_message(self, m: object, now_s: float) -> None:
+        t = m.get_type()  # type: ignore[attr-defined]
+        h = self.history
+        if t == "HEARTBEAT":
+            if m.autopilot == MAV_AUTOPILOT_INVALID:  # type: ignore[attr-defined]
+                return  # a camera, gimbal, companion …: not the flight controller
+            self.mav_type, self.autopilot = m.type, m.autopilot  # type: ignore[attr-defined]
+            self.base_mode, self.custom_mode = m.base_mode, m.custom_mode  # type: ignore[attr-defined]
+            self.system_status = m.system_status  # type: ignore[attr-defined]
+            self.compid = m.get_srcComponent()  # type: ignore[attr-defined]
+            self.last_heartbeat_s = now_s
+            if self.first_heartbeat_s != self.first_heartbeat_s:
+                self.first_heartbeat_s = now_s
+        elif t == "ATTITUDE":
+            self.roll_deg = m.roll * RAD2DEG  # type: ignore[attr-defined]
+            self.pitch_deg = m.pitch * RAD2DEG  # type: ignore[attr-defined]
+            self.yaw_deg = m.yaw * RAD2DEG  # type: ignore[attr-defined]
+            self.p_dps = m.rollspeed * RAD2DEG  # type: ignore[attr-defined]
+            self.q_dps = m.pitchspeed * RAD2DEG  # type: ignore[attr-defined]
+            self.r_dps = m.yawspeed * RAD2DEG  # type: ignore[attr-defined]
+            for name in ("roll_deg", "pitch_deg", "yaw_deg", "p_dps", "q_dps", "r_dps"):
+                h[name].add(now_s, getattr(self, name))
+        elif t == "ATTITUDE_TARGET":
+            q = list(m.q)  # type: ignore[attr-defined]
+            if not m.type_mask & 0x80 and all(math.isfinite(x) for x in q):  # type: ignore[attr-defined]
+                r, p, y = _quat_euler_deg(q)
+                self.roll_target_deg, self.pitch_target_deg, self.yaw_target_deg = r, p, y
+            self.p_target_dps = m.body_roll_rate * RAD2DEG  # type: ignore[attr-defined]
+            self.q_target_dps = m.body_pitch_rate * RAD2DEG  # type: ignore[attr-defined]
+            self.r_target_dps = m.body_yaw_rate * RAD2DEG  # type: ignore[attr-defined]
+            for name in ("roll_target_deg", "pitch_target_deg", "yaw_target_deg",
+                         "p_target_dps", "q_target_dps", "r_target_dps"):  # fmt: skip
+                h[name].add(now_s, getattr(self, name))
+        elif t == "GLOBAL_POSITION_INT":
+            self.alt_m = m.relative_alt / 1000.0  # type: ignore[attr-defined]
+            self.climb_mps = -m.vz / 100.0  # type: ignore[attr-defined]
+            if m.hdg != 65535:  # type: ignore[attr-defined]
+                self.heading_deg = m.hdg / 100.0  # type: ignore[attr-defined]
+            h["alt_m"].add(now_s, self.alt_m)
+            h["climb_mps"].add(now_s, self.climb_mps)
+        elif t == "VFR_HUD":
+            self.heading_deg = float(m.heading)  # type: ignore[attr-defined]
+            self.groundspeed_mps = m.groundspeed  # type: ignore[attr-defined]
+            self.throttle_pct = float(m.throttle)  # type: ignore[attr-defined]
+            self.climb_mps = m.climb  # type: ignore[attr-defined]
+            if self.alt_m != self.alt_m:
+                self.alt_m = m.alt  # type: ignore[attr-defined]
+        elif t == "SYS_STATUS":
+            self.have_sys_status = True
+            self.sensors_present = m.onboard_control_sensors_present  # type: ignore[attr-defined]
+            self.sensors_enabled = m.onboard_control_sensors_enabled  # type: ignore[attr-defined]
+            self.sensors_health = m.onboard_control_sensors_health  # type: ignore[attr-defined]
+            mv = m.voltage_battery  # type: ignore[attr-defined]
+            self.battery_v = mv / 1000.0 if 0 < mv < 65535 else self.battery_v
+            ca = m.current_battery  # type: ignore[attr-defined]
+            self.battery_a = ca / 100.0 if ca >= 0 else self.battery_a
+            pct = m.battery_remaining  # type: ignore[attr-defined]
+            self.battery_pct = float(pct) if 0 <= pct <= 100 else self.battery_pct
+        elif t == "BATTERY_STATUS":
+            cells = [c for c in m.voltages if c != 65535]  # type: ignore[attr-defined]
+            if cells and m.id == 0:  # type: ignore[attr-defined]
+                self.battery_v = cells[0] / 1000.0 if len(cells) == 1 else sum(cells) / 1000.0
+            ca = m.current_battery  # type: ignore[attr-defined]
+            if ca >= 0:
+                self.battery_a = ca / 100.0
+            pct = m.battery_remaining  # type: ignore[attr-defined]
+            if 0 <= pct <= 100:
+                self.battery_pct = float(pct)
+        elif t == "SERVO_OUTPUT_RAW":
+            self.servo_pwm_us = (
+                float(m.servo1_raw), float(m.servo2_raw),  # type: ignore[attr-defined]
+                float(m.servo3_raw), float(m.servo4_raw),  # type: ignore[attr-defined]
+            )  # fmt: skip
+        elif t == "RC_CHANNELS":
+            n = max(0, min(18, m.chancount or 8))  # type: ignore[attr-defined]
+            self.rc_pwm_us = tuple(getattr(m, f"chan{i}_raw") for i in range(1, n + 1))
+        elif t == "EXTENDED_SYS_STATE":
+            self.landed_state = m.landed_state  # type: ignore[attr-defined]
+        elif t == "STATUSTEXT":
+            text = _text(m.text)  # type: ignore[attr-defined]
+            self.status.append(StatusLine(now_s, m.severity, text, self.sysid))  # type: ignore[attr-defined]
+            if text.startswith("PreArm:"):
+                self.prearm_texts[text] = now_s
+        elif t == "AUTOPILOT_VERSION":
+            self.uid = m.uid  # type: ignore[attr-defined]
+            self.version_known = True
+        elif t == "AVAILABLE_MODES":
+            self.modes.add(m)
+        elif t == "AVAILABLE_MODES_MONITOR":
+            self.modes.on_monitor(m.seq)  # type: ignore[attr-defined]
+
+
+@dataclass
+class GroundState:
+    """Everything heard on one link."""
+
+    link: LinkHealth = field(default_factory=LinkHealth)
+    vehicles: dict[int, VehicleView] = field(default_factory=dict)
+    selected: int | None = None
+    log: deque[StatusLine] = field(default_factory=lambda: deque(maxlen=STATUS_LOG_LEN))
+    log_count: int = 0  # lines ever appended to ``log`` (for readers that show only new ones)
+
+    def add_log(self, line: StatusLine) -> None:
+        self.log.append(line)
+        self.log_count += 1
+
+    def new_log_lines(self, seen: int) -> tuple[list[StatusLine], int]:
+        """The lines after the first ``seen`` ever appended (those still kept), and the count."""
+        fresh = min(self.log_count - seen, len(self.log))
+        return (list(self.log)[-fresh:] if fresh > 0 else []), self.log_count
+
+    @property
+    def vehicle(self) -> VehicleView | None:
+        return self.vehicles.get(self.selected) if self.selected is not None else None
+
+    def on_message(self, m: object, now_s: float) -> VehicleView | None:
+        """Update from one message; returns the vehicle it was about (None: not a vehicle)."""
+        sysid = m.get_srcSystem()  # type: ignore[attr-defined]
+        self.link.on_message(sysid, m.get_srcComponent(), m.get_seq(), now_s)  # type: ignore[attr-defined]
+        t = m.get_type()  # type: ignore[attr-defined]
+        v = self.vehicles.get(sysid)
+        if v is None:
+            if t != "HEARTBEAT" or m.type in GCS_TYPES or m.autopilot == MAV_AUTOPILOT_INVALID:  # type: ignore[attr-defined]
+                return None  # a vehicle is known by its flight controller's heartbeat
+            v = self.vehicles[sysid] = VehicleView(sysid)
+            if self.selected is None:
+                self.selected = sysid
+        v.on_message(m, now_s)
+        if t == "STATUSTEXT":
+            self.add_log(v.status[-1])
+        return v
+
+    def select(self, sysid: int) -> bool:
+        if sysid in self.vehicles:
+            self.selected = sysid
+            return True
+        return False

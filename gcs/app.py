@@ -36,15 +36,11 @@ class GcsApp(App):
     """The ground station (see module)."""
 
     TITLE = "quadpilot gcs"
-    CSS = """
-    #cmdline { dock: bottom; height: 1; border: none; display: none; }
-    #cmdline.open { display: block; }
-    """
     BINDINGS: ClassVar[list[Binding]] = [
         Binding("A", "arm", "arm", key_display="A"),
         Binding("D", "disarm", "disarm", key_display="D"),
-        Binding("w", "throttle(1)", "thr+"),
-        Binding("s", "throttle(-1)", "thr-"),
+        Binding("w", "throttle(1)", "throttle", key_display="w/s"),
+        Binding("s", "throttle(-1)", "throttle", show=False),
         Binding("a", "stick('yaw', -1)", "yaw", show=False),
         Binding("d", "stick('yaw', 1)", "yaw", show=False),
         Binding("up", "stick('pitch', -1)", "pitch", show=False),
@@ -54,7 +50,7 @@ class GcsApp(App):
         Binding("space", "centre", "centre", show=False),
         Binding("x", "release_sticks", "release"),
         Binding("m", "mode_list", "modes"),
-        Binding("colon", "command_line", ":cmd", key_display=":"),
+        Binding("colon", "command_line", "command", key_display=":"),
         Binding("p", "params", "params"),
         Binding("t", "tuning", "tune"),
         Binding("v", "pick_vehicle", "vehicle", show=False),
@@ -70,7 +66,7 @@ class GcsApp(App):
         self.runner = CommandRunner(self)
         self.logs_note = logs_note
         self._message: Text = Text(logs_note, style="dim")
-        self._message_s = time.monotonic()
+        self._message_s = self.link.clock()
         self._results_seen = 0
         self._sticks_sent_active = False
         self._param_vehicle: int | None = None
@@ -103,7 +99,7 @@ class GcsApp(App):
                                    m.param_index, now_s)  # type: ignore[attr-defined]  # fmt: skip
 
     def tick_params(self) -> None:
-        now = time.monotonic()
+        now = self.link.clock()
         with self.link.lock:
             v = self.link.state.vehicle
             if v is None:
@@ -122,7 +118,7 @@ class GcsApp(App):
     def refresh_view(self) -> None:
         for watch in self.watchers:
             watch()
-        now = time.monotonic()
+        now = self.link.clock()
         self._collect_results(now)
         if now - self._message_s > MESSAGE_HOLD_S:
             self._message = Text("")
@@ -145,11 +141,11 @@ class GcsApp(App):
     def say(self, text: str, ok: bool | None = None) -> None:
         style = "green" if ok else ("bold red" if ok is False else "default")
         self._message = Text(text, style=style)
-        self._message_s = time.monotonic()
+        self._message_s = self.link.clock()
 
     # ------------------------------------------------------------------ sticks
     def send_sticks(self) -> None:
-        now = time.monotonic()
+        now = self.link.clock()
         if self.sticks.active:
             self.runner.send_sticks(self.sticks, now)
             self._sticks_sent_active = True
@@ -159,11 +155,11 @@ class GcsApp(App):
     def release_sticks_now(self) -> None:
         """Hand channels 1–4 back to the vehicle's own RC (sent once; also on quit)."""
         self.sticks.release()
-        self.runner.send_sticks(self.sticks, time.monotonic())
+        self.runner.send_sticks(self.sticks, self.link.clock())
         self._sticks_sent_active = False
 
     def action_stick(self, axis: str, direction: float) -> None:
-        self.sticks.press(axis, direction, time.monotonic())
+        self.sticks.press(axis, direction, self.link.clock())
 
     def action_throttle(self, steps: int) -> None:
         self.sticks.throttle_by(steps)

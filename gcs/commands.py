@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import fnmatch
 import math
-import time
 from typing import TYPE_CHECKING
 
 from autopilot.params import all_declarations
@@ -141,7 +140,7 @@ class CommandRunner:
 
     def param_set(self, name: str, value: float) -> bool:
         with self.link.lock:
-            requests, reason = self.app.params.set(name, value, time.monotonic())
+            requests, reason = self.app.params.set(name, value, self.link.clock())
         if reason:
             self.app.say(reason, ok=False)
             return False
@@ -201,7 +200,7 @@ class CommandRunner:
         elif isinstance(a, c.ParamFetch):
             with self.link.lock:
                 reqs = ([RequestRead(a.name, -1)] if a.name
-                        else app.params.start_download(time.monotonic()))  # fmt: skip
+                        else app.params.start_download(self.link.clock()))  # fmt: skip
             self.send_param_requests(reqs)
             app.say(f"fetching {a.name or 'all parameters'}…")
         elif isinstance(a, c.ParamSave):
@@ -210,7 +209,7 @@ class CommandRunner:
             app.say(err or f"saved {len(app.params)} parameters to {a.path}", ok=err is None)
         elif isinstance(a, c.ParamLoad):
             with self.link.lock:
-                reqs, errors = app.params.load_parm(a.path, time.monotonic())
+                reqs, errors = app.params.load_parm(a.path, self.link.clock())
             self.send_param_requests(reqs)
             n = sum(1 for r in reqs if isinstance(r, SetParam))
             app.say(f"{a.path}: {n} changes sent" + (f"; {'; '.join(errors[:3])}" if errors
@@ -222,7 +221,7 @@ class CommandRunner:
                     or "all parameters at their defaults (or defaults unknown)")  # fmt: skip
         elif isinstance(a, c.ParamUndo):
             with self.link.lock:
-                reqs, reason = app.params.undo(time.monotonic())
+                reqs, reason = app.params.undo(self.link.clock())
             if reason:
                 app.say(reason, ok=False)
             else:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 from rich.text import Text
 from textual.app import ComposeResult
@@ -24,7 +25,7 @@ SEVERITY_STYLE = {
     6: "default", 7: "dim",
 }  # fmt: skip
 AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
-TYPE_NAMES = {2: "quadrotor", 13: "hexarotor", 14: "octorotor", 1: "fixed wing", 10: "rover"}
+TYPE_NAMES = {2: "quad", 13: "hexa", 14: "octo", 1: "plane", 10: "rover", 3: "coax", 4: "heli"}
 # SYS_STATUS sensor bits → names for "why not ready?"
 SENSOR_NAMES = {
     0x1: "gyro", 0x2: "accelerometer", 0x4: "magnetometer", 0x8: "barometer", 0x20: "GPS",
@@ -47,10 +48,10 @@ def link_line(state: GroundState, url: str, status: str, now_s: float) -> Text:
     if v is None:
         t.append(f" {status} · no vehicle yet", style="yellow")
     else:
-        t.append(" hb ")
+        t.append("hb ")
         t.append_text(age_text(v.heartbeat_age_s(now_s)))
-        t.append(f" · {lk.rate_hz(now_s):4.0f} msg/s · loss {lk.loss_pct:4.1f} %")
-        t.append(f" · sys {v.sysid} {TYPE_NAMES.get(v.mav_type, f'type {v.mav_type}')}"
+        t.append(f" · {lk.rate_hz(now_s):.0f} msg/s · loss {lk.loss_pct:.1f}%")
+        t.append(f" · #{v.sysid} {TYPE_NAMES.get(v.mav_type, f'type {v.mav_type}')}"
                  f" {AUTOPILOT_NAMES.get(v.autopilot, f'ap {v.autopilot}')}")  # fmt: skip
         if len(state.vehicles) > 1:
             t.append(f" · {len(state.vehicles)} vehicles (v: pick)", style="cyan")
@@ -73,8 +74,12 @@ def flight_text(v: VehicleView | None) -> Text:
     t.append(f"hdg   {_num(v.heading_deg, '7.0f', '°')}\n")
     t.append(f"speed {_num(v.groundspeed_mps, '7.1f', ' m/s')}\n")
     t.append(f"thr   {_num(v.throttle_pct, '7.0f', ' %')}\n")
+    batt = battery_text(v.battery_v, v.battery_a, v.battery_pct)  # "15.8 V  12.4 A  82 %"
+    volts, _, amps_pct = batt.plain.partition("  ")
     t.append("batt  ")
-    t.append_text(battery_text(v.battery_v, v.battery_a, v.battery_pct))
+    t.append(f"{volts:>7}", style=batt.style)
+    t.append("\n      ")
+    t.append(amps_pct, style=batt.style)
     return t
 
 
@@ -101,9 +106,13 @@ def not_ready_text(v: VehicleView | None, now_s: float) -> Text:
     return t
 
 
-def status_line(line: StatusLine) -> Text:
-    stamp = time.strftime("%H:%M:%S", time.localtime(time.time() - (time.monotonic() - line.t_s)))
-    t = Text(f"{stamp} ", style="dim")
+def wall_stamp(t_s: float) -> str:
+    """Local wall time (HH:MM:SS) of a monotonic time."""
+    return time.strftime("%H:%M:%S", time.localtime(time.time() - (time.monotonic() - t_s)))
+
+
+def status_line(line: StatusLine, stamp: Callable[[float], str] = wall_stamp) -> Text:
+    t = Text(f"{stamp(line.t_s)} ", style="dim")
     t.append(line.text, style=SEVERITY_STYLE.get(line.severity, "default"))
     return t
 
@@ -114,16 +123,18 @@ class FlightScreen(Screen):
     DEFAULT_CSS = """
     FlightScreen { layout: vertical; }
     #link { height: 1; background: $boost; }
-    #top { height: 13; }
+    #top { height: 3fr; min-height: 13; }
     #horizon { width: 2fr; min-width: 24; border: round $primary; }
-    #middle { width: 26; }
-    #motors { height: 8; border: round $primary; }
+    #middle { width: 1fr; min-width: 26; max-width: 48; }
+    #motors { height: 1fr; min-height: 8; border: round $primary; }
     #sticks { height: 5; }
     #flight { width: 1fr; min-width: 22; border: round $primary; padding: 0 1; }
-    #bottom { height: 1fr; }
-    #log { width: 2fr; border: round $primary; }
+    #bottom { height: 2fr; min-height: 6; }
+    #log { width: 2fr; border: round $primary; scrollbar-size-vertical: 1; }
     #ready { width: 1fr; min-width: 24; border: round $primary; padding: 0 1; }
     #message { height: 1; color: $warning; }
+    #cmdline { height: 1; border: none; display: none; }
+    #cmdline.open { display: block; }
     """
 
     def compose(self) -> ComposeResult:
@@ -139,7 +150,7 @@ class FlightScreen(Screen):
             yield Static(id="ready")
         yield Static(id="message")
         yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
-        yield Footer()
+        yield Footer(compact=True)
 
     def on_mount(self) -> None:
         self.query_one("#horizon").border_title = "attitude"
@@ -148,6 +159,8 @@ class FlightScreen(Screen):
         self.query_one("#log").border_title = "messages"
         self.query_one("#ready").border_title = "why not ready?"
         self._log_seen = 0
+
+    stamp: Callable[[float], str] = staticmethod(wall_stamp)  # tests freeze it
 
     def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
                     message: Text | str) -> None:  # fmt: skip
@@ -166,5 +179,5 @@ class FlightScreen(Screen):
         lines, self._log_seen = state.new_log_lines(self._log_seen)
         log = self.query_one(RichLog)
         for line in lines:
-            log.write(status_line(line))
+            log.write(status_line(line, self.stamp))
         self.query_one("#message", Static).update(message)

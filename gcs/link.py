@@ -137,7 +137,8 @@ class GcsLink:
 
     def stop(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=3.0)
+        if self._thread.is_alive():
+            self._thread.join(timeout=3.0)
         self._close()
         if self.tlog is not None:
             self.tlog.close()

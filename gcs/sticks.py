@@ -49,6 +49,14 @@ class KeyboardSticks:
         a.value, a.last_press_s = value, now_s
         self.active = True
 
+    def hold(self, axis: str, value: float, until_s: float, now_s: float) -> None:
+        """A scripted stick: ``axis`` at ``value`` (−1..1) until ``until_s``, then back to
+        centre (a step test). Activates the sticks."""
+        a = self._axes[axis]
+        a.value = max(-1.0, min(1.0, value))
+        a.last_press_s, a.hold_s = now_s, max(0.0, until_s - now_s)
+        self.active = True
+
     def throttle_by(self, steps: int) -> None:
         self.throttle = round(max(0.0, min(1.0, self.throttle + steps * self.throttle_step)), 4)
         self.active = True

@@ -1,0 +1,415 @@
+"""The tuning screen: one axis's setpoint vs. actual (angle or rate) plotted live, that axis's
+gains with ``+``/``-`` steps, and step tests whose figures are shown beside the previous run's.
+
+While the screen is open ATTITUDE and ATTITUDE_TARGET are asked for at ``PLOT_STREAM_HZ``
+(SET_MESSAGE_INTERVAL); closing it restores :data:`gcs.link.STREAMS_HZ`. The plot is redrawn by
+the screen's own timer (``PLOT_HZ``); the text panels by the app's ``update_view`` (10 Hz).
+
+Keys: ``[``/``]`` axis, ``g`` angle/rate, ``j``/``k`` pick a gain, ``+``/``=``/``-`` step it,
+``enter`` stick step, ``i`` push (sim), ``esc`` back; the app's keys (sticks, modes, ``:``) work.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import ClassVar
+
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import Footer, Input, Static
+from textual_plotext import PlotextPlot
+
+from gcs.link import STREAMS_HZ, mavlink
+from gcs.params import CONFIRMED, PENDING, REFUSED, TIMED_OUT
+from gcs.state import GroundState, VehicleView
+from gcs.tuning import (
+    AXES,
+    HOLDS_ALTITUDE_MODES,
+    STICK_ANGLE_MODES,
+    StepResult,
+    StepTest,
+    evaluate,
+    format_comparison,
+    gains_for,
+    max_angle_deg,
+    step_gain,
+)
+from protocol.hil import CMD_SIM_PUSH
+
+PLOT_HZ = 25.0
+PLOT_SPAN_S = 10.0
+PLOT_STREAM_HZ = 50.0
+PLOT_MSGS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET)
+DEFAULT_STEP_DEG = 10.0
+HOLD_S = 2.0
+PUSH_TORQUE_NM = 1.0
+PUSH_S = 0.1
+SETTLE_MARGIN_S = 0.15  # wait this long after a test for its last telemetry
+RATE_NAMES = {"roll": "p", "pitch": "q", "yaw": "r"}
+CHANGE_MARKS = {PENDING: ("…", "yellow"), CONFIRMED: ("✓", "green"),
+                REFUSED: ("✗ refused", "bold red"), TIMED_OUT: ("no echo", "red")}  # fmt: skip
+
+
+def signals(axis: str, view: str) -> tuple[str, str, str]:
+    """(actual, target, unit) history names of ``axis`` in ``view`` "angle" or "rate"."""
+    if view == "rate":
+        r = RATE_NAMES[axis]
+        return f"{r}_dps", f"{r}_target_dps", "°/s"
+    return f"{axis}_deg", f"{axis}_target_deg", "°"
+
+
+def stream_rate_hz(v: VehicleView, now_s: float) -> float:
+    """ATTITUDE messages per second over the last second (what the plot really gets)."""
+    n = 0
+    for t in reversed(v.history["roll_deg"].t_s):
+        if t < now_s - 1.0:
+            break
+        n += 1
+    return float(n)
+
+
+class TuningScreen(Screen):
+    """See the module."""
+
+    DEFAULT_CSS = """
+    TuningScreen { layout: vertical; }
+    #head { height: 1; background: $boost; }
+    #main { height: 1fr; }
+    #plot { width: 1fr; min-width: 30; border: round $primary; }
+    #side { width: 36; }
+    #gains { height: auto; min-height: 5; border: round $primary; padding: 0 1; }
+    #result { height: 1fr; min-height: 7; border: round $primary; padding: 0 1; }
+    #message { height: 1; color: $warning; }
+    """
+    BINDINGS: ClassVar[list[Binding]] = [
+        Binding("escape", "back", "back"),
+        Binding("left_square_bracket", "axis(-1)", "axis", key_display="["),
+        Binding("right_square_bracket", "axis(1)", "axis", key_display="]"),
+        Binding("g", "toggle_view", "angle/rate"),
+        Binding("j", "select(1)", "gain↓", show=False),
+        Binding("k", "select(-1)", "gain↑", show=False),
+        Binding("plus,equals_sign", "gain(1)", "+gain", key_display="+"),
+        Binding("minus", "gain(-1)", "-gain", key_display="-"),
+        Binding("enter", "stick_step", "step"),
+        Binding("i", "push", "push"),
+    ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.axis = "roll"
+        self.view = "angle"
+        self.selected = 0
+        self.size_deg = DEFAULT_STEP_DEG
+        self.test: StepTest | None = None
+        self.results: dict[str, list[StepResult]] = {}  # "roll stick" → runs, latest last
+        self._own_sticks = False  # the step test turned the keyboard sticks on
+        self._gains: list[str] = []
+
+    def compose(self) -> ComposeResult:
+        yield Static(id="head")
+        with Horizontal(id="main"):
+            yield PlotextPlot(id="plot")
+            with Vertical(id="side"):
+                yield Static(id="gains")
+                yield Static(id="result")
+        yield Static(id="message")
+        yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
+        yield Footer()
+
+    # ------------------------------------------------------------------ lifecycle
+    def on_mount(self) -> None:
+        self.query_one("#result").border_title = "step test"
+        self._titles()
+        for msgid in PLOT_MSGS:
+            self._set_interval(msgid, PLOT_STREAM_HZ)
+        self.set_interval(1.0 / PLOT_HZ, self.refresh_plot)
+        self.refresh_plot()
+
+    def on_unmount(self) -> None:
+        for msgid in PLOT_MSGS:
+            self._set_interval(msgid, STREAMS_HZ.get(msgid, 10.0))
+        if self._own_sticks:
+            self.app.release_sticks_now()  # type: ignore[attr-defined]
+
+    def _set_interval(self, msgid: int, hz: float) -> bool:
+        """SET_MESSAGE_INTERVAL, sent once and not tracked: the link treats every ACK of
+        this command as a stream-setup answer, so a tracked one would end in "no answer"."""
+        link = self.app.link  # type: ignore[attr-defined]
+        with link.lock:
+            v = link.state.vehicle
+            if v is None:
+                return False
+            target = (v.sysid, v.compid)
+        return link.send(lambda mav: mav.command_long_send(
+            *target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msgid, 1e6 / hz, 0, 0, 0, 0, 0
+        ))  # fmt: skip
+
+    def _titles(self) -> None:
+        self.query_one("#plot").border_title = f"{self.axis} {self.view}: target vs actual"
+        self.query_one("#gains").border_title = f"{self.axis} gains (j/k +/-)"
+
+    # ------------------------------------------------------------------ plot (own timer)
+    def refresh_plot(self) -> None:
+        link = self.app.link  # type: ignore[attr-defined]
+        now = time.monotonic()
+        actual, target, unit = signals(self.axis, self.view)
+        with link.lock:
+            v = link.state.vehicle
+            if v is None:
+                ta, ya, tt, yt = [], [], [], []
+            else:
+                ta, ya = v.history[actual].since(now - PLOT_SPAN_S)
+                tt, yt = v.history[target].since(now - PLOT_SPAN_S)
+        plot = self.query_one(PlotextPlot)
+        plt = plot.plt
+        plt.clear_data()
+        plt.clear_figure()
+        xa = [t - now for t in ta]
+        xt = [t - now for t in tt]
+        finite = [y for y in (*ya, *yt) if math.isfinite(y)]
+        if xt:
+            plt.plot(xt, yt, marker="braille", color="yellow", label="target")
+        if xa:
+            plt.plot(xa, ya, marker="braille", color="cyan", label="actual")
+        if self.test is not None and now - self.test.t0_s < PLOT_SPAN_S:
+            plt.vline(self.test.t0_s - now, "red")
+        plt.xlim(-PLOT_SPAN_S, 0.0)
+        if finite:
+            lo, hi = min(finite), max(finite)
+            pad = max(1.0, 0.1 * (hi - lo))
+            plt.ylim(lo - pad, hi + pad)
+        else:
+            plt.ylim(-1.0, 1.0)
+        plt.xlabel(f"s   ({unit})")
+        plot.refresh()
+        if self.test is not None and now >= self.test.t0_s + self.test.hold_s + SETTLE_MARGIN_S:
+            self._finish_test()
+
+    # ------------------------------------------------------------------ panels (app, 10 Hz)
+    def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
+                    message: Text | str) -> None:  # fmt: skip
+        """Copy what the panels show from ``state`` (the caller holds the link's lock)."""
+        v = state.vehicle
+        self.query_one("#head", Static).update(self._head(v, url, status, now_s))
+        self.query_one("#gains", Static).update(self._gain_text())
+        self.query_one("#result", Static).update(self._result_text(now_s))
+        self.query_one("#message", Static).update(message)
+
+    def _head(self, v: VehicleView | None, url: str, status: str, now_s: float) -> Text:
+        t = Text()
+        if v is None:
+            t.append(f" {url}: {status} · no vehicle yet", style="yellow")
+            return t
+        if v.armed:
+            t.append(" ARMED ", style="bold white on red")
+        else:
+            t.append(" DISARMED ", style="bold black on green")
+        t.append(f" {v.mode_name} ", style="bold")
+        t.append(f"· {self.axis.upper()} {self.view} ", style="bold cyan")
+        t.append(f"· att {stream_rate_hz(v, now_s):.0f} Hz · step {self.size_deg:g}°")
+        return t
+
+    def _gain_text(self) -> Text:
+        params = self.app.params  # type: ignore[attr-defined]
+        names = gains_for(self.axis, [p.name for p in params.all()])
+        self._gains = names
+        t = Text()
+        if not names:
+            if params.downloading:
+                t.append(f"parameters: {100 * params.progress:.0f} %…", style="yellow")
+            else:
+                t.append("no attitude gains reported\nby this vehicle", style="dim")
+            return t
+        self.selected = min(self.selected, len(names) - 1)
+        last = {ch.name: ch for ch in params.changes}
+        for i, name in enumerate(names):
+            info = params.get(name)
+            mark = "▶" if i == self.selected else " "
+            style = "bold reverse" if i == self.selected else ""
+            value = f"{info.value:.4g}" if info is not None else "—"
+            t.append(f"{mark}{name:<15}{value:>8}", style=style)
+            ch = last.get(name)
+            if ch is not None and ch.state in CHANGE_MARKS:
+                text, cstyle = CHANGE_MARKS[ch.state]
+                if ch.state is PENDING:
+                    text = f"→{ch.requested:.4g}"
+                t.append(f" {text}", style=cstyle)
+            if i < len(names) - 1:
+                t.append("\n")
+        return t
+
+    def _result_text(self, now_s: float) -> Text:
+        t = Text()
+        test = self.test
+        if test is not None:
+            left = max(0.0, test.t0_s + test.hold_s - now_s)
+            t.append(f"{test.kind} {test.axis} running… {left:.1f} s\n", style="bold yellow")
+        runs = self.results.get(f"{self.axis} {test.kind if test else 'stick'}") or next(
+            (r for k, r in self.results.items() if k.startswith(self.axis)), []
+        )
+        if not runs:
+            if test is None:
+                t.append("enter: stick step (armed,\nSTABILIZE/ALT_HOLD-like mode)\n"
+                         "i: push (sim)  :step N sets size", style="dim")  # fmt: skip
+            return t
+        cur = runs[-1]
+        prev = runs[-2] if len(runs) > 1 else None
+        t.append(f"{cur.kind} #{len(runs)} ({cur.n_samples} samples)\n", style="bold")
+        t.append("\n".join(format_comparison(cur, prev)))
+        return t
+
+    # ------------------------------------------------------------------ actions
+    def set_axis(self, axis: str) -> None:
+        """Show ``axis`` ("roll", "pitch" or "yaw")."""
+        if axis not in AXES:
+            self.app.say(f"unknown axis {axis}", ok=False)  # type: ignore[attr-defined]
+            return
+        self.axis = axis
+        self.selected = 0
+        self._titles()
+        self.refresh_plot()
+
+    def action_axis(self, step: int) -> None:
+        self.set_axis(AXES[(AXES.index(self.axis) + step) % len(AXES)])
+
+    def action_toggle_view(self) -> None:
+        self.view = "rate" if self.view == "angle" else "angle"
+        self._titles()
+        self.refresh_plot()
+
+    def action_select(self, step: int) -> None:
+        if self._gains:
+            self.selected = (self.selected + step) % len(self._gains)
+        self.query_one("#gains", Static).update(self._gain_text())
+
+    def action_gain(self, direction: int) -> None:
+        app = self.app
+        params = app.params  # type: ignore[attr-defined]
+        with app.link.lock:  # type: ignore[attr-defined]
+            names = gains_for(self.axis, [p.name for p in params.all()])
+            if not names:
+                app.say(f"no {self.axis} gains known for this vehicle", ok=False)  # type: ignore[attr-defined]
+                return
+            name = names[min(self.selected, len(names) - 1)]
+            info = params.get(name)
+            pending = next((c for c in reversed(params.changes)
+                            if c.name == name and c.state is PENDING), None)  # fmt: skip
+            base = pending.requested if pending is not None else info.value
+            new = step_gain(base, direction, info.min, info.max)
+        if new == base:
+            app.say(f"{name} is at its limit ({base:g})", ok=False)  # type: ignore[attr-defined]
+            return
+        app.runner.param_set(name, new)  # type: ignore[attr-defined]
+        self.query_one("#gains", Static).update(self._gain_text())
+
+    def action_back(self) -> None:
+        box = self.query_one("#cmdline", Input)
+        if box.has_class("open"):
+            box.remove_class("open")
+            return
+        self.app.pop_screen()
+
+    def start_step(self, size_deg: float | None = None) -> None:
+        """A stick step (yaw: a heading step) of ``size_deg`` (default the last size)."""
+        if size_deg is not None and math.isfinite(size_deg) and size_deg != 0:
+            self.size_deg = float(size_deg)
+        self.action_stick_step()
+
+    def _busy(self) -> bool:
+        if self.test is not None:
+            self.app.say("a test is running", ok=False)  # type: ignore[attr-defined]
+            return True
+        return False
+
+    def action_stick_step(self) -> None:
+        app = self.app
+        link = app.link  # type: ignore[attr-defined]
+        if self._busy():
+            return
+        now = time.monotonic()
+        with link.lock:
+            v = link.state.vehicle
+            why = self._why_not_step(v)
+            if why is None and v is not None:
+                initial = getattr(v, f"{self.axis}_deg")
+                angle_max = max_angle_deg(app.params.get)  # type: ignore[attr-defined]
+                mode = v.mode_name
+        if why is None and self.axis != "yaw" and angle_max is None:
+            why = "the vehicle's max lean angle is unknown (ANGLE_MAX / MPC_MAN_TILT_MAX)"
+        if why is not None:
+            app.say(f"no step: {why}", ok=False)  # type: ignore[attr-defined]
+            return
+        size = self.size_deg
+        if self.axis == "yaw":
+            link.command(mavlink.MAV_CMD_CONDITION_YAW, abs(size), 0, 1 if size > 0 else -1, 1,
+                         label="yaw step")  # fmt: skip
+            target = initial + size
+        else:
+            sticks = app.sticks  # type: ignore[attr-defined]
+            if not sticks.active:
+                if mode not in HOLDS_ALTITUDE_MODES:
+                    app.say("no step: take the sticks first (w/s throttle) — in this mode "  # type: ignore[attr-defined]
+                            "the step would also command the throttle", ok=False)  # fmt: skip
+                    return
+                sticks.set_throttle(0.5)  # mid stick: hold altitude
+                self._own_sticks = True
+            sticks.hold(self.axis, size / angle_max, now + HOLD_S, now)
+            target = max(-angle_max, min(angle_max, size))
+        self.test = StepTest(self.axis, size, now, HOLD_S, initial, target, "stick")
+        app.say(f"{self.axis} step {size:+g}° for {HOLD_S:g} s…")  # type: ignore[attr-defined]
+
+    def _why_not_step(self, v: VehicleView | None) -> str | None:
+        if v is None:
+            return "no vehicle"
+        if not v.armed:
+            return "the vehicle is not armed"
+        if self.axis != "yaw" and v.mode_name not in STICK_ANGLE_MODES:
+            return f"{v.mode_name} is not a stick-angle mode (STABILIZE, ALT_HOLD, Stabilized…)"
+        if not math.isfinite(getattr(v, f"{self.axis}_deg")):
+            return "no attitude telemetry"
+        return None
+
+    def action_push(self) -> None:
+        """A torque kick of PUSH_TORQUE_NM on the axis (the sim's disturbance command)."""
+        app = self.app
+        link = app.link  # type: ignore[attr-defined]
+        if self._busy():
+            return
+        with link.lock:
+            v = link.state.vehicle
+            before = getattr(v, f"{self.axis}_deg") if v is not None else math.nan
+        if v is None or not math.isfinite(before):
+            app.say("no push: no vehicle attitude", ok=False)  # type: ignore[attr-defined]
+            return
+        torque = [0.0, 0.0, 0.0]
+        torque[AXES.index(self.axis)] = PUSH_TORQUE_NM
+        link.command(CMD_SIM_PUSH, 0, 0, 0, PUSH_S, *torque, label="push")
+        now = time.monotonic()
+        self.test = StepTest(self.axis, 0.0, now, HOLD_S, before, before, "push")
+        app.say(f"push {PUSH_TORQUE_NM:g} N·m on {self.axis}…")  # type: ignore[attr-defined]
+
+    def _finish_test(self) -> None:
+        test, self.test = self.test, None
+        if test is None:
+            return
+        link = self.app.link  # type: ignore[attr-defined]
+        with link.lock:
+            v = link.state.vehicle
+            times, values = v.history[test.signal].since(test.t0_s) if v else ([], [])
+        result = evaluate(test, times, values)
+        if self._own_sticks:
+            self._own_sticks = False
+            self.app.release_sticks_now()  # type: ignore[attr-defined]
+        if result is None:
+            self.app.say(f"{test.kind} test: too little telemetry to judge", ok=False)  # type: ignore[attr-defined]
+            return
+        runs = self.results.setdefault(f"{test.axis} {test.kind}", [])
+        runs.append(result)
+        del runs[:-10]
+        self.app.say(f"{test.kind} {test.axis}: overshoot {result.overshoot_pct:.1f} %, "  # type: ignore[attr-defined]
+                     f"rise {result.rise_time_s:.2f} s", ok=True)  # fmt: skip
+        self.query_one("#result", Static).update(self._result_text(time.monotonic()))

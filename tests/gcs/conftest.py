@@ -1,0 +1,57 @@
+"""Fixtures for the GCS tests against test vehicles (:mod:`tests.gcs.vehicles`): a free UDP
+port for the GCS, vehicles and ground stations that are always stopped, even on a failure."""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.gcs.vehicles import TestVehicle
+
+
+@pytest.fixture
+def gcs_port() -> int:
+    """A UDP port on 127.0.0.1 that was free a moment ago (the GCS binds it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def make_vehicle(gcs_port: int) -> Iterator[Callable[..., TestVehicle]]:
+    """``make_vehicle(identity, **kw)`` → a started :class:`TestVehicle` sending to the GCS."""
+    started: list[TestVehicle] = []
+
+    def make(identity: str, **kw: Any) -> TestVehicle:
+        v = TestVehicle(identity, gcs_port, **kw)
+        started.append(v)
+        return v.start()
+
+    yield make
+    for v in started:
+        v.stop()
+    assert not [v for v in started if v.alive], "a vehicle thread did not stop"
+    errors = [v.error for v in started if v.error is not None]
+    assert not errors, f"vehicle thread failed: {errors!r}"
+
+
+@pytest.fixture
+def make_app(gcs_port: int, tmp_path: Path) -> Iterator[Callable[[], Any]]:
+    """``make_app()`` → the GCS app on ``udpin:127.0.0.1:PORT`` logging under ``tmp_path``;
+    its link is stopped at teardown even when the app never ran or a test failed."""
+    from gcs.app import build_app
+
+    apps: list[Any] = []
+
+    def make() -> Any:
+        app = build_app(f"udpin:127.0.0.1:{gcs_port}", tmp_path)
+        apps.append(app)
+        return app
+
+    yield make
+    for app in apps:
+        app.link.stop()

@@ -1,0 +1,116 @@
+"""The GCS flies our own vehicle: Textual Pilot against real sim + autopilot processes over
+loopback (free ports; every process killed by PID at the end, whatever happens).
+
+One flight, as an operator would: wait for the vehicle and its parameters, arm with the sticks
+at idle, ALT_HOLD by its mode key, climb on the throttle key and see the altitude rise, hold,
+change a gain and see it confirmed by the vehicle, come down, land and disarm.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from gcs.app import GcsApp, build_app
+from gcs.params import CONFIRMED
+from tests.sitl.conftest import Procs, free_udp_port
+
+SPEEDUP = "2"  # the vehicle clock runs twice as fast as the wall: a shorter test
+
+
+@pytest.fixture
+def sitl(tmp_path: Path):
+    procs = Procs(tmp_path)
+    sim_port, gcs_port = free_udp_port(), free_udp_port()
+    py = sys.executable
+    try:
+        procs.start([py, "-m", "autopilot.service", "--sim", f"udpin:127.0.0.1:{sim_port}",
+                     "--out", f"udpout:127.0.0.1:{gcs_port}", "--state-dir", str(tmp_path)],
+                    "autopilot")  # fmt: skip
+        procs.start([py, "-m", "sim", "--out", f"udpout:127.0.0.1:{sim_port}",
+                     "--speedup", SPEEDUP], "sim")  # fmt: skip
+        yield gcs_port
+    finally:
+        procs.kill_all()
+
+
+async def wait_for(pilot, cond: Callable[[], bool], what: str, timeout_s: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        await pilot.pause(0.05)
+
+
+def _vehicle(app: GcsApp):
+    with app.link.lock:
+        return app.link.state.vehicle
+
+
+def test_fly_our_vehicle_from_the_keyboard(sitl: int, tmp_path: Path) -> None:
+    app = build_app(f"udpin:127.0.0.1:{sitl}", tmp_path)
+
+    async def flight() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await wait_for(pilot, lambda: _vehicle(app) is not None, "a heartbeat")
+            v = _vehicle(app)
+            await wait_for(pilot, lambda: app.params.complete, "the parameter download")
+            assert len(app.params) > 50
+            assert app.params.get("ANG_RLL_P").default is not None  # ours: declarations known
+            await wait_for(pilot, lambda: v.modes.complete, "AVAILABLE_MODES")
+            names = [e.name for e in app.mode_entries()]
+            assert names[:3] == ["STABILIZE", "ALT_HOLD", "ACRO"]
+
+            # arm: sticks at idle first (the vehicle needs pilot input), then A
+            await pilot.press("s")
+            await wait_for(pilot, lambda: v.prearm_ok is True, "pre-arm checks")
+            await pilot.press("A")
+            await wait_for(pilot, lambda: v.armed, "armed")
+            assert "ACCEPTED" in str(app._message)
+
+            # ALT_HOLD on its key, then climb with the throttle key
+            await pilot.press("2")
+            await wait_for(pilot, lambda: v.mode_name == "ALT_HOLD", "ALT_HOLD")
+            for _ in range(16):  # 0 → 80 %
+                await pilot.press("w")
+            await wait_for(pilot, lambda: v.alt_m > 1.0, "climbing above 1 m", 30.0)
+            for _ in range(6):  # back to 50 %: hold the height
+                await pilot.press("s")
+            assert app.sticks.throttle == pytest.approx(0.5)
+            await pilot.pause(1.0)
+            assert v.in_air
+
+            # a gain change, confirmed only by the vehicle's echo
+            await pilot.press("colon")
+            await pilot.press(*"param set ANG_RLL_P 5.5")
+            await pilot.press("enter")
+            await wait_for(
+                pilot,
+                lambda: (c := app.params.last_change()) is not None and c.state == CONFIRMED,
+                "the gain change confirmed",
+            )
+            assert app.params.get("ANG_RLL_P").value == pytest.approx(5.5)
+
+            # a roll on the arrow key tilts the vehicle, and springs back
+            await pilot.press("right")
+            await wait_for(pilot, lambda: v.roll_deg > 5.0, "rolling right")
+            await wait_for(pilot, lambda: abs(v.roll_deg) < 3.0, "back to level")
+
+            # come down: throttle to 0, land, disarm (on the ground: no question asked)
+            for _ in range(10):
+                await pilot.press("s")
+            await wait_for(pilot, lambda: not v.in_air, "landed", 40.0)
+            if v.armed:
+                await pilot.press("D")
+                await wait_for(pilot, lambda: not v.armed, "disarmed")
+            await pilot.press("x")  # hand the sticks back
+            assert not app.sticks.active
+
+    asyncio.run(flight())
+    logs = list((tmp_path / "logs").rglob("*.tlog"))
+    assert logs and logs[0].stat().st_size > 10_000  # the session was recorded

@@ -1,0 +1,262 @@
+"""Tests of the tuning logic (gcs.tuning) and of the tuning screen (a Textual run, no network)."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+
+import pytest
+from pymavlink.dialects.v20 import all as m
+
+from gcs.app import GcsApp
+from gcs.link import GcsLink
+from gcs.params import PENDING
+from gcs.tuning import (
+    GAIN_SETS,
+    StepResult,
+    StepTest,
+    evaluate,
+    family_of,
+    format_comparison,
+    gains_for,
+    max_angle_deg,
+    step_gain,
+)
+from gcs.tuning_screen import TuningScreen
+
+# --------------------------------------------------------------------- gain sets
+
+
+def test_gain_sets_per_family() -> None:
+    assert GAIN_SETS["quadpilot"]["roll"] == ("ANG_RLL_P", "RAT_RLL_P", "RAT_RLL_I", "RAT_RLL_D")
+    assert GAIN_SETS["ardupilot"]["pitch"] == (
+        "ATC_ANG_PIT_P", "ATC_RAT_PIT_P", "ATC_RAT_PIT_I", "ATC_RAT_PIT_D",
+    )  # fmt: skip
+    assert GAIN_SETS["px4"]["yaw"] == ("MC_YAW_P", "MC_YAWRATE_P", "MC_YAWRATE_I", "MC_YAWRATE_D")
+    assert GAIN_SETS["px4"]["roll"][1] == "MC_ROLLRATE_P"
+
+
+def test_gains_for_keeps_only_present_names_in_order() -> None:
+    ours = {"RAT_RLL_D", "ANG_RLL_P", "RAT_RLL_P", "ANGLE_MAX", "RAT_PIT_P"}
+    assert gains_for("roll", ours) == ["ANG_RLL_P", "RAT_RLL_P", "RAT_RLL_D"]
+    ardu = {f"ATC_{n}" for n in ("ANG_YAW_P", "RAT_YAW_P", "RAT_YAW_I", "RAT_YAW_D")}
+    assert gains_for("yaw", ardu | {"ANGLE_MAX"}) == sorted(ardu, key=lambda n: ("ANG" not in n, n))
+    px4 = {"MC_PITCH_P", "MC_PITCHRATE_P", "MC_PITCHRATE_I", "MC_PITCHRATE_D", "MC_ROLL_P"}
+    assert gains_for("pitch", px4) == ["MC_PITCH_P", "MC_PITCHRATE_P", "MC_PITCHRATE_I",
+                                       "MC_PITCHRATE_D"]  # fmt: skip
+    assert family_of(px4) == "px4"
+    assert gains_for("roll", {"FOO", "BAR"}) == []
+    with pytest.raises(ValueError):
+        gains_for("throttle", ours)
+
+
+def test_max_angle_deg_per_family() -> None:
+    ours = {"ANGLE_MAX": 30.0, "ANG_RLL_P": 0.4}
+    ardu = {"ANGLE_MAX": 4500.0, "ATC_ANG_RLL_P": 4.5}
+    px4 = {"MPC_MAN_TILT_MAX": 35.0, "MC_ROLL_P": 6.5}
+    assert max_angle_deg(ours.get) == 30.0
+    assert max_angle_deg(ardu.get) == 45.0
+    assert max_angle_deg({"ANGLE_MAX": 3000.0}.get) == 30.0  # only centidegrees can be > 90
+    assert max_angle_deg(px4.get) == 35.0
+    assert max_angle_deg({}.get) is None
+    assert max_angle_deg({"ANGLE_MAX": math.nan}.get) is None
+
+
+# --------------------------------------------------------------------- gain steps
+
+
+def test_step_gain_rules() -> None:
+    assert step_gain(0.5, 1, 0.0, 2.0) == 0.55
+    assert step_gain(0.55, -1, 0.0, 2.0) == 0.5
+    assert step_gain(0.123456, 1, None, None) == 0.1358  # 4 significant digits
+    assert step_gain(1.95, 1, 0.0, 2.0) == 2.0  # clamped to the range
+    assert step_gain(0.101, -1, 0.1, 2.0) == 0.1
+    assert step_gain(0.0, 1, 0.0, 5.0) == 0.05  # 1 % of the range
+    assert step_gain(0.0, 1, None, None) == 0.01
+    assert step_gain(0.0, -1, None, None) == 0.0
+    assert step_gain(4000.0, 1, None, None) == 4400.0
+    with pytest.raises(ValueError):
+        step_gain(math.nan, 1, None, None)
+
+
+# --------------------------------------------------------------------- evaluation
+
+
+def second_order(zeta: float, wn: float, t0: float, n: int, dt: float, a: float, b: float):
+    """Times and values of a unit second-order step from ``a`` to ``b`` starting at ``t0``."""
+    wd = wn * math.sqrt(1 - zeta * zeta)
+    phi = math.acos(zeta)
+    times, values = [], []
+    for i in range(n):
+        t = t0 + i * dt
+        tau = t - t0
+        x = 1 - math.exp(-zeta * wn * tau) * math.sin(wd * tau + phi) / math.sqrt(1 - zeta**2)
+        times.append(t)
+        values.append(a + (b - a) * x)
+    return times, values
+
+
+@pytest.mark.parametrize("zeta", [0.3, 0.5, 0.7])
+def test_evaluate_second_order_overshoot(zeta: float) -> None:
+    expected = 100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta * zeta))
+    test = StepTest("roll", 10.0, 100.0, 2.0, 1.0, 11.0)
+    times, values = second_order(zeta, 12.0, 100.0, 101, 0.02, 1.0, 11.0)
+    r = evaluate(test, times, values)
+    assert r is not None
+    assert r.overshoot_pct == pytest.approx(expected, abs=1.0)
+    assert 0.05 < r.rise_time_s < 0.4
+    assert r.settling_time_s > r.rise_time_s
+    assert r.peak_deg == pytest.approx(1 + 10 * (1 + expected / 100), abs=0.1)
+    assert r.n_samples == 101
+
+
+def test_evaluate_negative_step_nan_samples_and_pre_step_data() -> None:
+    test = StepTest("pitch", -10.0, 5.0, 2.0, 0.0, -10.0)
+    times, values = second_order(0.5, 12.0, 5.0, 101, 0.02, 0.0, -10.0)
+    values[10] = math.nan
+    r = evaluate(test, [4.0, 4.5, *times], [0.0, 0.0, *values])
+    assert r is not None
+    assert r.overshoot_pct == pytest.approx(16.3, abs=1.0)
+    assert r.n_samples == 100
+
+
+def test_evaluate_yaw_across_the_wrap() -> None:
+    test = StepTest("yaw", 20.0, 0.0, 2.0, 170.0, 190.0)
+    times, values = second_order(0.5, 12.0, 0.0, 101, 0.02, 170.0, 190.0)
+    wrapped = [v - 360 if v > 180 else v for v in values]
+    r = evaluate(test, times, wrapped)
+    assert r is not None
+    assert r.overshoot_pct == pytest.approx(16.3, abs=1.0)
+
+
+def test_evaluate_push_recovery() -> None:
+    test = StepTest("roll", 0.0, 0.0, 2.0, 0.0, 0.0, kind="push")
+    times = [i * 0.02 for i in range(101)]
+    values = [8.0 * (t / 0.1) if t < 0.1 else 8.0 * math.exp(-(t - 0.1) / 0.2) for t in times]
+    r = evaluate(test, times, values)
+    assert r is not None
+    assert r.kind == "push"
+    assert r.peak_deg == pytest.approx(8.0)
+    assert r.overshoot_pct == 0.0
+    assert r.rise_time_s == pytest.approx(0.2 * math.log(9), abs=0.03)  # 10 → 90 % recovery
+
+
+def test_evaluate_too_little_data() -> None:
+    test = StepTest("roll", 10.0, 0.0, 2.0, 0.0, 10.0)
+    assert evaluate(test, [], []) is None
+    assert evaluate(test, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0]) is None
+    times = [i * 0.02 for i in range(20)]  # 0.4 s of a 2 s test
+    assert evaluate(test, times, [5.0] * 20) is None
+    assert evaluate(test, [i * 0.1 for i in range(21)], [math.nan] * 21) is None
+    flat = StepTest("roll", 0.0, 0.0, 2.0, 3.0, 3.0)
+    assert evaluate(flat, [i * 0.1 for i in range(21)], [3.0] * 21) is None  # no step
+
+
+def test_format_comparison_rows_and_deltas() -> None:
+    cur = StepResult(12.3, 0.21, 0.8, 11.2, 100)
+    rows = format_comparison(cur, None)
+    assert len(rows) == 5
+    assert "now" in rows[0] and "prev" in rows[0]
+    assert "12.3%" in rows[1] and "—" in rows[1]
+    prev = StepResult(15.0, 0.25, math.nan, 11.5, 90)
+    rows = format_comparison(cur, prev)
+    assert "-2.7%" in rows[1]
+    assert "-0.04s" in rows[2]
+    assert rows[3].rstrip().endswith("—")  # settling unknown before: no delta
+    assert all(len(r) <= 32 for r in rows)
+
+
+# --------------------------------------------------------------------- the screen
+
+
+def _msg(msg: object, sysid: int = 1) -> object:
+    msg._header = m.MAVLink_header(msg.id, srcSystem=sysid, srcComponent=1)  # type: ignore[attr-defined]
+    return msg
+
+
+def make_app() -> GcsApp:
+    link = GcsLink(url="udpin:127.0.0.1:0")
+    link.start = lambda: link  # type: ignore[method-assign]  # never open a socket
+    link.stop = lambda: None  # type: ignore[method-assign]
+    app = GcsApp(link)
+    now = time.monotonic()
+    state = link.state
+    state.on_message(_msg(m.MAVLink_heartbeat_message(2, 3, 128 | 1, 2, 4, 3)), now)
+    for i in range(50):
+        t = now - 5 + i * 0.1
+        q = [math.cos(0.05), math.sin(0.05), 0.0, 0.0]
+        state.on_message(_msg(m.MAVLink_attitude_message(0, 0.1 * math.sin(i / 5), 0.02, 1.0,
+                                                          0.1, 0.0, 0.0)), t)  # fmt: skip
+        state.on_message(_msg(m.MAVLink_attitude_target_message(0, 0, q, 0.1, 0.0, 0.0, 0.5)), t)
+    app._param_vehicle = 1  # parameters are given below, not downloaded
+    for i, (name, value) in enumerate([("ANG_RLL_P", 0.4), ("RAT_RLL_P", 0.5),
+                                       ("RAT_RLL_I", 0.6), ("RAT_RLL_D", 0.07),
+                                       ("ANG_PIT_P", 0.4), ("ANGLE_MAX", 30.0)]):  # fmt: skip
+        app.params.on_param_value(name, value, 9, 6, i, now)
+    return app
+
+
+def screen_text(app: GcsApp) -> str:
+    return "\n".join(
+        str(w.render()) if not hasattr(w.render(), "plain") else w.render().plain
+        for w in app.screen.query("Static")
+    )
+
+
+@pytest.mark.parametrize("size", [(80, 24), (160, 48)])
+def test_tuning_screen_renders_and_keys(size: tuple[int, int]) -> None:
+    async def run() -> None:
+        app = make_app()
+        async with app.run_test(size=size) as pilot:
+            await pilot.press("t")
+            await pilot.pause(0.3)
+            screen = app.screen
+            assert isinstance(screen, TuningScreen)
+            text = screen_text(app)
+            assert "ANG_RLL_P" in text and "RAT_RLL_D" in text
+            assert "ARMED" in text
+            plot = str(screen.query_one("#plot").render())
+            assert "⠀" in plot or any(0x2800 < ord(c) <= 0x28FF for c in plot)  # braille drawn
+            app.save_screenshot(f"/tmp/tuning_{size[0]}x{size[1]}.svg")
+
+            await pilot.press("]")
+            assert screen.axis == "pitch"
+            await pilot.press("[")
+            assert screen.axis == "roll"
+            await pilot.press("g")
+            assert screen.view == "rate"
+            await pilot.press("j")
+            assert screen.selected == 1
+            await pilot.press("k")
+            assert screen.selected == 0
+            await pilot.press("plus")
+            change = app.params.last_change()
+            assert change is not None
+            assert change.name == "ANG_RLL_P"
+            assert change.requested == pytest.approx(0.44)
+            assert change.state is PENDING
+            await pilot.pause(0.2)
+            assert "0.44" in screen_text(app)  # the pending value is shown beside the gain
+            await pilot.press("escape")
+            assert not isinstance(app.screen, TuningScreen)
+
+    asyncio.run(run())
+
+
+def test_set_axis_and_step_refusals() -> None:
+    async def run() -> None:
+        app = make_app()
+        async with app.run_test(size=(80, 24)) as pilot:
+            app.runner.run_line("tune yaw")
+            await pilot.pause(0.1)
+            screen = app.screen
+            assert isinstance(screen, TuningScreen)
+            assert screen.axis == "yaw"
+            screen.set_axis("roll")
+            screen.start_step(5.0)  # LOITER is not a stick-angle mode: refused
+            assert screen.test is None
+            assert screen.size_deg == 5.0
+            assert "not a stick-angle mode" in str(app._message)
+
+    asyncio.run(run())

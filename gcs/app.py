@@ -22,6 +22,7 @@ from gcs.commands import CommandRunner
 from gcs.flight_screen import FlightScreen
 from gcs.link import GcsLink, mavlink
 from gcs.modes import ModeEntry, assign_keys, table_for
+from gcs.palette import GcsCommands
 from gcs.params import ParamClient
 from gcs.sticks import SEND_HZ, KeyboardSticks
 
@@ -36,6 +37,7 @@ class GcsApp(App):
     """The ground station (see module)."""
 
     TITLE = "quadpilot gcs"
+    COMMANDS = App.COMMANDS | {GcsCommands}
     BINDINGS: ClassVar[list[Binding]] = [
         Binding("A", "arm", "arm", key_display="A"),
         Binding("D", "disarm", "disarm", key_display="D"),
@@ -202,13 +204,17 @@ class GcsApp(App):
         self.say("modes: " + "  ".join(f"{e.key or '·'} {e.name}" for e in entries[:12]))
 
     def action_command_line(self) -> None:
+        self.open_command_line("")
+
+    def open_command_line(self, text: str = "") -> None:
         boxes = self.screen.query("#cmdline")
         if not boxes:
             self.say("the : command line is on the flight and tuning screens (esc: back)")
             return
         box = boxes.first(Input)
         box.add_class("open")
-        box.value = ""
+        box.value = text
+        box.cursor_position = len(text)
         box.focus()
 
     def on_input_submitted(self, event: Input.Submitted) -> None:

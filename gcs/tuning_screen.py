@@ -85,6 +85,7 @@ class TuningScreen(Screen):
     #result { height: 1fr; min-height: 7; border: round $primary; padding: 0 1; }
     #message { height: 1; color: $warning; }
     """
+    AUTO_FOCUS = "#plot"  # not the hidden command line: it would swallow the keys
     BINDINGS: ClassVar[list[Binding]] = [
         Binding("escape", "back", "back"),
         Binding("left_square_bracket", "axis(-1)", "axis", key_display="["),
@@ -112,7 +113,9 @@ class TuningScreen(Screen):
     def compose(self) -> ComposeResult:
         yield Static(id="head")
         with Horizontal(id="main"):
-            yield PlotextPlot(id="plot")
+            plot = PlotextPlot(id="plot")
+            plot.can_focus = True
+            yield plot
             with Vertical(id="side"):
                 yield Static(id="gains")
                 yield Static(id="result")
@@ -270,8 +273,9 @@ class TuningScreen(Screen):
             return
         self.axis = axis
         self.selected = 0
-        self._titles()
-        self.refresh_plot()
+        if self.is_mounted:  # ``tune AXIS`` calls this right after pushing the screen
+            self._titles()
+            self.refresh_plot()
 
     def action_axis(self, step: int) -> None:
         self.set_axis(AXES[(AXES.index(self.axis) + step) % len(AXES)])

@@ -1,0 +1,91 @@
+"""End to end in a real terminal: ``quadpilot sitl`` (sim + autopilot + the GCS) in tmux at
+80×24, keys sent with ``send-keys``, the screen read with ``capture-pane``. A private tmux server
+(``-L``) per test, killed at the end with everything in it; the launcher's children die with it.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed")
+
+
+def _ports_free(instance: int) -> bool:
+    ports = [(4560, socket.SOCK_DGRAM), (14550, socket.SOCK_DGRAM), (14540, socket.SOCK_DGRAM)]
+    for base, kind in ports:
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", base + 10 * instance))
+            except OSError:
+                return False
+    return True
+
+
+class Tmux:
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def run(self, *args: str) -> str:
+        out = subprocess.run(["tmux", "-L", self.name, *args], capture_output=True, text=True,
+                             timeout=10, check=False)  # fmt: skip
+        return out.stdout
+
+    def screen(self) -> str:
+        return self.run("capture-pane", "-p", "-t", "qp")
+
+    def keys(self, *keys: str) -> None:
+        self.run("send-keys", "-t", "qp", *keys)
+
+    def wait_for(self, cond: Callable[[str], bool], what: str, timeout_s: float = 20.0) -> str:
+        deadline = time.monotonic() + timeout_s
+        text = ""
+        while time.monotonic() < deadline:
+            text = self.screen()
+            if cond(text):
+                return text
+            time.sleep(0.1)  # polling the terminal: there is no event to wait on
+        raise AssertionError(f"timed out waiting for {what}; screen:\n{text}")
+
+
+def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
+    rng = random.Random(os.getpid())  # seeded: a free instance, reproducible per process
+    instance = next(n for n in (rng.randrange(100, 201) for _ in range(50)) if _ports_free(n))
+    tm = Tmux(f"qp-test-{os.getpid()}")
+    cmd = (f"cd {ROOT} && exec {sys.executable} -m quadpilot.cli sitl -I {instance} "
+           f"--state-dir {tmp_path}")  # fmt: skip
+    try:
+        tm.run("new-session", "-d", "-s", "qp", "-x", "80", "-y", "24", cmd)
+        sysid = 1 + instance
+        tm.wait_for(lambda s: f"#{sysid} quad" in s, "the vehicle on the link line")
+        tm.keys("s")  # sticks active at idle throttle: the vehicle has pilot input
+        tm.wait_for(lambda s: "ready to arm" in s, "ready to arm")
+        tm.keys("A")
+        screen = tm.wait_for(lambda s: "ARMED " in s and "DISARMED" not in s, "armed")
+        assert "arm: ACCEPTED" in screen
+        tm.keys("D")  # on the ground: disarms without a question
+        tm.wait_for(lambda s: "DISARMED" in s, "disarmed")
+        tm.keys(":")  # the command line; what is typed there is not a hotkey
+        tm.wait_for(lambda s: ": command (help" in s, "the command line open")
+        tm.keys("-l", "mode ALT_HOLD")
+        tm.keys("Enter")
+        tm.wait_for(lambda s: "ALT_HOLD" in s, "ALT_HOLD")
+        tm.keys("q")
+        tm.wait_for(lambda s: "#" not in s or "quad" not in s, "the GCS to quit", 10.0)
+        deadline = time.monotonic() + 10.0
+        while tm.run("list-panes", "-a", "-F", "#{pane_pid}").strip() and time.monotonic() < deadline:
+            time.sleep(0.1)  # the session ends when the launcher has stopped its children
+        assert not tm.run("list-panes", "-a", "-F", "#{pane_pid}").strip()
+        assert list(tmp_path.rglob("*.tlog"))
+    finally:
+        tm.run("kill-server")

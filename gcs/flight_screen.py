@@ -12,12 +12,13 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Input, RichLog, Static
+from textual.widgets import Footer, Input, RichLog
 
 from gcs.state import GroundState, StatusLine, VehicleView
 from gcs.widgets.gauges import age_text, battery_text
 from gcs.widgets.horizon import Horizon
 from gcs.widgets.motors import Motors
+from gcs.widgets.panel import TextPanel
 from gcs.widgets.sticks import Sticks
 
 SEVERITY_STYLE = {
@@ -123,6 +124,7 @@ class FlightScreen(Screen):
     DEFAULT_CSS = """
     FlightScreen { layout: vertical; }
     #link { height: 1; background: $boost; }
+    #flight, #ready { height: 1fr; }
     #top { height: 3fr; min-height: 13; }
     #horizon { width: 2fr; min-width: 24; border: round $primary; }
     #middle { width: 1fr; min-width: 26; max-width: 48; }
@@ -138,17 +140,17 @@ class FlightScreen(Screen):
     """
 
     def compose(self) -> ComposeResult:
-        yield Static(id="link")
+        yield TextPanel(id="link")
         with Horizontal(id="top"):
             yield Horizon(id="horizon")
             with Vertical(id="middle"):
                 yield Motors(id="motors")
                 yield Sticks(id="sticks")
-            yield Static(id="flight")
+            yield TextPanel(id="flight")
         with Horizontal(id="bottom"):
             yield RichLog(id="log", max_lines=500, wrap=True, markup=False)
-            yield Static(id="ready")
-        yield Static(id="message")
+            yield TextPanel(id="ready")
+        yield TextPanel(id="message")
         yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
         yield Footer(compact=True)
 
@@ -166,7 +168,7 @@ class FlightScreen(Screen):
                     message: Text | str) -> None:  # fmt: skip
         """Copy what the widgets show from ``state`` (the caller holds the link's lock)."""
         v = state.vehicle
-        self.query_one("#link", Static).update(link_line(state, url, status, now_s))
+        self.query_one("#link", TextPanel).update(link_line(state, url, status, now_s))
         hz = self.query_one(Horizon)
         if v is not None:
             hz.roll_deg, hz.pitch_deg, hz.heading_deg = v.roll_deg, v.pitch_deg, v.heading_deg
@@ -174,10 +176,10 @@ class FlightScreen(Screen):
             mo.pwm_us, mo.armed = v.servo_pwm_us, v.armed
         st = self.query_one(Sticks)
         st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks
-        self.query_one("#flight", Static).update(flight_text(v))
-        self.query_one("#ready", Static).update(not_ready_text(v, now_s))
+        self.query_one("#flight", TextPanel).update(flight_text(v))
+        self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s))
         lines, self._log_seen = state.new_log_lines(self._log_seen)
         log = self.query_one(RichLog)
         for line in lines:
             log.write(status_line(line, self.stamp))
-        self.query_one("#message", Static).update(message)
+        self.query_one("#message", TextPanel).update(message)

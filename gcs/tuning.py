@@ -221,6 +221,50 @@ def evaluate(test: StepTest, times: Sequence[float], values: Sequence[float]) ->
     return StepResult(m.overshoot_pct, m.rise_time_s, m.settling_time_s, peak_deg, len(ts))
 
 
+RATE_NAMES = {"roll": "p", "pitch": "q", "yaw": "r"}
+
+
+def plot_signals(axis: str, view: str) -> tuple[str, str, str]:
+    """(actual, target, unit) VehicleView history names of ``axis`` in view "angle"/"rate"."""
+    if view == "rate":
+        r = RATE_NAMES[axis]
+        return f"{r}_dps", f"{r}_target_dps", "°/s"
+    return f"{axis}_deg", f"{axis}_target_deg", "°"
+
+
+def decimate(
+    times: Sequence[float], values: Sequence[float], t0_s: float, t1_s: float, n_bins: int
+) -> tuple[list[float], list[float]]:
+    """At most two samples per time bin of ``[t0_s, t1_s]`` (the lowest and the highest, in
+    time order), so a plot ``n_bins`` wide draws every peak without drawing every sample.
+    Non-finite samples are dropped."""
+    width = (t1_s - t0_s) / max(1, n_bins)
+    xs: list[float] = []
+    ys: list[float] = []
+    group: list[tuple[float, float]] = []
+    current = None
+    for t, y in zip(times, values, strict=False):
+        if not (math.isfinite(t) and math.isfinite(y)) or t < t0_s or t > t1_s:
+            continue
+        b = int((t - t0_s) / width) if width > 0 else 0
+        if b != current and group:
+            _flush(group, xs, ys)
+            group = []
+        current = b
+        group.append((t, y))
+    if group:
+        _flush(group, xs, ys)
+    return xs, ys
+
+
+def _flush(group: list[tuple[float, float]], xs: list[float], ys: list[float]) -> None:
+    lo = min(group, key=lambda p: p[1])
+    hi = max(group, key=lambda p: p[1])
+    for t, y in sorted({lo, hi}):
+        xs.append(t)
+        ys.append(y)
+
+
 def _cell(x: float, fmt: str, unit: str) -> str:
     return f"{x:{fmt}}{unit}" if math.isfinite(x) else "—"
 

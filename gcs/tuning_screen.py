@@ -19,6 +19,7 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
 from textual.screen import Screen
 from textual.widgets import Footer, Input, Static
 from textual_plotext import PlotextPlot
@@ -32,10 +33,12 @@ from gcs.tuning import (
     STICK_ANGLE_MODES,
     StepResult,
     StepTest,
+    decimate,
     evaluate,
     format_comparison,
     gains_for,
     max_angle_deg,
+    plot_signals,
     step_gain,
 )
 from protocol.hil import CMD_SIM_PUSH
@@ -49,17 +52,8 @@ HOLD_S = 2.0
 PUSH_TORQUE_NM = 1.0
 PUSH_S = 0.1
 SETTLE_MARGIN_S = 0.15  # wait this long after a test for its last telemetry
-RATE_NAMES = {"roll": "p", "pitch": "q", "yaw": "r"}
 CHANGE_MARKS = {PENDING: ("…", "yellow"), CONFIRMED: ("✓", "green"),
                 REFUSED: ("✗ refused", "bold red"), TIMED_OUT: ("no echo", "red")}  # fmt: skip
-
-
-def signals(axis: str, view: str) -> tuple[str, str, str]:
-    """(actual, target, unit) history names of ``axis`` in ``view`` "angle" or "rate"."""
-    if view == "rate":
-        r = RATE_NAMES[axis]
-        return f"{r}_dps", f"{r}_target_dps", "°/s"
-    return f"{axis}_deg", f"{axis}_target_deg", "°"
 
 
 def stream_rate_hz(v: VehicleView, now_s: float) -> float:
@@ -81,20 +75,22 @@ class TuningScreen(Screen):
     #main { height: 1fr; }
     #plot { width: 1fr; min-width: 30; border: round $primary; }
     #side { width: 36; }
-    #gains { height: auto; min-height: 5; border: round $primary; padding: 0 1; }
+    #gains { height: auto; border: round $primary; padding: 0 1; }
     #result { height: 1fr; min-height: 7; border: round $primary; padding: 0 1; }
     #message { height: 1; color: $warning; }
+    TuningScreen #cmdline { dock: bottom; height: 1; border: none; display: none; }
+    TuningScreen #cmdline.open { display: block; }
     """
     AUTO_FOCUS = "#plot"  # not the hidden command line: it would swallow the keys
     BINDINGS: ClassVar[list[Binding]] = [
         Binding("escape", "back", "back"),
-        Binding("left_square_bracket", "axis(-1)", "axis", key_display="["),
-        Binding("right_square_bracket", "axis(1)", "axis", key_display="]"),
+        Binding("left_square_bracket", "axis(-1)", "axis", show=False),
+        Binding("right_square_bracket", "axis(1)", "axis", key_display="[ ]"),
         Binding("g", "toggle_view", "angle/rate"),
         Binding("j", "select(1)", "gain↓", show=False),
         Binding("k", "select(-1)", "gain↑", show=False),
-        Binding("plus,equals_sign", "gain(1)", "+gain", key_display="+"),
-        Binding("minus", "gain(-1)", "-gain", key_display="-"),
+        Binding("plus,equals_sign", "gain(1)", "gain", key_display="+/-"),
+        Binding("minus", "gain(-1)", "gain", show=False),
         Binding("enter", "stick_step", "step"),
         Binding("i", "push", "push"),
     ]
@@ -109,6 +105,7 @@ class TuningScreen(Screen):
         self.results: dict[str, list[StepResult]] = {}  # "roll stick" → runs, latest last
         self._own_sticks = False  # the step test turned the keyboard sticks on
         self._gains: list[str] = []
+        self._plot_key: tuple = ()
 
     def compose(self) -> ComposeResult:
         yield Static(id="head")
@@ -157,46 +154,55 @@ class TuningScreen(Screen):
 
     # ------------------------------------------------------------------ plot (own timer)
     def refresh_plot(self) -> None:
+        """Redraw the plot when new telemetry came (else twice a second, so it still scrolls);
+        finish a step test whose time is up."""
+        try:
+            plot = self.query_one(PlotextPlot)
+        except NoMatches:  # the screen is being torn down
+            return
         link = self.app.link  # type: ignore[attr-defined]
         now = time.monotonic()
-        actual, target, unit = signals(self.axis, self.view)
+        actual, target, unit = plot_signals(self.axis, self.view)
+        t0, bins = now - PLOT_SPAN_S, max(10, plot.size.width)
         with link.lock:
             v = link.state.vehicle
-            if v is None:
-                ta, ya, tt, yt = [], [], [], []
+            ha = v.history[actual] if v is not None else None
+            ht = v.history[target] if v is not None else None
+            last = (ha.t_s[-1] if ha and ha.t_s else 0.0, ht.t_s[-1] if ht and ht.t_s else 0.0)
+            key = (self.axis, self.view, *last, self.test, plot.size, int(now * 2))
+            if key == self._plot_key:
+                data = None
             else:
-                ta, ya = v.history[actual].since(now - PLOT_SPAN_S)
-                tt, yt = v.history[target].since(now - PLOT_SPAN_S)
-        plot = self.query_one(PlotextPlot)
+                data = [decimate(*h.since(t0), t0, now, bins) if h else ([], []) for h in (ha, ht)]
+        if self.test is not None and now >= self.test.t0_s + self.test.hold_s + SETTLE_MARGIN_S:
+            self._finish_test()
+        if data is None:
+            return
+        self._plot_key = key
         plt = plot.plt
         plt.clear_data()
         plt.clear_figure()
-        xa = [t - now for t in ta]
-        xt = [t - now for t in tt]
-        finite = [y for y in (*ya, *yt) if math.isfinite(y)]
-        if xt:
-            plt.plot(xt, yt, marker="braille", color="yellow", label="target")
-        if xa:
-            plt.plot(xa, ya, marker="braille", color="cyan", label="actual")
-        if self.test is not None and now - self.test.t0_s < PLOT_SPAN_S:
+        finite = data[0][1] + data[1][1]
+        for (ts, ys), color, label in zip(data[::-1], ("yellow", "cyan"), ("target", "actual"),
+                                          strict=True):  # fmt: skip
+            if ts:
+                plt.plot([t - now for t in ts], ys, marker="braille", color=color, label=label)
+        if self.test is not None:
             plt.vline(self.test.t0_s - now, "red")
         plt.xlim(-PLOT_SPAN_S, 0.0)
-        if finite:
-            lo, hi = min(finite), max(finite)
-            pad = max(1.0, 0.1 * (hi - lo))
-            plt.ylim(lo - pad, hi + pad)
-        else:
-            plt.ylim(-1.0, 1.0)
-        plt.xlabel(f"s   ({unit})")
+        lo, hi = (min(finite), max(finite)) if finite else (-1.0, 1.0)
+        pad = max(1.0, 0.1 * (hi - lo))
+        plt.ylim(lo - pad, hi + pad)
+        plt.xlabel(f"s · {unit}")
         plot.refresh()
-        if self.test is not None and now >= self.test.t0_s + self.test.hold_s + SETTLE_MARGIN_S:
-            self._finish_test()
 
     # ------------------------------------------------------------------ panels (app, 10 Hz)
     def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
                     message: Text | str) -> None:  # fmt: skip
         """Copy what the panels show from ``state`` (the caller holds the link's lock)."""
         v = state.vehicle
+        if not self.is_mounted or not self.query("#head"):
+            return  # being torn down
         self.query_one("#head", Static).update(self._head(v, url, status, now_s))
         self.query_one("#gains", Static).update(self._gain_text())
         self.query_one("#result", Static).update(self._result_text(now_s))
@@ -234,7 +240,7 @@ class TuningScreen(Screen):
             mark = "▶" if i == self.selected else " "
             style = "bold reverse" if i == self.selected else ""
             value = f"{info.value:.4g}" if info is not None else "—"
-            t.append(f"{mark}{name:<15}{value:>8}", style=style)
+            t.append(f"{mark} {name:<14}{value:>8}", style=style)
             ch = last.get(name)
             if ch is not None and ch.state in CHANGE_MARKS:
                 text, cstyle = CHANGE_MARKS[ch.state]
@@ -312,8 +318,9 @@ class TuningScreen(Screen):
 
     def action_back(self) -> None:
         box = self.query_one("#cmdline", Input)
-        if box.has_class("open"):
+        if box.has_class("open") or self.focused is box:  # esc closes the command line first
             box.remove_class("open")
+            self.query_one("#plot").focus()
             return
         self.app.pop_screen()
 

@@ -83,7 +83,9 @@ def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
         tm.keys("q")
         tm.wait_for(lambda s: "#" not in s or "quad" not in s, "the GCS to quit", 10.0)
         deadline = time.monotonic() + 10.0
-        while tm.run("list-panes", "-a", "-F", "#{pane_pid}").strip() and time.monotonic() < deadline:
+        while (
+            tm.run("list-panes", "-a", "-F", "#{pane_pid}").strip() and time.monotonic() < deadline
+        ):
             time.sleep(0.1)  # the session ends when the launcher has stopped its children
         assert not tm.run("list-panes", "-a", "-F", "#{pane_pid}").strip()
         assert list(tmp_path.rglob("*.tlog"))

@@ -1,0 +1,248 @@
+"""GCS speed figures for ``quadpilot bench`` (medians; the machine is shared and noisy).
+
+* ``gcs_ingest_msgs_per_s`` — messages one core parses and applies to the state (pymavlink
+  parse + :meth:`gcs.state.GroundState.on_message`), a telemetry mix, in-process.
+* ``gcs_key_to_command_ms`` — a key press (``A``) to its COMMAND_LONG arriving at the vehicle's
+  socket while the vehicle floods the GCS at ``FLOOD_HZ`` messages/s (the UI stays responsive).
+* ``gcs_refresh_hz_flooded`` — screen refreshes per second achieved during that flood (asked:
+  10 Hz).
+* ``gcs_cpu_pct`` — CPU of the GCS (one core = 100 %) at the default rates of our vehicle
+  (≈ 66 messages/s), headless, over ``CPU_WINDOW_S``.
+* ``gcs_plot_fps`` — tuning screen plot redraws per second, flooded.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import math
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from pymavlink.dialects.v20 import all as m
+
+FLOOD_HZ = 600.0
+CPU_WINDOW_S = 5.0
+DEFAULT_MIX_HZ = {  # our vehicle's default telemetry (DESIGN.md §3), messages/s
+    "ATTITUDE": 20, "ATTITUDE_TARGET": 20, "SERVO_OUTPUT_RAW": 10, "GLOBAL_POSITION_INT": 5,
+    "LOCAL_POSITION_NED": 5, "RC_CHANNELS": 5, "VFR_HUD": 4, "SYS_STATUS": 2, "HEARTBEAT": 1,
+    "BATTERY_STATUS": 1, "EXTENDED_SYS_STATE": 1,
+}  # fmt: skip
+
+
+def _messages() -> dict[str, m.MAVLink_message]:
+    base = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    return {
+        "HEARTBEAT": m.MAVLink_heartbeat_message(2, 3, base, 0, 3, 3),
+        "ATTITUDE": m.MAVLink_attitude_message(1, 0.1, -0.05, 1.0, 0.01, 0.02, 0.0),
+        "ATTITUDE_TARGET": m.MAVLink_attitude_target_message(1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5),
+        "SERVO_OUTPUT_RAW": m.MAVLink_servo_output_raw_message(
+            1, 0, 1500, 1500, 1500, 1500, 0, 0, 0, 0
+        ),
+        "GLOBAL_POSITION_INT": m.MAVLink_global_position_int_message(
+            1, 0, 0, 0, 2000, 0, 0, 0, 100
+        ),
+        "LOCAL_POSITION_NED": m.MAVLink_local_position_ned_message(1, 0, 0, -2, 0, 0, 0),
+        "RC_CHANNELS": m.MAVLink_rc_channels_message(1, 8, *([1500] * 18), 255),
+        "VFR_HUD": m.MAVLink_vfr_hud_message(0, 0, 90, 50, 2.0, 0.0),
+        "SYS_STATUS": m.MAVLink_sys_status_message(1, 1, 1, 100, 16000, 500, 90, 0, 0, 0, 0, 0, 0),
+        "BATTERY_STATUS": m.MAVLink_battery_status_message(
+            0, 0, 1, 32767, [16000] + [65535] * 9, 500, -1, -1, 90
+        ),
+        "EXTENDED_SYS_STATE": m.MAVLink_extended_sys_state_message(0, 1),
+    }
+
+
+def _mix(rates_hz: dict[str, float]) -> list[bytes]:
+    """One second of the mix, framed, interleaved."""
+    mav = m.MAVLink(None, srcSystem=1, srcComponent=1)
+    msgs = _messages()
+    slots: list[tuple[float, str]] = []
+    for name, hz in rates_hz.items():
+        slots += [((i + 0.5) / hz, name) for i in range(int(hz))]
+    return [bytes(msgs[name].pack(mav)) for _, name in sorted(slots)]
+
+
+def ingest_msgs_per_s(n: int = 20000) -> float:
+    from gcs.state import GroundState
+
+    frames = _mix(DEFAULT_MIX_HZ)
+    parser = m.MAVLink(None)
+    state = GroundState()
+    t0 = time.perf_counter()
+    for i in range(n):
+        for msg in parser.parse_buffer(frames[i % len(frames)]) or ():
+            state.on_message(msg, t0)
+    return n / (time.perf_counter() - t0)
+
+
+class FloodVehicle:
+    """Sends ``rate_hz`` messages/s of the mix to ``port`` and notes when commands arrive."""
+
+    def __init__(self, port: int, rate_hz: float) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.connect(("127.0.0.1", port))
+        self.sock.setblocking(False)
+        scale = rate_hz / sum(DEFAULT_MIX_HZ.values())
+        self.frames = _mix({k: max(1.0, v * scale) for k, v in DEFAULT_MIX_HZ.items()})
+        self.rate_hz = rate_hz
+        self.commands: list[tuple[float, int]] = []  # (perf_counter, command)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._parser = m.MAVLink(None)
+
+    def start(self) -> FloodVehicle:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=3)
+        self.sock.close()
+
+    def _run(self) -> None:
+        period = 1.0 / self.rate_hz
+        nxt = time.perf_counter()
+        i = 0
+        while not self._stop.is_set():
+            now = time.perf_counter()
+            while nxt <= now:
+                with contextlib.suppress(OSError):
+                    self.sock.send(self.frames[i % len(self.frames)])
+                i += 1
+                nxt += period
+            try:
+                data = self.sock.recv(4096)
+            except (BlockingIOError, ConnectionRefusedError):
+                data = b""
+            if data:
+                for msg in self._parser.parse_buffer(data) or ():
+                    if msg.get_type() == "COMMAND_LONG":
+                        self.commands.append((time.perf_counter(), msg.command))
+                continue
+            time.sleep(min(0.001, max(0.0, nxt - time.perf_counter())))
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def _cpu(app) -> float:  # type: ignore[no-untyped-def]
+    async with app.run_test(size=(80, 24)) as pilot:
+        t_end = time.perf_counter() + 10.0
+        while app.link.state.vehicle is None and time.perf_counter() < t_end:
+            await pilot.pause(0.05)
+        c0, w0 = time.process_time(), time.perf_counter()
+        await pilot.pause(CPU_WINDOW_S)
+        return 100.0 * (time.process_time() - c0) / (time.perf_counter() - w0)
+
+
+class ChildVehicle:
+    """A :class:`FloodVehicle` in a process of its own (its CPU is not the GCS's), run for
+    ``duration_s``; :meth:`commands` are its (CLOCK_MONOTONIC time, command) arrivals."""
+
+    def __init__(self, port: int, rate_hz: float, duration_s: float) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "gcs.bench", str(port), str(rate_hz), str(duration_s)],
+            stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+
+    def commands(self) -> list[tuple[float, int]]:
+        out, _ = self.proc.communicate(timeout=60)
+        return [tuple(x) for x in json.loads(out or "[]")]
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
+
+
+async def _flooded_child(app, presses: int) -> tuple[list[float], float, float]:  # type: ignore[no-untyped-def]
+    """Press A ``presses`` times (0.3 s apart) while flooded; (press times, refresh Hz, fps)."""
+    from gcs.tuning_screen import TuningScreen
+
+    pressed: list[float] = []
+    async with app.run_test(size=(80, 24)) as pilot:
+        t_end = time.perf_counter() + 10.0
+        while app.link.state.vehicle is None and time.perf_counter() < t_end:
+            await pilot.pause(0.05)
+        calls = {"n": 0}
+        screen = app.screen
+        inner = screen.update_view
+
+        def counted(*args: object) -> None:
+            calls["n"] += 1
+            inner(*args)
+
+        screen.update_view = counted  # the app looks it up on every refresh
+        t0, n0 = time.perf_counter(), calls["n"]
+        for _ in range(presses):
+            pressed.append(time.perf_counter())
+            await pilot.press("A")
+            await pilot.pause(0.3)
+        refresh_hz = (calls["n"] - n0) / (time.perf_counter() - t0)
+        app.push_screen(TuningScreen())
+        await pilot.pause(0.5)
+        screen = app.screen
+        frames0 = getattr(screen, "plot_frames", 0)
+        t1 = time.perf_counter()
+        await pilot.pause(2.0)
+        fps = (getattr(screen, "plot_frames", 0) - frames0) / (time.perf_counter() - t1)
+    return pressed, refresh_hz, fps
+
+
+def _latencies_ms(pressed: list[float], arrivals: list[tuple[float, int]]) -> list[float]:
+    arms = sorted(t for t, cmd in arrivals if cmd == m.MAV_CMD_COMPONENT_ARM_DISARM)
+    out = []
+    for t in pressed:
+        later = [a for a in arms if a >= t]
+        if later and later[0] - t < 1.0:
+            out.append((later[0] - t) * 1e3)
+    return out
+
+
+def gcs_figures() -> dict[str, float]:
+    from gcs.app import build_app
+
+    figures: dict[str, float] = {"gcs_ingest_msgs_per_s": ingest_msgs_per_s()}
+    with tempfile.TemporaryDirectory() as tmp:
+        port = _free_port()
+        app = build_app(f"udpin:127.0.0.1:{port}", Path(tmp))
+        child = ChildVehicle(port, FLOOD_HZ, 8.0)
+        try:
+            pressed, refresh_hz, fps = asyncio.run(_flooded_child(app, presses=9))
+            lat = _latencies_ms(pressed, child.commands())
+        finally:
+            child.kill()
+        figures["gcs_key_to_command_ms"] = statistics.median(lat) if lat else math.nan
+        figures["gcs_refresh_hz_flooded"] = refresh_hz
+        figures["gcs_plot_fps"] = fps
+        port = _free_port()
+        app = build_app(f"udpin:127.0.0.1:{port}", Path(tmp))
+        child = ChildVehicle(port, sum(DEFAULT_MIX_HZ.values()), CPU_WINDOW_S + 4.0)
+        try:
+            figures["gcs_cpu_pct"] = asyncio.run(_cpu(app))
+        finally:
+            child.kill()
+    return {k: round(v, 3) for k, v in figures.items()}
+
+
+def _child_main(argv: list[str]) -> None:
+    port, rate_hz, duration_s = int(argv[0]), float(argv[1]), float(argv[2])
+    v = FloodVehicle(port, rate_hz).start()
+    time.sleep(duration_s)  # the flood runs for this long: a fixed-length benchmark phase
+    v.stop()
+    print(json.dumps(v.commands))
+
+
+if __name__ == "__main__":
+    _child_main(sys.argv[1:])

@@ -136,13 +136,13 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-async def _cpu(app) -> float:  # type: ignore[no-untyped-def]
+async def _cpu(app, window_s: float) -> float:  # type: ignore[no-untyped-def]
     async with app.run_test(size=(80, 24)) as pilot:
         t_end = time.perf_counter() + 10.0
         while app.link.state.vehicle is None and time.perf_counter() < t_end:
             await pilot.pause(0.05)
         c0, w0 = time.process_time(), time.perf_counter()
-        await pilot.pause(CPU_WINDOW_S)
+        await pilot.pause(window_s)
         return 100.0 * (time.process_time() - c0) / (time.perf_counter() - w0)
 
 
@@ -210,16 +210,27 @@ def _latencies_ms(pressed: list[float], arrivals: list[tuple[float, int]]) -> li
     return out
 
 
-def gcs_figures() -> dict[str, float]:
+GOALS = {
+    "gcs_cpu_pct": ("<=", 20.0),
+    "gcs_plot_fps": (">=", 20.0),
+    "gcs_refresh_hz_flooded": (">=", 9.0),
+}
+
+
+def gcs_figures(quick: bool = False) -> dict[str, float]:
+    """The figures above (``quick``: fewer key presses, shorter CPU window)."""
     from gcs.app import build_app
 
-    figures: dict[str, float] = {"gcs_ingest_msgs_per_s": ingest_msgs_per_s()}
+    window_s = 2.0 if quick else CPU_WINDOW_S
+    figures: dict[str, float] = {
+        "gcs_ingest_msgs_per_s": ingest_msgs_per_s(5000 if quick else 20000)
+    }
     with tempfile.TemporaryDirectory() as tmp:
         port = _free_port()
         app = build_app(f"udpin:127.0.0.1:{port}", Path(tmp))
         child = ChildVehicle(port, FLOOD_HZ, 8.0)
         try:
-            pressed, refresh_hz, fps = asyncio.run(_flooded_child(app, presses=9))
+            pressed, refresh_hz, fps = asyncio.run(_flooded_child(app, 3 if quick else 9))
             lat = _latencies_ms(pressed, child.commands())
         finally:
             child.kill()
@@ -228,9 +239,9 @@ def gcs_figures() -> dict[str, float]:
         figures["gcs_plot_fps"] = fps
         port = _free_port()
         app = build_app(f"udpin:127.0.0.1:{port}", Path(tmp))
-        child = ChildVehicle(port, sum(DEFAULT_MIX_HZ.values()), CPU_WINDOW_S + 4.0)
+        child = ChildVehicle(port, sum(DEFAULT_MIX_HZ.values()), window_s + 4.0)
         try:
-            figures["gcs_cpu_pct"] = asyncio.run(_cpu(app))
+            figures["gcs_cpu_pct"] = asyncio.run(_cpu(app, window_s))
         finally:
             child.kill()
     return {k: round(v, 3) for k, v in figures.items()}

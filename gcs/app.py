@@ -8,6 +8,7 @@ command line (:mod:`gcs.cmdline`) and Textual's command palette (ctrl+p) reach e
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -16,6 +17,7 @@ from typing import ClassVar
 from rich.text import Text
 from textual.app import App
 from textual.binding import Binding
+from textual.css.query import NoMatches
 from textual.widgets import Input
 
 from gcs.commands import CommandRunner
@@ -129,13 +131,13 @@ class GcsApp(App):
         if update is None:
             return
         sticks = (*self.sticks.values(now), self.sticks.active)
-        with self.link.lock:
-            update(self.link.state, self.link.url, self.link.status, sticks, now, self._message)
+        with self.link.lock, contextlib.suppress(NoMatches):  # a screen torn down: nothing
+            update(self.link.state, self.link.url, self.link.status, sticks, now,
+                       self._message)  # fmt: skip
 
     def _collect_results(self, now: float) -> None:
-        results = list(self.link.results)
-        fresh = results[self._results_seen :] if len(results) >= self._results_seen else results
-        self._results_seen = len(results)
+        with self.link.lock:
+            fresh, self._results_seen = self.link.new_results(self._results_seen)
         for r in fresh:
             reason = self.runner.reason_for(r) if not r.ok else ""
             self.say(r.text + (f" — {reason}" if reason else ""), ok=r.ok)
@@ -223,7 +225,7 @@ class GcsApp(App):
         line = event.value.strip()
         event.input.remove_class("open")
         event.input.value = ""
-        self.screen.focus_next()  # leave the input: keys fly again
+        self._leave_command_line()
         if line:
             self.runner.run_line(line)
 
@@ -233,7 +235,16 @@ class GcsApp(App):
             box = boxes.first(Input) if boxes else None
             if box is not None and box.has_class("open"):
                 box.remove_class("open")
+                self._leave_command_line()
                 event.stop()
+
+    def _leave_command_line(self) -> None:
+        """Focus back where the screen wants it (nothing, on the flight screen): keys fly."""
+        restore = getattr(self.screen, "restore_focus", None)
+        if restore is not None:
+            restore()
+        else:
+            self.screen.set_focus(None)
 
     def action_params(self) -> None:
         from gcs.params_screen import ParamsScreen
@@ -243,7 +254,8 @@ class GcsApp(App):
     def action_tuning(self) -> None:
         from gcs.tuning_screen import TuningScreen
 
-        self.push_screen(TuningScreen())
+        if not isinstance(self.screen, TuningScreen):
+            self.push_screen(TuningScreen())
 
     def action_pick_vehicle(self) -> None:
         with self.link.lock:

@@ -256,8 +256,8 @@ class CommandRunner:
             app.say(f"link {self.link.url}: {self.link.status}"
                     + (" (reconnect with quadpilot gcs --connect URL)" if a.url else ""))  # fmt: skip
         elif isinstance(a, c.Tune):
-            app.action_tuning()
-            app.screen.set_axis(a.axis)  # type: ignore[attr-defined]
+            app.action_tuning()  # opens it unless it is showing
+            app.call_after_refresh(lambda: app.screen.set_axis(a.axis))  # type: ignore[attr-defined]
         elif isinstance(a, c.Step):
             step = getattr(app.screen, "start_step", None)
             if step is None:

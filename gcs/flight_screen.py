@@ -155,6 +155,8 @@ class FlightScreen(Screen):
         yield Footer(compact=True)
 
     def on_mount(self) -> None:
+        # the log is read, not navigated: it must not take the arrows (the pitch/roll sticks)
+        self.query_one(RichLog).can_focus = False
         self.query_one("#horizon").border_title = "attitude"
         self.query_one("#motors").border_title = "motors"
         self.query_one("#flight").border_title = "flight"

@@ -121,9 +121,12 @@ class GcsLink:
         self.status = "starting"
         self.connected = False
         self.results: deque[CommandResult] = deque(maxlen=50)
+        self.result_count = 0  # results ever added (the deque keeps the last 50)
         self.listeners: list[Callable[[object, float], None]] = []
         self._conn: mavutil.mavfile | None = None
-        self._pending: dict[tuple[int, int], PendingCommand] = {}
+        # (sysid, command) → the ones awaiting an ACK, oldest first (an ACK names only the
+        # command, so two of the same kind are answered in the order they were sent)
+        self._pending: dict[tuple[int, int], deque[PendingCommand]] = {}
         self._streams: dict[int, _StreamSetup] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="gcs-link", daemon=True)
@@ -230,16 +233,19 @@ class GcsLink:
                 mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
             ))  # fmt: skip
         with self.lock:
-            for key, pc in list(self._pending.items()):
-                if now - pc.sent_s < COMMAND_RETRY_S:
-                    continue
-                if pc.attempts >= COMMAND_ATTEMPTS:
+            for key, queue in list(self._pending.items()):
+                for pc in list(queue):
+                    if now - pc.sent_s < COMMAND_RETRY_S:
+                        continue
+                    if pc.attempts >= COMMAND_ATTEMPTS:
+                        queue.remove(pc)
+                        self._result(CommandResult(pc.label, pc.command, -1, now))
+                        continue
+                    pc.attempts += 1
+                    pc.sent_s = now
+                    self._send_command(pc, confirmation=pc.attempts - 1)
+                if not queue:
                     del self._pending[key]
-                    self.results.append(CommandResult(pc.label, pc.command, -1, now))
-                    continue
-                pc.attempts += 1
-                pc.sent_s = now
-                self._send_command(pc, confirmation=pc.attempts - 1)
             for sysid, st in self._streams.items():
                 if not st.legacy and not st.answered and now - st.asked_s > STREAM_ANSWER_S:
                     self._legacy_streams(sysid)
@@ -271,6 +277,15 @@ class GcsLink:
     def _on_ack(self, m: object, now: float) -> None:
         src = m.get_srcSystem()  # type: ignore[attr-defined]
         cmd, result = m.command, m.result  # type: ignore[attr-defined]
+        if result == mavlink.MAV_RESULT_IN_PROGRESS:
+            return
+        queue = self._pending.get((src, cmd))
+        if queue:
+            pc = queue.popleft()
+            if not queue:
+                del self._pending[(src, cmd)]
+            self._result(CommandResult(pc.label, cmd, result, now))
+            return
         if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and src in self._streams:
             st = self._streams[src]
             if result == mavlink.MAV_RESULT_ACCEPTED:
@@ -279,12 +294,6 @@ class GcsLink:
                 st.refused += 1
                 if not st.legacy and st.refused >= len(STREAMS_HZ) // 2:
                     self._legacy_streams(src)
-            return
-        if result == mavlink.MAV_RESULT_IN_PROGRESS:
-            return
-        pc = self._pending.pop((src, cmd), None)
-        if pc is not None:
-            self.results.append(CommandResult(pc.label, cmd, result, now))
 
     # ------------------------------------------------------------------ sending
     def _send(self, fn: Callable[[object], None]) -> bool:
@@ -307,12 +316,12 @@ class GcsLink:
         """COMMAND_LONG to the selected vehicle, tracked until its ACK (see module)."""
         v = self.state.vehicle
         if v is None:
-            self.results.append(CommandResult(label or str(cmd), cmd, -1, self.clock()))
+            self._result(CommandResult(label or str(cmd), cmd, -1, self.clock()))
             return False
         p = tuple(float(x) for x in params) + (0.0,) * (7 - len(params))
         pc = PendingCommand((v.sysid, v.compid), cmd, p, label or str(cmd), self.clock())
         with self.lock:
-            self._pending[(v.sysid, cmd)] = pc
+            self._pending.setdefault((v.sysid, cmd), deque()).append(pc)
         return self._send_command(pc, 0)
 
     def _send_command(self, pc: PendingCommand, confirmation: int) -> bool:
@@ -320,9 +329,18 @@ class GcsLink:
             *pc.target, pc.command, confirmation, *pc.params
         ))  # fmt: skip
 
+    def _result(self, r: CommandResult) -> None:
+        self.results.append(r)
+        self.result_count += 1
+
+    def new_results(self, seen: int) -> tuple[list[CommandResult], int]:
+        """The results after the first ``seen`` ever added (those still kept), and the count."""
+        fresh = min(self.result_count - seen, len(self.results))
+        return (list(self.results)[-fresh:] if fresh > 0 else []), self.result_count
+
     def pending_commands(self) -> list[str]:
         with self.lock:
-            return [pc.label for pc in self._pending.values()]
+            return [pc.label for queue in self._pending.values() for pc in queue]
 
 
 def finite(x: float) -> bool:

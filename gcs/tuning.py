@@ -20,6 +20,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+from rich.text import Text
+
+from gcs.params import CONFIRMED, PENDING, REFUSED, TIMED_OUT, PendingChange
 from sim.metrics import step_metrics, wrap_deg
 
 AXES = ("roll", "pitch", "yaw")
@@ -221,6 +224,31 @@ def evaluate(test: StepTest, times: Sequence[float], values: Sequence[float]) ->
     return StepResult(m.overshoot_pct, m.rise_time_s, m.settling_time_s, peak_deg, len(ts))
 
 
+def step_refusal(
+    axis: str, armed: bool, mode_name: str, attitude_deg: float, angle_max_deg: float | None
+) -> str | None:
+    """Why a stick step (yaw: a heading step) cannot run now, or None."""
+    if not armed:
+        return "the vehicle is not armed"
+    if axis != "yaw" and mode_name not in STICK_ANGLE_MODES:
+        return f"{mode_name} is not a stick-angle mode (STABILIZE, ALT_HOLD, Stabilized…)"
+    if not math.isfinite(attitude_deg):
+        return "no attitude telemetry"
+    if axis != "yaw" and angle_max_deg is None:
+        return "the max lean angle is unknown (ANGLE_MAX / MPC_MAN_TILT_MAX)"
+    return None
+
+
+def rate_hz(times: Sequence[float], now_s: float, window_s: float = 1.0) -> float:
+    """Samples per second in the last ``window_s`` of ``times`` (oldest first)."""
+    n = 0
+    for t in reversed(times):
+        if t < now_s - window_s:
+            break
+        n += 1
+    return n / window_s
+
+
 RATE_NAMES = {"roll": "p", "pitch": "q", "yaw": "r"}
 
 
@@ -263,6 +291,36 @@ def _flush(group: list[tuple[float, float]], xs: list[float], ys: list[float]) -
     for t, y in sorted({lo, hi}):
         xs.append(t)
         ys.append(y)
+
+
+CHANGE_MARKS = {PENDING: ("…", "yellow"), CONFIRMED: ("✓", "green"),
+                REFUSED: ("✗ kept", "bold red"), TIMED_OUT: ("no echo", "red")}  # fmt: skip
+
+
+def gain_panel(
+    names: Sequence[str], params_get: Callable[[str], object], changes: Sequence[PendingChange],
+    selected: int,
+) -> Text:  # fmt: skip
+    """The gain list: ``▶`` and reverse video on the ``selected`` one, each gain's value as the
+    vehicle reported it and its last change (``changes``: gcs.params.PendingChange, oldest
+    first): → requested while pending, ✓ confirmed, ✗ kept (refused), no echo (timed out)."""
+    t = Text()
+    if not names:
+        return Text("no attitude gains reported\nby this vehicle", style="dim")
+    last = {ch.name: ch for ch in changes}
+    for i, name in enumerate(names):
+        value = _value(params_get(name))
+        mark, style = ("▶", "bold reverse") if i == selected else (" ", "")
+        t.append(f"{mark} {name:<14}{'—' if value is None else f'{value:.4g}':>8}", style=style)
+        ch = last.get(name)
+        if ch is not None and ch.state in CHANGE_MARKS:
+            text, cstyle = CHANGE_MARKS[ch.state]
+            if ch.state is PENDING:
+                text = f"→{ch.requested:.4g}"
+            t.append(f" {text}", style=cstyle)
+        if i < len(names) - 1:
+            t.append("\n")
+    return t
 
 
 def _cell(x: float, fmt: str, unit: str) -> str:

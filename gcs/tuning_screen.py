@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from rich.text import Text
 from textual.app import ComposeResult
@@ -24,24 +24,15 @@ from textual.screen import Screen
 from textual.widgets import Footer, Input, Static
 from textual_plotext import PlotextPlot
 
+from gcs import tuning as tn
 from gcs.link import STREAMS_HZ, mavlink
-from gcs.params import CONFIRMED, PENDING, REFUSED, TIMED_OUT
+from gcs.params import PENDING
 from gcs.state import GroundState, VehicleView
-from gcs.tuning import (
-    AXES,
-    HOLDS_ALTITUDE_MODES,
-    STICK_ANGLE_MODES,
-    StepResult,
-    StepTest,
-    decimate,
-    evaluate,
-    format_comparison,
-    gains_for,
-    max_angle_deg,
-    plot_signals,
-    step_gain,
-)
+from gcs.tuning import StepResult, StepTest
 from protocol.hil import CMD_SIM_PUSH
+
+if TYPE_CHECKING:
+    from gcs.app import GcsApp
 
 PLOT_HZ = 25.0
 PLOT_SPAN_S = 10.0
@@ -52,18 +43,6 @@ HOLD_S = 2.0
 PUSH_TORQUE_NM = 1.0
 PUSH_S = 0.1
 SETTLE_MARGIN_S = 0.15  # wait this long after a test for its last telemetry
-CHANGE_MARKS = {PENDING: ("…", "yellow"), CONFIRMED: ("✓", "green"),
-                REFUSED: ("✗ refused", "bold red"), TIMED_OUT: ("no echo", "red")}  # fmt: skip
-
-
-def stream_rate_hz(v: VehicleView, now_s: float) -> float:
-    """ATTITUDE messages per second over the last second (what the plot really gets)."""
-    n = 0
-    for t in reversed(v.history["roll_deg"].t_s):
-        if t < now_s - 1.0:
-            break
-        n += 1
-    return float(n)
 
 
 class TuningScreen(Screen):
@@ -106,6 +85,12 @@ class TuningScreen(Screen):
         self._own_sticks = False  # the step test turned the keyboard sticks on
         self._gains: list[str] = []
         self._plot_key: tuple = ()
+        self._kind = "stick"  # the kind of test whose runs the panel shows
+        self.plot_frames = 0  # plot redraws so far (gcs.bench's gcs_plot_fps counts them)
+
+    @property
+    def gcs(self) -> GcsApp:
+        return self.app  # type: ignore[return-value]
 
     def compose(self) -> ComposeResult:
         yield Static(id="head")
@@ -133,12 +118,12 @@ class TuningScreen(Screen):
         for msgid in PLOT_MSGS:
             self._set_interval(msgid, STREAMS_HZ.get(msgid, 10.0))
         if self._own_sticks:
-            self.app.release_sticks_now()  # type: ignore[attr-defined]
+            self.gcs.release_sticks_now()
 
     def _set_interval(self, msgid: int, hz: float) -> bool:
         """SET_MESSAGE_INTERVAL, sent once and not tracked: the link treats every ACK of
         this command as a stream-setup answer, so a tracked one would end in "no answer"."""
-        link = self.app.link  # type: ignore[attr-defined]
+        link = self.gcs.link
         with link.lock:
             v = link.state.vehicle
             if v is None:
@@ -160,9 +145,9 @@ class TuningScreen(Screen):
             plot = self.query_one(PlotextPlot)
         except NoMatches:  # the screen is being torn down
             return
-        link = self.app.link  # type: ignore[attr-defined]
+        link = self.gcs.link
         now = time.monotonic()
-        actual, target, unit = plot_signals(self.axis, self.view)
+        actual, target, unit = tn.plot_signals(self.axis, self.view)
         t0, bins = now - PLOT_SPAN_S, max(10, plot.size.width)
         with link.lock:
             v = link.state.vehicle
@@ -173,7 +158,9 @@ class TuningScreen(Screen):
             if key == self._plot_key:
                 data = None
             else:
-                data = [decimate(*h.since(t0), t0, now, bins) if h else ([], []) for h in (ha, ht)]
+                data = [
+                    tn.decimate(*h.since(t0), t0, now, bins) if h else ([], []) for h in (ha, ht)
+                ]
         if self.test is not None and now >= self.test.t0_s + self.test.hold_s + SETTLE_MARGIN_S:
             self._finish_test()
         if data is None:
@@ -195,6 +182,7 @@ class TuningScreen(Screen):
         plt.ylim(lo - pad, hi + pad)
         plt.xlabel(f"s · {unit}")
         plot.refresh()
+        self.plot_frames += 1
 
     # ------------------------------------------------------------------ panels (app, 10 Hz)
     def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
@@ -219,37 +207,18 @@ class TuningScreen(Screen):
             t.append(" DISARMED ", style="bold black on green")
         t.append(f" {v.mode_name} ", style="bold")
         t.append(f"· {self.axis.upper()} {self.view} ", style="bold cyan")
-        t.append(f"· att {stream_rate_hz(v, now_s):.0f} Hz · step {self.size_deg:g}°")
+        t.append(
+            f"· att {tn.rate_hz(v.history['roll_deg'].t_s, now_s):.0f} Hz · step {self.size_deg:g}°"
+        )
         return t
 
     def _gain_text(self) -> Text:
-        params = self.app.params  # type: ignore[attr-defined]
-        names = gains_for(self.axis, [p.name for p in params.all()])
-        self._gains = names
-        t = Text()
-        if not names:
-            if params.downloading:
-                t.append(f"parameters: {100 * params.progress:.0f} %…", style="yellow")
-            else:
-                t.append("no attitude gains reported\nby this vehicle", style="dim")
-            return t
-        self.selected = min(self.selected, len(names) - 1)
-        last = {ch.name: ch for ch in params.changes}
-        for i, name in enumerate(names):
-            info = params.get(name)
-            mark = "▶" if i == self.selected else " "
-            style = "bold reverse" if i == self.selected else ""
-            value = f"{info.value:.4g}" if info is not None else "—"
-            t.append(f"{mark} {name:<14}{value:>8}", style=style)
-            ch = last.get(name)
-            if ch is not None and ch.state in CHANGE_MARKS:
-                text, cstyle = CHANGE_MARKS[ch.state]
-                if ch.state is PENDING:
-                    text = f"→{ch.requested:.4g}"
-                t.append(f" {text}", style=cstyle)
-            if i < len(names) - 1:
-                t.append("\n")
-        return t
+        params = self.gcs.params
+        self._gains = names = tn.gains_for(self.axis, [p.name for p in params.all()])
+        if not names and params.downloading:
+            return Text(f"parameters: {100 * params.progress:.0f} %…", style="yellow")
+        self.selected = min(self.selected, max(0, len(names) - 1))
+        return tn.gain_panel(names, params.get, params.changes, self.selected)
 
     def _result_text(self, now_s: float) -> Text:
         t = Text()
@@ -257,7 +226,7 @@ class TuningScreen(Screen):
         if test is not None:
             left = max(0.0, test.t0_s + test.hold_s - now_s)
             t.append(f"{test.kind} {test.axis} running… {left:.1f} s\n", style="bold yellow")
-        runs = self.results.get(f"{self.axis} {test.kind if test else 'stick'}") or next(
+        runs = self.results.get(f"{self.axis} {self._kind}") or next(
             (r for k, r in self.results.items() if k.startswith(self.axis)), []
         )
         if not runs:
@@ -268,14 +237,14 @@ class TuningScreen(Screen):
         cur = runs[-1]
         prev = runs[-2] if len(runs) > 1 else None
         t.append(f"{cur.kind} #{len(runs)} ({cur.n_samples} samples)\n", style="bold")
-        t.append("\n".join(format_comparison(cur, prev)))
+        t.append("\n".join(tn.format_comparison(cur, prev)))
         return t
 
     # ------------------------------------------------------------------ actions
     def set_axis(self, axis: str) -> None:
         """Show ``axis`` ("roll", "pitch" or "yaw")."""
-        if axis not in AXES:
-            self.app.say(f"unknown axis {axis}", ok=False)  # type: ignore[attr-defined]
+        if axis not in tn.AXES:
+            self.gcs.say(f"unknown axis {axis}", ok=False)
             return
         self.axis = axis
         self.selected = 0
@@ -284,7 +253,7 @@ class TuningScreen(Screen):
             self.refresh_plot()
 
     def action_axis(self, step: int) -> None:
-        self.set_axis(AXES[(AXES.index(self.axis) + step) % len(AXES)])
+        self.set_axis(tn.AXES[(tn.AXES.index(self.axis) + step) % len(tn.AXES)])
 
     def action_toggle_view(self) -> None:
         self.view = "rate" if self.view == "angle" else "angle"
@@ -297,23 +266,23 @@ class TuningScreen(Screen):
         self.query_one("#gains", Static).update(self._gain_text())
 
     def action_gain(self, direction: int) -> None:
-        app = self.app
-        params = app.params  # type: ignore[attr-defined]
-        with app.link.lock:  # type: ignore[attr-defined]
-            names = gains_for(self.axis, [p.name for p in params.all()])
+        app = self.gcs
+        params = app.params
+        with app.link.lock:
+            names = tn.gains_for(self.axis, [p.name for p in params.all()])
             if not names:
-                app.say(f"no {self.axis} gains known for this vehicle", ok=False)  # type: ignore[attr-defined]
+                app.say(f"no {self.axis} gains known for this vehicle", ok=False)
                 return
             name = names[min(self.selected, len(names) - 1)]
             info = params.get(name)
             pending = next((c for c in reversed(params.changes)
                             if c.name == name and c.state is PENDING), None)  # fmt: skip
             base = pending.requested if pending is not None else info.value
-            new = step_gain(base, direction, info.min, info.max)
+            new = tn.step_gain(base, direction, info.min, info.max)
         if new == base:
-            app.say(f"{name} is at its limit ({base:g})", ok=False)  # type: ignore[attr-defined]
+            app.say(f"{name} is at its limit ({base:g})", ok=False)
             return
-        app.runner.param_set(name, new)  # type: ignore[attr-defined]
+        app.runner.param_set(name, new)
         self.query_one("#gains", Static).update(self._gain_text())
 
     def action_back(self) -> None:
@@ -322,7 +291,7 @@ class TuningScreen(Screen):
             box.remove_class("open")
             self.query_one("#plot").focus()
             return
-        self.app.pop_screen()
+        self.gcs.pop_screen()
 
     def start_step(self, size_deg: float | None = None) -> None:
         """A stick step (yaw: a heading step) of ``size_deg`` (default the last size)."""
@@ -332,27 +301,25 @@ class TuningScreen(Screen):
 
     def _busy(self) -> bool:
         if self.test is not None:
-            self.app.say("a test is running", ok=False)  # type: ignore[attr-defined]
+            self.gcs.say("a test is running", ok=False)
             return True
         return False
 
     def action_stick_step(self) -> None:
-        app = self.app
-        link = app.link  # type: ignore[attr-defined]
+        app = self.gcs
+        link = app.link
         if self._busy():
             return
         now = time.monotonic()
         with link.lock:
             v = link.state.vehicle
-            why = self._why_not_step(v)
-            if why is None and v is not None:
-                initial = getattr(v, f"{self.axis}_deg")
-                angle_max = max_angle_deg(app.params.get)  # type: ignore[attr-defined]
-                mode = v.mode_name
-        if why is None and self.axis != "yaw" and angle_max is None:
-            why = "the vehicle's max lean angle is unknown (ANGLE_MAX / MPC_MAN_TILT_MAX)"
+            angle_max = tn.max_angle_deg(app.params.get)
+            initial = getattr(v, f"{self.axis}_deg") if v is not None else math.nan
+            why = "no vehicle" if v is None else tn.step_refusal(
+                self.axis, v.armed, v.mode_name, initial, angle_max)  # fmt: skip
+            mode = v.mode_name if v is not None else ""
         if why is not None:
-            app.say(f"no step: {why}", ok=False)  # type: ignore[attr-defined]
+            app.say(f"no step: {why}", ok=False)
             return
         size = self.size_deg
         if self.axis == "yaw":
@@ -360,67 +327,57 @@ class TuningScreen(Screen):
                          label="yaw step")  # fmt: skip
             target = initial + size
         else:
-            sticks = app.sticks  # type: ignore[attr-defined]
-            if not sticks.active:
-                if mode not in HOLDS_ALTITUDE_MODES:
-                    app.say("no step: take the sticks first (w/s throttle) — in this mode "  # type: ignore[attr-defined]
-                            "the step would also command the throttle", ok=False)  # fmt: skip
+            assert angle_max is not None  # step_refusal said so
+            if not app.sticks.active:
+                if mode not in tn.HOLDS_ALTITUDE_MODES:
+                    app.say("no step: take the sticks first (w/s throttle): in this mode the "
+                            "step would also command the throttle", ok=False)  # fmt: skip
                     return
-                sticks.set_throttle(0.5)  # mid stick: hold altitude
+                app.sticks.set_throttle(0.5)  # mid stick: hold altitude
                 self._own_sticks = True
-            sticks.hold(self.axis, size / angle_max, now + HOLD_S, now)
+            app.sticks.hold(self.axis, size / angle_max, now + HOLD_S, now)
             target = max(-angle_max, min(angle_max, size))
         self.test = StepTest(self.axis, size, now, HOLD_S, initial, target, "stick")
-        app.say(f"{self.axis} step {size:+g}° for {HOLD_S:g} s…")  # type: ignore[attr-defined]
-
-    def _why_not_step(self, v: VehicleView | None) -> str | None:
-        if v is None:
-            return "no vehicle"
-        if not v.armed:
-            return "the vehicle is not armed"
-        if self.axis != "yaw" and v.mode_name not in STICK_ANGLE_MODES:
-            return f"{v.mode_name} is not a stick-angle mode (STABILIZE, ALT_HOLD, Stabilized…)"
-        if not math.isfinite(getattr(v, f"{self.axis}_deg")):
-            return "no attitude telemetry"
-        return None
+        app.say(f"{self.axis} step {size:+g}° for {HOLD_S:g} s…")
 
     def action_push(self) -> None:
         """A torque kick of PUSH_TORQUE_NM on the axis (the sim's disturbance command)."""
-        app = self.app
-        link = app.link  # type: ignore[attr-defined]
+        app = self.gcs
+        link = app.link
         if self._busy():
             return
         with link.lock:
             v = link.state.vehicle
             before = getattr(v, f"{self.axis}_deg") if v is not None else math.nan
         if v is None or not math.isfinite(before):
-            app.say("no push: no vehicle attitude", ok=False)  # type: ignore[attr-defined]
+            app.say("no push: no vehicle attitude", ok=False)
             return
         torque = [0.0, 0.0, 0.0]
-        torque[AXES.index(self.axis)] = PUSH_TORQUE_NM
+        torque[tn.AXES.index(self.axis)] = PUSH_TORQUE_NM
         link.command(CMD_SIM_PUSH, 0, 0, 0, PUSH_S, *torque, label="push")
         now = time.monotonic()
         self.test = StepTest(self.axis, 0.0, now, HOLD_S, before, before, "push")
-        app.say(f"push {PUSH_TORQUE_NM:g} N·m on {self.axis}…")  # type: ignore[attr-defined]
+        app.say(f"push {PUSH_TORQUE_NM:g} N·m on {self.axis}…")
 
     def _finish_test(self) -> None:
         test, self.test = self.test, None
         if test is None:
             return
-        link = self.app.link  # type: ignore[attr-defined]
+        link = self.gcs.link
         with link.lock:
             v = link.state.vehicle
             times, values = v.history[test.signal].since(test.t0_s) if v else ([], [])
-        result = evaluate(test, times, values)
+        result = tn.evaluate(test, times, values)
         if self._own_sticks:
             self._own_sticks = False
-            self.app.release_sticks_now()  # type: ignore[attr-defined]
+            self.gcs.release_sticks_now()
         if result is None:
-            self.app.say(f"{test.kind} test: too little telemetry to judge", ok=False)  # type: ignore[attr-defined]
+            self.gcs.say(f"{test.kind} test: too little telemetry to judge", ok=False)
             return
+        self._kind = test.kind
         runs = self.results.setdefault(f"{test.axis} {test.kind}", [])
         runs.append(result)
         del runs[:-10]
-        self.app.say(f"{test.kind} {test.axis}: overshoot {result.overshoot_pct:.1f} %, "  # type: ignore[attr-defined]
+        self.gcs.say(f"{test.kind} {test.axis}: overshoot {result.overshoot_pct:.1f} %, "
                      f"rise {result.rise_time_s:.2f} s", ok=True)  # fmt: skip
         self.query_one("#result", Static).update(self._result_text(time.monotonic()))

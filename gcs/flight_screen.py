@@ -121,6 +121,9 @@ def status_line(line: StatusLine, stamp: Callable[[float], str] = wall_stamp) ->
 class FlightScreen(Screen):
     """The main screen (see module)."""
 
+    AUTO_FOCUS = ""  # nothing focused: every key goes to the app's flight bindings
+    _log_seen = 0
+
     DEFAULT_CSS = """
     FlightScreen { layout: vertical; }
     #link { height: 1; background: $boost; }
@@ -169,6 +172,8 @@ class FlightScreen(Screen):
     def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
                     message: Text | str) -> None:  # fmt: skip
         """Copy what the widgets show from ``state`` (the caller holds the link's lock)."""
+        if not self.is_mounted:
+            return
         v = state.vehicle
         self.query_one("#link", TextPanel).update(link_line(state, url, status, now_s))
         hz = self.query_one(Horizon)

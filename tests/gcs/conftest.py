@@ -3,6 +3,7 @@ port for the GCS, vehicles and ground stations that are always stopped, even on 
 
 from __future__ import annotations
 
+import contextlib
 import socket
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -54,4 +55,7 @@ def make_app(gcs_port: int, tmp_path: Path) -> Iterator[Callable[[], Any]]:
 
     yield make
     for app in apps:
-        app.link.stop()
+        with contextlib.suppress(RuntimeError):  # a link thread never started cannot be joined
+            app.link.stop()
+        if app.link.tlog is not None:
+            app.link.tlog.close()

@@ -5,23 +5,29 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from collections.abc import Callable
 
 import pytest
 from pymavlink.dialects.v20 import all as m
 
 from gcs.app import GcsApp
 from gcs.link import GcsLink
-from gcs.params import PENDING
+from gcs.params import CONFIRMED, PENDING, REFUSED, PendingChange
 from gcs.tuning import (
     GAIN_SETS,
     StepResult,
     StepTest,
+    decimate,
     evaluate,
     family_of,
     format_comparison,
+    gain_panel,
     gains_for,
     max_angle_deg,
+    plot_signals,
+    rate_hz,
     step_gain,
+    step_refusal,
 )
 from gcs.tuning_screen import TuningScreen
 
@@ -40,8 +46,8 @@ def test_gain_sets_per_family() -> None:
 def test_gains_for_keeps_only_present_names_in_order() -> None:
     ours = {"RAT_RLL_D", "ANG_RLL_P", "RAT_RLL_P", "ANGLE_MAX", "RAT_PIT_P"}
     assert gains_for("roll", ours) == ["ANG_RLL_P", "RAT_RLL_P", "RAT_RLL_D"]
-    ardu = {f"ATC_{n}" for n in ("ANG_YAW_P", "RAT_YAW_P", "RAT_YAW_I", "RAT_YAW_D")}
-    assert gains_for("yaw", ardu | {"ANGLE_MAX"}) == sorted(ardu, key=lambda n: ("ANG" not in n, n))
+    ardu = [f"ATC_{n}" for n in ("ANG_YAW_P", "RAT_YAW_P", "RAT_YAW_I", "RAT_YAW_D")]
+    assert gains_for("yaw", {*ardu, "ANGLE_MAX"}) == ardu
     px4 = {"MC_PITCH_P", "MC_PITCHRATE_P", "MC_PITCHRATE_I", "MC_PITCHRATE_D", "MC_ROLL_P"}
     assert gains_for("pitch", px4) == ["MC_PITCH_P", "MC_PITCHRATE_P", "MC_PITCHRATE_I",
                                        "MC_PITCHRATE_D"]  # fmt: skip
@@ -167,6 +173,45 @@ def test_format_comparison_rows_and_deltas() -> None:
     assert all(len(r) <= 32 for r in rows)
 
 
+def test_gain_panel_marks_selection_and_change_states() -> None:
+    values = {"RAT_RLL_P": 0.5, "RAT_RLL_I": 0.6, "RAT_RLL_D": 0.07}
+    changes = [
+        PendingChange("RAT_RLL_P", 0.5, 0.55, 0.0, 1, PENDING),
+        PendingChange("RAT_RLL_I", 0.5, 0.6, 0.0, 1, CONFIRMED),
+        PendingChange("RAT_RLL_D", 0.07, 0.09, 0.0, 1, REFUSED),
+    ]
+    lines = gain_panel(list(values), values.get, changes, 1).plain.split("\n")
+    assert lines[0].startswith("  RAT_RLL_P") and lines[0].endswith("→0.55")
+    assert lines[1].startswith("▶ RAT_RLL_I") and lines[1].endswith("✓")
+    assert lines[2].endswith("✗ kept")
+    assert all(len(line) <= 32 for line in lines)  # fits the side panel
+    assert "no attitude gains" in gain_panel([], values.get, [], 0).plain
+
+
+def test_step_refusal_rate_and_plot_helpers() -> None:
+    assert step_refusal("roll", False, "STABILIZE", 0.0, 30.0) == "the vehicle is not armed"
+    assert "not a stick-angle mode" in (step_refusal("roll", True, "LOITER", 0.0, 30.0) or "")
+    assert step_refusal("pitch", True, "Position", 0.0, 35.0) is None  # PX4
+    assert step_refusal("yaw", True, "GUIDED", 0.0, None) is None  # a heading command
+    assert "telemetry" in (step_refusal("roll", True, "ALT_HOLD", math.nan, 30.0) or "")
+    assert "max lean angle" in (step_refusal("roll", True, "ALT_HOLD", 0.0, None) or "")
+    assert rate_hz([0.0, 9.1, 9.5, 9.9, 10.0], 10.0) == 4.0
+    assert plot_signals("pitch", "rate") == ("q_dps", "q_target_dps", "°/s")
+    assert plot_signals("yaw", "angle") == ("yaw_deg", "yaw_target_deg", "°")
+
+
+def test_decimate_keeps_peaks_and_drops_nan() -> None:
+    times = [i * 0.001 for i in range(10_000)]
+    values = [math.sin(t) for t in times]
+    values[5000] = 9.0  # a one-sample spike must survive
+    values[7000] = math.nan
+    xs, ys = decimate(times, values, 0.0, 10.0, 50)
+    assert len(xs) <= 100
+    assert 9.0 in ys
+    assert all(math.isfinite(y) for y in ys)
+    assert xs == sorted(xs)
+
+
 # --------------------------------------------------------------------- the screen
 
 
@@ -175,14 +220,15 @@ def _msg(msg: object, sysid: int = 1) -> object:
     return msg
 
 
-def make_app() -> GcsApp:
+def make_app(custom_mode: int = 5) -> GcsApp:
+    """A GcsApp with an armed ArduCopter (LOITER by default) and a few gains, no socket."""
     link = GcsLink(url="udpin:127.0.0.1:0")
     link.start = lambda: link  # type: ignore[method-assign]  # never open a socket
     link.stop = lambda: None  # type: ignore[method-assign]
     app = GcsApp(link)
     now = time.monotonic()
     state = link.state
-    state.on_message(_msg(m.MAVLink_heartbeat_message(2, 3, 128 | 1, 2, 4, 3)), now)
+    state.on_message(_msg(m.MAVLink_heartbeat_message(2, 3, 128 | 1, custom_mode, 4, 3)), now)
     for i in range(50):
         t = now - 5 + i * 0.1
         q = [math.cos(0.05), math.sin(0.05), 0.0, 0.0]
@@ -240,6 +286,9 @@ def test_tuning_screen_renders_and_keys(size: tuple[int, int]) -> None:
             assert "0.44" in screen_text(app)  # the pending value is shown beside the gain
             await pilot.press("escape")
             assert not isinstance(app.screen, TuningScreen)
+            # End on the tuning screen: FlightScreen.update_view can race the app's teardown
+            # (a refresh tick after its widgets are gone → NoMatches), not this screen's.
+            await pilot.press("t")
 
     asyncio.run(run())
 
@@ -258,5 +307,57 @@ def test_set_axis_and_step_refusals() -> None:
             assert screen.test is None
             assert screen.size_deg == 5.0
             assert "not a stick-angle mode" in str(app._message)
+
+    asyncio.run(run())
+
+
+def test_stick_step_in_alt_hold() -> None:
+    async def run() -> None:
+        app = make_app(custom_mode=2)  # ALT_HOLD
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.press("t")
+            await pilot.pause(0.1)
+            screen = app.screen
+            assert isinstance(screen, TuningScreen)
+            await pilot.press("enter")
+            test = screen.test
+            assert test is not None and test.kind == "stick"
+            assert test.target_deg == 10.0
+            assert app.sticks.active and app.sticks.throttle == 0.5  # mid stick: hold altitude
+            roll, *_ = app.sticks.values(time.monotonic())
+            assert roll == pytest.approx(10.0 / 30.0)
+            screen.action_push()  # one test at a time
+            assert "running" in str(app._message)
+
+    asyncio.run(run())
+
+
+class FakeMav:
+    def __init__(self) -> None:
+        self.sent: list[tuple] = []
+
+    def command_long_send(self, *args: float) -> None:
+        self.sent.append(args)
+
+    def __getattr__(self, name: str) -> Callable[..., None]:  # any other *_send: ignored
+        return lambda *args: None
+
+
+def test_streams_raised_while_open_and_restored() -> None:
+    async def run() -> None:
+        app = make_app()
+        mav = FakeMav()
+        app.link.send = lambda fn: fn(mav) or True  # type: ignore[method-assign]
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.press("t")
+            await pilot.pause(0.1)
+            raised = {(a[4], a[5]) for a in mav.sent if a[2] == 511}
+            assert raised == {(30, 20000.0), (83, 20000.0)}  # ATTITUDE, ATTITUDE_TARGET 50 Hz
+            mav.sent.clear()
+            await pilot.press("escape")
+            await pilot.pause(0.1)
+            restored = {(a[4], a[5]) for a in mav.sent if a[2] == 511}
+            assert restored == {(30, 1e6 / 20.0), (83, 1e6 / 10.0)}  # gcs.link.STREAMS_HZ
+            await pilot.press("t")
 
     asyncio.run(run())

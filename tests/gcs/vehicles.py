@@ -116,6 +116,7 @@ class TestVehicle:
         compid: int = 1,
         arm_after_s: float = 2.0,
         host: str = "127.0.0.1",
+        answer_intervals: bool = True,
     ) -> None:
         if identity not in IDENTITIES:
             raise ValueError(f"identity must be one of {IDENTITIES}, not {identity!r}")
@@ -123,6 +124,7 @@ class TestVehicle:
         self.url = f"udpout:{host}:{gcs_port}"
         self.sysid, self.compid = sysid, compid
         self.arm_after_s = arm_after_s
+        self.answer_intervals = answer_intervals  # False: SET_MESSAGE_INTERVAL gets no answer
         self.lock = threading.RLock()
         self.armed = False
         self.landed_state = mav.MAV_LANDED_STATE_ON_GROUND
@@ -144,6 +146,7 @@ class TestVehicle:
         self.commands: list[tuple[int, tuple[float, ...]]] = []  # (command, params 1–7)
         self.stick_times: deque[float] = deque(maxlen=5000)  # RC override / manual control
         self.rc_history: deque[tuple[int, ...]] = deque(maxlen=5000)  # channels 1–8
+        self.mc_history: deque[tuple[int, int, int, int]] = deque(maxlen=5000)  # x, y, z, r
         self.ignored = 0  # messages addressed to another system
         self.sent: Counter[str] = Counter()
         self.intervals: dict[int, float] = {}  # msgid → interval (s), what it streams
@@ -232,7 +235,7 @@ class TestVehicle:
                     if msg is None:
                         break
                     self._on_message(msg)
-        except BaseException as exc:  # noqa: BLE001 - kept for the test to report
+        except BaseException as exc:  # kept for the test to report
             self.error = exc
 
     def _send(self, kind: str, fn: Any) -> None:
@@ -323,6 +326,7 @@ class TestVehicle:
         elif kind == "MANUAL_CONTROL":
             with self.lock:
                 self.stick_times.append(time.monotonic())
+                self.mc_history.append((msg.x, msg.y, msg.z, msg.r))
         elif kind == "PARAM_REQUEST_LIST":
             for i in range(len(self.param_names)):
                 self._send_param(i)
@@ -389,6 +393,8 @@ class TestVehicle:
 
     def _on_interval(self, msgid: int, interval_us: float) -> None:
         cmd = mav.MAV_CMD_SET_MESSAGE_INTERVAL
+        if not self.answer_intervals:
+            return  # a vehicle that drops unknown commands silently
         if self.identity == "generic":
             self._ack(cmd, mav.MAV_RESULT_UNSUPPORTED)  # an old vehicle
             return

@@ -130,7 +130,11 @@ def render_sticks(
     _draw_box(canvas, right0, box_w, box_h, "PIT/ROLL" if wide else "P/R", roll, pitch, active)
     if height >= 2:
         if active:
-            canvas.put_centered(height - 1, " STICKS ACTIVE "[:width], _ACTIVE)
+            pct = 100.0 * float(throttle) if finite(throttle) and throttle is not None else None
+            label = f" STICKS ACTIVE · thr {_fmt(pct, '.0f')} % "
+            if len(label) > width:
+                label = " STICKS ACTIVE "
+            canvas.put_centered(height - 1, label[:width], _ACTIVE)
         else:
             canvas.put_centered(height - 1, "sticks released", _RELEASED)
     if height >= 4 and box_w >= 12:  # numeric values inside the bottom borders

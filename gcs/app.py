@@ -258,14 +258,19 @@ class GcsApp(App):
             self.push_screen(TuningScreen())
 
     def action_pick_vehicle(self) -> None:
+        from gcs.picker import VehiclePicker, describe
+
         with self.link.lock:
-            ids = sorted(self.link.state.vehicles)
-            cur = self.link.state.selected
-        if len(ids) < 2:
-            self.say("one vehicle on the link" if ids else "no vehicle yet")
+            rows = describe(self.link.state, self.link.clock())
+        if len(rows) < 2:
+            self.say("one vehicle on the link" if rows else "no vehicle yet")
             return
-        nxt = ids[(ids.index(cur) + 1) % len(ids)] if cur in ids else ids[0]
-        self.runner.pick_vehicle(nxt)
+
+        def picked(sysid: int | None) -> None:
+            if sysid is not None:
+                self.runner.pick_vehicle(sysid)
+
+        self.push_screen(VehiclePicker(rows), picked)
 
 
 def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0) -> GcsApp:

@@ -22,6 +22,7 @@ from textual.widgets import Input, Static
 from gcs.confirm import ConfirmScreen
 from gcs.modes import assign_keys, find_mode, table_for
 from gcs.params import CONFIRMED, REFUSED
+from gcs.picker import VehiclePicker
 from gcs.state import VehicleView
 from tests.gcs.vehicles import PREARM_TEXT, TestVehicle, f32
 
@@ -479,14 +480,18 @@ def test_two_vehicles_on_one_port_and_the_picker(
                 assert sorted(app.link.state.vehicles) == [1, 2]
                 assert app.link.state.selected == 1
             await wait_for(pilot, lambda: "2 vehicles" in shown(app, "#link"), 2.0, "count")
-            await pilot.press("v")
+            await pilot.press("v")  # the picker lists both: #1 first
+            assert isinstance(app.screen, VehiclePicker)
+            await pilot.press("down", "enter")
             assert app.link.state.selected == 2
             assert message(app) == "vehicle 2"
             await wait_for(pilot, lambda: "PX4" in shown(app, "#link"), 2.0, "PX4 shown")
-            await pilot.press("v")
+            await pilot.press("v", "enter")
             assert app.link.state.selected == 1
             await wait_for(pilot, lambda: "ArduPilot" in shown(app, "#link"), 2.0, "AP shown")
-            await pilot.press("v")  # commands go to the selected vehicle only
+            await pilot.press("v", "escape")  # escape keeps the current one
+            assert app.link.state.selected == 1 and not isinstance(app.screen, VehiclePicker)
+            await pilot.press("v", "down", "enter")  # commands go to the selected vehicle only
             await pilot.press("A")
             await wait_for(pilot, lambda: second.armed, 3.0, "vehicle 2 armed")
             await settle(pilot, 0.2)

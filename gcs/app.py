@@ -199,11 +199,22 @@ class GcsApp(App):
         self.say(f"no mode on key {key}")
 
     def action_mode_list(self) -> None:
+        from gcs.picker import ModePicker
+
         entries = self.mode_entries()
         if not entries:
             self.say("this vehicle offers no mode list")
             return
-        self.say("modes: " + "  ".join(f"{e.key or '·'} {e.name}" for e in entries[:12]))
+        with self.link.lock:
+            v = self.link.state.vehicle
+            current = v.mode_name if v is not None else ""
+
+        def picked(name: str | None) -> None:
+            entry = next((e for e in entries if e.name == name), None)
+            if entry is not None:
+                self.runner.set_mode(entry)
+
+        self.push_screen(ModePicker(entries, current), picked)
 
     def action_command_line(self) -> None:
         self.open_command_line("")
@@ -258,19 +269,20 @@ class GcsApp(App):
             self.push_screen(TuningScreen())
 
     def action_pick_vehicle(self) -> None:
-        from gcs.picker import VehiclePicker, describe
+        from gcs.picker import VehiclePicker
 
         with self.link.lock:
-            rows = describe(self.link.state, self.link.clock())
-        if len(rows) < 2:
-            self.say("one vehicle on the link" if rows else "no vehicle yet")
+            n = len(self.link.state.vehicles)
+            picker = VehiclePicker(self.link.state, self.link.clock()) if n > 1 else None
+        if picker is None:
+            self.say("one vehicle on the link" if n else "no vehicle yet")
             return
 
-        def picked(sysid: int | None) -> None:
+        def picked(sysid: str | None) -> None:
             if sysid is not None:
-                self.runner.pick_vehicle(sysid)
+                self.runner.pick_vehicle(int(sysid))
 
-        self.push_screen(VehiclePicker(rows), picked)
+        self.push_screen(picker, picked)
 
 
 def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0) -> GcsApp:

@@ -1,5 +1,6 @@
-"""The vehicle picker: every system heard on the link, to choose the one the screens show and
-the commands go to (enter picks, escape keeps the current one)."""
+"""Pick lists over the current screen (enter picks, escape keeps what was): the vehicle picker
+(every system heard on the link: the one the screens show and the commands go to) and the
+flight-mode list (the vehicle's AVAILABLE_MODES, or the ArduCopter / PX4 table)."""
 
 from __future__ import annotations
 
@@ -13,9 +14,60 @@ from textual.widgets import OptionList, Static
 from textual.widgets.option_list import Option
 
 if TYPE_CHECKING:
+    from gcs.modes import ModeEntry
     from gcs.state import GroundState
 
 AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic"}
+
+
+class PickList(ModalScreen[str | None]):
+    """``rows`` of (id, text); dismisses with the picked id, or None."""
+
+    DEFAULT_CSS = """
+    PickList { align: center middle; }
+    #pickbox { width: 64; max-width: 95%; height: auto; max-height: 80%;
+               border: thick $primary; background: $panel; padding: 0 1; }
+    #picklist { height: auto; max-height: 16; }
+    """
+    BINDINGS: ClassVar[list[Binding]] = [Binding("escape", "cancel", "keep")]
+
+    def __init__(self, title: str, rows: list[tuple[str, str]], current: str | None = None) -> None:
+        super().__init__()
+        self.title_text = title
+        self.rows = rows
+        self.current = current
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="pickbox"):
+            yield Static(self.title_text)
+            yield OptionList(*(Option(text, id=key) for key, text in self.rows), id="picklist")
+
+    def on_mount(self) -> None:
+        options = self.query_one(OptionList)
+        options.focus()
+        keys = [key for key, _ in self.rows]
+        if self.current in keys:
+            options.highlighted = keys.index(self.current)
+
+    def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
+        self.dismiss(event.option.id)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
+
+
+class VehiclePicker(PickList):
+    def __init__(self, state: GroundState, now_s: float) -> None:
+        rows = [(str(sysid), text) for sysid, text in describe(state, now_s)]
+        current = str(state.selected) if state.selected is not None else None
+        super().__init__("Vehicles on the link (enter: talk to it, esc: keep)", rows, current)
+
+
+class ModePicker(PickList):
+    def __init__(self, entries: list[ModeEntry], current_name: str) -> None:
+        rows = [(e.name, f"{e.key or ' '}  {e.name}" + ("  (advanced)" if e.advanced else ""))
+                for e in entries]  # fmt: skip
+        super().__init__("Flight mode (enter: switch, esc: keep)", rows, current_name)
 
 
 def describe(state: GroundState, now_s: float) -> list[tuple[int, str]]:
@@ -30,32 +82,3 @@ def describe(state: GroundState, now_s: float) -> list[tuple[int, str]]:
         rows.append((sysid, f"{mark} #{sysid:<3} {ap:<9} {v.mode_name:<12} {armed:<8} "
                             f"hb {age:4.1f} s"))  # fmt: skip
     return rows
-
-
-class VehiclePicker(ModalScreen[int | None]):
-    DEFAULT_CSS = """
-    VehiclePicker { align: center middle; }
-    #pickbox { width: 64; max-width: 95%; height: auto; max-height: 80%;
-               border: thick $primary; background: $panel; padding: 0 1; }
-    #picklist { height: auto; max-height: 16; }
-    """
-    BINDINGS: ClassVar[list[Binding]] = [Binding("escape", "cancel", "keep")]
-
-    def __init__(self, rows: list[tuple[int, str]]) -> None:
-        super().__init__()
-        self.rows = rows
-
-    def compose(self) -> ComposeResult:
-        with Vertical(id="pickbox"):
-            yield Static("Vehicles on the link (enter: talk to it, esc: keep)")
-            yield OptionList(*(Option(text, id=str(sysid)) for sysid, text in self.rows),
-                             id="picklist")  # fmt: skip
-
-    def on_mount(self) -> None:
-        self.query_one(OptionList).focus()
-
-    def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
-        self.dismiss(int(event.option.id or 0))
-
-    def action_cancel(self) -> None:
-        self.dismiss(None)

@@ -68,3 +68,24 @@ def test_disarm_in_the_air_asks_and_on_the_ground_does_not() -> None:
             assert app.link.pending_commands() == ["disarm"]
 
     asyncio.run(body())
+
+
+def test_mode_list_picks_a_mode() -> None:
+    """`m`: the vehicle's modes in a list, the current one highlighted; enter switches."""
+    from gcs.picker import ModePicker
+
+    app = fed_app()  # an ArduCopter in ALT_HOLD: the ArduCopter table
+
+    async def body() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.press("m")
+            assert isinstance(app.screen, ModePicker)
+            options = app.screen.query_one("#picklist")
+            assert options.get_option_at_index(options.highlighted).id == "ALT_HOLD"
+            await pilot.press("up", "enter")  # the one above: STABILIZE
+            await pilot.pause(0.1)
+            assert app.link.pending_commands() == ["mode STABILIZE"]
+            await pilot.press("m", "escape")
+            assert app.link.pending_commands() == ["mode STABILIZE"]
+
+    asyncio.run(body())

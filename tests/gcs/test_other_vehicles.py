@@ -480,13 +480,13 @@ def test_two_vehicles_on_one_port_and_the_picker(
                 assert sorted(app.link.state.vehicles) == [1, 2]
                 assert app.link.state.selected == 1
             await wait_for(pilot, lambda: "2 vehicles" in shown(app, "#link"), 2.0, "count")
-            await pilot.press("v")  # the picker lists both: #1 first
+            await pilot.press("v")  # the picker lists both, the current one (#1) highlighted
             assert isinstance(app.screen, VehiclePicker)
             await pilot.press("down", "enter")
             assert app.link.state.selected == 2
             assert message(app) == "vehicle 2"
             await wait_for(pilot, lambda: "PX4" in shown(app, "#link"), 2.0, "PX4 shown")
-            await pilot.press("v", "enter")
+            await pilot.press("v", "up", "enter")  # the current one is highlighted
             assert app.link.state.selected == 1
             await wait_for(pilot, lambda: "ArduPilot" in shown(app, "#link"), 2.0, "AP shown")
             await pilot.press("v", "escape")  # escape keeps the current one

@@ -8,7 +8,9 @@ command line (:mod:`gcs.cmdline`) and Textual's command palette (ctrl+p) reach e
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
+import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -85,6 +87,14 @@ class GcsApp(App):
         self.set_interval(1.0 / PARAM_TICK_HZ, self.tick_params)
         if not self.link._thread.is_alive():
             self.link.start()
+        # Textual sets no SIGHUP handler: a lost terminal (an SSH drop) would kill the process
+        # with the sticks still overridden. Release them first, then quit as usual.
+        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+            asyncio.get_running_loop().add_signal_handler(signal.SIGHUP, self._terminal_lost)
+
+    def _terminal_lost(self) -> None:
+        self.release_sticks_now()
+        self.exit()
 
     def on_unmount(self) -> None:
         self.release_sticks_now()

@@ -160,7 +160,8 @@ class GcsLink:
             return
         while not self._stop.is_set():
             try:
-                self._conn = open_link(self.url, GCS_SYSID, GCS_COMPID, dialect=DIALECT)
+                extra = {"retries": 1} if self.url.startswith("tcp") else {}  # we retry here
+                self._conn = open_link(self.url, GCS_SYSID, GCS_COMPID, dialect=DIALECT, **extra)
                 self._conn.mav.robust_parsing = True
             except Exception as exc:
                 self.status = f"cannot open {self.url}: {exc}"

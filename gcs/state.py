@@ -42,6 +42,7 @@ class LinkHealth:
     lost: int = 0
     last_rx_s: float = -math.inf
     _seq: dict[tuple[int, int], int] = field(default_factory=dict)
+    _last_s: dict[tuple[int, int], float] = field(default_factory=dict)
     _times: deque[float] = field(default_factory=deque)
 
     def on_message(self, sysid: int, compid: int, seq: int, now_s: float) -> None:
@@ -49,9 +50,14 @@ class LinkHealth:
         last = self._seq.get(key)
         if last is not None:
             gap = (seq - last - 1) & 0xFF
-            if gap < 128:  # a larger "gap" is a reordering or a restarted sender
+            # A gap larger than the sender could have sent in the silence is a restarted sender
+            # (it counts from 0 again) or a reordering, not loss.
+            silence_s = now_s - self._last_s.get(key, now_s)
+            plausible = 8 + 2.0 * self.rate_hz(now_s) * silence_s
+            if gap < 128 and gap <= plausible:
                 self.lost += gap
         self._seq[key] = seq
+        self._last_s[key] = now_s
         self.received += 1
         self.last_rx_s = now_s
         t = self._times

@@ -57,6 +57,8 @@ class ParamsScreen(Screen):
     #pedit { height: 1; border: none; display: none; }
     #pedit.open { display: block; }
     #pchange { height: 1; }
+    #pmessage { height: 1; }
+    #pprogress Bar { width: 24; }
     """
     BINDINGS: ClassVar[list[Binding]] = [
         Binding("escape", "back", "back"),
@@ -65,8 +67,8 @@ class ParamsScreen(Screen):
         Binding("c", "changed", "changed"),
         Binding("u", "undo", "undo"),
         Binding("r", "refetch", "refetch"),
-        Binding("s", "save", "save .parm"),
-        Binding("l", "load", "load .parm"),
+        Binding("s", "save", "save/load .parm", key_display="s/l"),
+        Binding("l", "load", "load .parm", show=False),
     ]
 
     def __init__(self) -> None:
@@ -83,8 +85,9 @@ class ParamsScreen(Screen):
         yield Input(placeholder="search name or description (esc: done)", id="psearch")
         yield DataTable(id="ptable", cursor_type="row", zebra_stripes=True)
         yield Input(id="pedit")
+        yield Static(id="pmessage")
         yield Static(id="pchange")
-        yield Footer()
+        yield Footer(compact=True)
 
     def on_mount(self) -> None:
         table = self.query_one(DataTable)
@@ -104,7 +107,8 @@ class ParamsScreen(Screen):
             + (f" · filter '{self.filter_text}'" if self.filter_text else "")
             + (" · changed from default" if self.changed_only else "")
         )
-        self.query_one("#pchange", Static).update(message or change_text(client))
+        self.query_one("#pmessage", Static).update(message)
+        self.query_one("#pchange", Static).update(change_text(client))
         self._fill(client)
 
     def _rows(self, client: ParamClient) -> list[ParamInfo]:
@@ -116,6 +120,8 @@ class ParamsScreen(Screen):
 
     def _fill(self, client: ParamClient) -> None:
         table = self.query_one(DataTable)
+        if not table.columns:  # refreshed before on_mount added them
+            return
         rows = self._rows(client)
         names = [p.name for p in rows]
         pending = {c.name for c in client.changes if c.state == PENDING}

@@ -12,7 +12,6 @@ Keys: ``[``/``]`` axis, ``g`` angle/rate, ``j``/``k`` pick a gain, ``+``/``=``/`
 from __future__ import annotations
 
 import math
-import time
 from typing import TYPE_CHECKING, ClassVar
 
 from rich.text import Text
@@ -103,7 +102,7 @@ class TuningScreen(Screen):
                 yield Static(id="result")
         yield Static(id="message")
         yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
-        yield Footer()
+        yield Footer(compact=True)
 
     # ------------------------------------------------------------------ lifecycle
     def on_mount(self) -> None:
@@ -146,7 +145,7 @@ class TuningScreen(Screen):
         except NoMatches:  # the screen is being torn down
             return
         link = self.gcs.link
-        now = time.monotonic()
+        now = self.app.link.clock()
         actual, target, unit = tn.plot_signals(self.axis, self.view)
         t0, bins = now - PLOT_SPAN_S, max(10, plot.size.width)
         with link.lock:
@@ -310,7 +309,7 @@ class TuningScreen(Screen):
         link = app.link
         if self._busy():
             return
-        now = time.monotonic()
+        now = self.app.link.clock()
         with link.lock:
             v = link.state.vehicle
             angle_max = tn.max_angle_deg(app.params.get)
@@ -355,7 +354,7 @@ class TuningScreen(Screen):
         torque = [0.0, 0.0, 0.0]
         torque[tn.AXES.index(self.axis)] = PUSH_TORQUE_NM
         link.command(CMD_SIM_PUSH, 0, 0, 0, PUSH_S, *torque, label="push")
-        now = time.monotonic()
+        now = self.app.link.clock()
         self.test = StepTest(self.axis, 0.0, now, HOLD_S, before, before, "push")
         app.say(f"push {PUSH_TORQUE_NM:g} N·m on {self.axis}…")
 
@@ -380,4 +379,4 @@ class TuningScreen(Screen):
         del runs[:-10]
         self.gcs.say(f"{test.kind} {test.axis}: overshoot {result.overshoot_pct:.1f} %, "
                      f"rise {result.rise_time_s:.2f} s", ok=True)  # fmt: skip
-        self.query_one("#result", Static).update(self._result_text(time.monotonic()))
+        self.query_one("#result", Static).update(self._result_text(self.app.link.clock()))

@@ -17,6 +17,7 @@ import asyncio
 import contextlib
 import json
 import math
+import select
 import socket
 import statistics
 import subprocess
@@ -153,10 +154,11 @@ class ChildVehicle:
     def __init__(self, port: int, rate_hz: float, duration_s: float) -> None:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "gcs.bench", str(port), str(rate_hz), str(duration_s)],
-            stdout=subprocess.PIPE, text=True,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
         )  # fmt: skip
 
     def commands(self) -> list[tuple[float, int]]:
+        """Stop the flood now (closing its stdin) and read what it heard."""
         out, _ = self.proc.communicate(timeout=60)
         return [tuple(x) for x in json.loads(out or "[]")]
 
@@ -228,7 +230,7 @@ def gcs_figures(quick: bool = False) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         port = _free_port()
         app = build_app(f"udpin:127.0.0.1:{port}", Path(tmp))
-        child = ChildVehicle(port, FLOOD_HZ, 8.0)
+        child = ChildVehicle(port, FLOOD_HZ, 90.0)  # ends when commands() closes its stdin
         try:
             pressed, refresh_hz, fps = asyncio.run(_flooded_child(app, 3 if quick else 9))
             lat = _latencies_ms(pressed, child.commands())
@@ -250,7 +252,7 @@ def gcs_figures(quick: bool = False) -> dict[str, float]:
 def _child_main(argv: list[str]) -> None:
     port, rate_hz, duration_s = int(argv[0]), float(argv[1]), float(argv[2])
     v = FloodVehicle(port, rate_hz).start()
-    time.sleep(duration_s)  # the flood runs for this long: a fixed-length benchmark phase
+    select.select([sys.stdin], [], [], duration_s)  # until the parent closes stdin, at most this
     v.stop()
     print(json.dumps(v.commands))
 

@@ -7,7 +7,7 @@
 * ``gcs_refresh_hz_flooded`` — screen refreshes per second achieved during that flood (asked:
   10 Hz).
 * ``gcs_cpu_pct`` — CPU of the GCS (one core = 100 %) at the default rates of our vehicle
-  (≈ 66 messages/s), headless, over ``CPU_WINDOW_S``.
+  (74 messages/s, DESIGN.md §3), headless, over ``CPU_WINDOW_S``.
 * ``gcs_plot_fps`` — tuning screen plot redraws per second, flooded.
 """
 

@@ -59,16 +59,21 @@ def link_line(state: GroundState, url: str, status: str, now_s: float) -> Text:
     return t
 
 
+def armed_badge(armed: bool) -> Text:
+    return (
+        Text(" ARMED ", style="bold white on red")
+        if armed
+        else Text(" DISARMED ", style="bold black on green")
+    )
+
+
 def flight_text(v: VehicleView | None) -> Text:
     """Armed/mode, altitude, climb, heading, speed, throttle, battery."""
     t = Text()
     if v is None:
         t.append("waiting for a heartbeat…", style="yellow")
         return t
-    if v.armed:
-        t.append(" ARMED ", style="bold white on red")
-    else:
-        t.append(" DISARMED ", style="bold black on green")
+    t.append_text(armed_badge(v.armed))
     t.append(f"  {v.mode_name}\n", style="bold")
     t.append(f"alt   {_num(v.alt_m, '7.2f', ' m')}\n")
     t.append(f"climb {_num(v.climb_mps, '+7.2f', ' m/s')}\n")

@@ -24,6 +24,7 @@ from textual.widgets import Footer, Input, Static
 from textual_plotext import PlotextPlot
 
 from gcs import tuning as tn
+from gcs.flight_screen import armed_badge
 from gcs.link import STREAMS_HZ, mavlink
 from gcs.params import PENDING
 from gcs.state import GroundState, VehicleView
@@ -200,10 +201,7 @@ class TuningScreen(Screen):
         if v is None:
             t.append(f" {url}: {status} · no vehicle yet", style="yellow")
             return t
-        if v.armed:
-            t.append(" ARMED ", style="bold white on red")
-        else:
-            t.append(" DISARMED ", style="bold black on green")
+        t.append_text(armed_badge(v.armed))
         t.append(f" {v.mode_name} ", style="bold")
         t.append(f"· {self.axis.upper()} {self.view} ", style="bold cyan")
         t.append(

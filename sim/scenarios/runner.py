@@ -16,7 +16,7 @@ from autopilot.params import make_registry
 from autopilot.types import PilotInput
 from autopilot.vehicle import Vehicle
 from protocol.hil import ESC_PWM_MIN_US, ESC_PWM_SPAN_US
-from sim.world import SimConfig, Simulation
+from sim.world import SimConfig, Simulation, TruthState
 
 
 class ScenarioError(RuntimeError):
@@ -89,6 +89,20 @@ class Trace:
         return i0, i1
 
 
+def record_truth(tr: Trace, s: TruthState, pwm: tuple[float, ...]) -> None:
+    """Append the sim's true state ``s`` and the motor outputs to ``tr`` (not the setpoints)."""
+    tr.t_s.append(s.time_us * 1e-6)
+    tr.roll_deg.append(math.degrees(s.roll_rad))
+    tr.pitch_deg.append(math.degrees(s.pitch_rad))
+    tr.yaw_deg.append(math.degrees(s.yaw_rad))
+    tr.p_dps.append(math.degrees(s.p_rps))
+    tr.q_dps.append(math.degrees(s.q_rps))
+    tr.r_dps.append(math.degrees(s.r_rps))
+    tr.alt_m.append(-s.z_m)
+    tr.motor_pwm_us.append(pwm)  # type: ignore[arg-type]
+    tr.battery_v.append(s.battery_voltage_v)
+
+
 class ClosedLoop:
     """One vehicle flying one simulated airframe, stepped at the control rate."""
 
@@ -153,24 +167,14 @@ class ClosedLoop:
         self.pilot.throttle = 0.2 if stick < 0.2 else 0.8 if stick > 0.8 else stick
 
     def _record(self, pwm: tuple[float, float, float, float]) -> None:
-        s = self.sim.truth()
-        v = self.vehicle
         tr = self.trace
-        tr.t_s.append(s.time_us * 1e-6)
-        tr.roll_deg.append(math.degrees(s.roll_rad))
-        tr.pitch_deg.append(math.degrees(s.pitch_rad))
-        tr.yaw_deg.append(math.degrees(s.yaw_rad))
-        tr.p_dps.append(math.degrees(s.p_rps))
-        tr.q_dps.append(math.degrees(s.q_rps))
-        tr.r_dps.append(math.degrees(s.r_rps))
-        tr.alt_m.append(-s.z_m)
+        record_truth(tr, self.sim.truth(), pwm)
+        v = self.vehicle
         tr.roll_target_deg.append(v.roll_target_deg)
         tr.pitch_target_deg.append(v.pitch_target_deg)
         tr.yaw_target_deg.append(v.yaw_target_deg)
         tr.roll_rate_target_dps.append(v.att.rate_target_roll_dps)
         tr.alt_target_m.append(v.alt_target_m)
-        tr.motor_pwm_us.append(pwm)
-        tr.battery_v.append(s.battery_voltage_v)
 
     # ------------------------------------------------------------------ pilot helpers
     def run_for(self, seconds: float) -> None:

@@ -37,7 +37,7 @@ from autopilot.types import PilotInput
 from protocol.hil import CMD_SIM_PUSH, ESC_PWM_MIN_US, ESC_PWM_SPAN_US
 from protocol.link import open_link
 from quadpilot.sitl import child_setup, stop_all
-from sim.scenarios.runner import ClosedLoop, ScenarioConfig, ScenarioError, Trace
+from sim.scenarios.runner import ClosedLoop, ScenarioConfig, ScenarioError, Trace, record_truth
 from sim.server import SimServer
 from sim.transport import UdpTransport
 from sim.world import SimConfig, Simulation
@@ -292,19 +292,9 @@ class UdpLoop(ClosedLoop):
         self.ground.mav.rc_channels_override_send(1, 1, *chans, keep, keep, keep, keep)
 
     def _record_row(self, t_vehicle_us: int, cmd: list[float]) -> None:
-        s = self.sim.truth()
-        tr = self._trace
-        tr.t_s.append(s.time_us * 1e-6)
-        tr.roll_deg.append(math.degrees(s.roll_rad))
-        tr.pitch_deg.append(math.degrees(s.pitch_rad))
-        tr.yaw_deg.append(math.degrees(s.yaw_rad))
-        tr.p_dps.append(math.degrees(s.p_rps))
-        tr.q_dps.append(math.degrees(s.q_rps))
-        tr.r_dps.append(math.degrees(s.r_rps))
-        tr.alt_m.append(-s.z_m)
-        tr.motor_pwm_us.append(tuple(ESC_PWM_MIN_US + c * ESC_PWM_SPAN_US for c in cmd))  # type: ignore[arg-type]
-        tr.battery_v.append(s.battery_voltage_v)
-        self._rows.append(t_vehicle_us // 1000)
+        pwm = tuple(ESC_PWM_MIN_US + c * ESC_PWM_SPAN_US for c in cmd)
+        record_truth(self._trace, self.sim.truth(), pwm)
+        self._rows.append(t_vehicle_us // 1000)  # its setpoints come later, by this time
 
     @property
     def record_every(self) -> int:  # type: ignore[override]

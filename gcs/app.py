@@ -18,7 +18,7 @@ from typing import ClassVar
 
 from rich.text import Text
 from textual.app import App
-from textual.binding import Binding
+from textual.binding import Binding, BindingType
 from textual.css.query import NoMatches
 from textual.widgets import Input
 
@@ -42,7 +42,7 @@ class GcsApp(App):
 
     TITLE = "quadpilot gcs"
     COMMANDS = App.COMMANDS | {GcsCommands}
-    BINDINGS: ClassVar[list[Binding]] = [
+    BINDINGS: ClassVar[list[BindingType]] = [
         Binding("A", "arm", "arm", key_display="A"),
         Binding("D", "disarm", "disarm", key_display="D"),
         Binding("w", "throttle(1)", "throttle", key_display="w/s"),

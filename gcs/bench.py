@@ -25,6 +25,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
 from pymavlink.dialects.v20 import all as m
@@ -61,7 +62,7 @@ def _messages() -> dict[str, m.MAVLink_message]:
     }
 
 
-def _mix(rates_hz: dict[str, float]) -> list[bytes]:
+def _mix(rates_hz: Mapping[str, float]) -> list[bytes]:
     """One second of the mix, framed, interleaved."""
     mav = m.MAVLink(None, srcSystem=1, srcComponent=1)
     msgs = _messages()

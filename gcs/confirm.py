@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 from textual.app import ComposeResult
-from textual.binding import Binding
+from textual.binding import Binding, BindingType
 from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Static
@@ -19,7 +19,7 @@ class ConfirmScreen(ModalScreen[bool]):
     #question { text-style: bold; }
     #keys { color: $text-muted; margin-top: 1; }
     """
-    BINDINGS: ClassVar[list[Binding]] = [
+    BINDINGS: ClassVar[list[BindingType]] = [
         Binding("y", "answer(True)", "yes"),
         Binding("enter", "answer(True)", "yes", show=False),
         Binding("n", "answer(False)", "no"),

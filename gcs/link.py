@@ -24,6 +24,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from pymavlink.dialects.v20 import all as mavlink
 
@@ -297,7 +298,7 @@ class GcsLink:
                     self._legacy_streams(src)
 
     # ------------------------------------------------------------------ sending
-    def _send(self, fn: Callable[[object], None]) -> bool:
+    def _send(self, fn: Callable[[Any], None]) -> bool:
         conn = self._conn
         if conn is None or self.read_only:
             return False
@@ -308,7 +309,7 @@ class GcsLink:
                 return False
         return True
 
-    def send(self, fn: Callable[[object], None]) -> bool:
+    def send(self, fn: Callable[[Any], None]) -> bool:
         """Send with the link's pymavlink ``mav`` (e.g. ``lambda mav: mav.rc_channels_...``).
         False when there is no connection (or in a replay)."""
         return self._send(fn)

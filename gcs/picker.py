@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, ClassVar
 
 from textual.app import ComposeResult
-from textual.binding import Binding
+from textual.binding import Binding, BindingType
 from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import OptionList, Static
@@ -29,7 +29,7 @@ class PickList(ModalScreen[str | None]):
                border: thick $primary; background: $panel; padding: 0 1; }
     #picklist { height: auto; max-height: 16; }
     """
-    BINDINGS: ClassVar[list[Binding]] = [Binding("escape", "cancel", "keep")]
+    BINDINGS: ClassVar[list[BindingType]] = [Binding("escape", "cancel", "keep")]
 
     def __init__(self, title: str, rows: list[tuple[str, str]], current: str | None = None) -> None:
         super().__init__()

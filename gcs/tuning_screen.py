@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 from rich.text import Text
 from textual.app import ComposeResult
-from textual.binding import Binding
+from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
 from textual.screen import Screen
@@ -61,7 +61,7 @@ class TuningScreen(Screen):
     TuningScreen #cmdline.open { display: block; }
     """
     AUTO_FOCUS = "#plot"  # not the hidden command line: it would swallow the keys
-    BINDINGS: ClassVar[list[Binding]] = [
+    BINDINGS: ClassVar[list[BindingType]] = [
         Binding("escape", "back", "back"),
         Binding("left_square_bracket", "axis(-1)", "axis", show=False),
         Binding("right_square_bracket", "axis(1)", "axis", key_display="[ ]"),
@@ -146,7 +146,7 @@ class TuningScreen(Screen):
         except NoMatches:  # the screen is being torn down
             return
         link = self.gcs.link
-        now = self.app.link.clock()
+        now = self.gcs.link.clock()
         actual, target, unit = tn.plot_signals(self.axis, self.view)
         t0, bins = now - PLOT_SPAN_S, max(10, plot.size.width)
         with link.lock:
@@ -272,6 +272,8 @@ class TuningScreen(Screen):
                 return
             name = names[min(self.selected, len(names) - 1)]
             info = params.get(name)
+            if info is None:  # gains_for names only parameters the vehicle reported
+                return
             pending = next((c for c in reversed(params.changes)
                             if c.name == name and c.state is PENDING), None)  # fmt: skip
             base = pending.requested if pending is not None else info.value
@@ -307,7 +309,7 @@ class TuningScreen(Screen):
         link = app.link
         if self._busy():
             return
-        now = self.app.link.clock()
+        now = self.gcs.link.clock()
         with link.lock:
             v = link.state.vehicle
             angle_max = tn.max_angle_deg(app.params.get)
@@ -352,7 +354,7 @@ class TuningScreen(Screen):
         torque = [0.0, 0.0, 0.0]
         torque[tn.AXES.index(self.axis)] = PUSH_TORQUE_NM
         link.command(CMD_SIM_PUSH, 0, 0, 0, PUSH_S, *torque, label="push")
-        now = self.app.link.clock()
+        now = self.gcs.link.clock()
         self.test = StepTest(self.axis, 0.0, now, HOLD_S, before, before, "push")
         app.say(f"push {PUSH_TORQUE_NM:g} N·m on {self.axis}…")
 
@@ -377,4 +379,4 @@ class TuningScreen(Screen):
         del runs[:-10]
         self.gcs.say(f"{test.kind} {test.axis}: overshoot {result.overshoot_pct:.1f} %, "
                      f"rise {result.rise_time_s:.2f} s", ok=True)  # fmt: skip
-        self.query_one("#result", Static).update(self._result_text(self.app.link.clock()))
+        self.query_one("#result", Static).update(self._result_text(self.gcs.link.clock()))

@@ -17,7 +17,6 @@ a ``.tlog``), records every frame, and keeps :class:`gcs.state.GroundState` up t
 from __future__ import annotations
 
 import contextlib
-import math
 import select
 import threading
 import time
@@ -343,7 +342,3 @@ class GcsLink:
     def pending_commands(self) -> list[str]:
         with self.lock:
             return [pc.label for queue in self._pending.values() for pc in queue]
-
-
-def finite(x: float) -> bool:
-    return isinstance(x, float | int) and math.isfinite(x)

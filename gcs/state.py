@@ -79,9 +79,6 @@ class LinkHealth:
         total = self.received + self.lost
         return 100.0 * self.lost / total if total else 0.0
 
-    def age_s(self, now_s: float) -> float:
-        return now_s - self.last_rx_s
-
 
 @dataclass(frozen=True)
 class StatusLine:
@@ -106,13 +103,13 @@ class History:
             self.t_s.popleft()
             self.values.popleft()
 
-    def since(self, t0_s: float) -> tuple[list[float], list[float]]:
-        pairs = [(t, v) for t, v in zip(self.t_s, self.values, strict=True) if t >= t0_s]
-        return [p[0] for p in pairs], [p[1] for p in pairs]
-
     def clear(self) -> None:
         self.t_s.clear()
         self.values.clear()
+
+    def since(self, t0_s: float) -> tuple[list[float], list[float]]:
+        pairs = [(t, v) for t, v in zip(self.t_s, self.values, strict=True) if t >= t0_s]
+        return [p[0] for p in pairs], [p[1] for p in pairs]
 
 
 SIGNALS = (

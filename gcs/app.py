@@ -28,11 +28,13 @@ from gcs.link import GcsLink, mavlink
 from gcs.modes import ModeEntry, assign_keys, table_for
 from gcs.palette import GcsCommands
 from gcs.params import ParamClient
+from gcs.state import StatusLine
 from gcs.sticks import SEND_HZ, KeyboardSticks
 
 REFRESH_HZ = 10.0
 PARAM_TICK_HZ = 10.0
 MESSAGE_HOLD_S = 8.0
+SEVERITY_NOTICE = 5
 VERSION_WAIT_S = 1.5  # wait this long for AUTOPILOT_VERSION before the parameter download
 ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 
@@ -151,6 +153,11 @@ class GcsApp(App):
         for r in fresh:
             reason = self.runner.reason_for(r) if not r.ok else ""
             self.say(r.text + (f" — {reason}" if reason else ""), ok=r.ok)
+
+    def note(self, text: str) -> None:
+        """A line in the messages log (not from the vehicle): stays, unlike :meth:`say`."""
+        with self.link.lock:
+            self.link.state.add_log(StatusLine(self.link.clock(), SEVERITY_NOTICE, text, 0))
 
     def say(self, text: str, ok: bool | None = None) -> None:
         style = "green" if ok else ("bold red" if ok is False else "default")

@@ -156,7 +156,7 @@ class FlightScreen(Screen):
                 yield Sticks(id="sticks")
             yield TextPanel(id="flight")
         with Horizontal(id="bottom"):
-            yield RichLog(id="log", max_lines=500, wrap=True, markup=False)
+            yield RichLog(id="log", max_lines=500, wrap=True, markup=False, min_width=20)
             yield TextPanel(id="ready")
         yield TextPanel(id="message")
         yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")

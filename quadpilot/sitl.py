@@ -192,6 +192,8 @@ def _run_gcs(args: argparse.Namespace, ep: Endpoints, children: dict) -> int:
 
     state = state_dir_or_default(Path(args.state_dir) if args.state_dir else None)
     app = build_app(f"udpin:0.0.0.0:{ep.gcs_port}", state)
+    app.note(f"SITL -I {ep.instance}: sysid {ep.sysid}; scripts (pymavlink, MAVSDK) on "
+             f"udpin:0.0.0.0:{ep.api_port}; q quits and stops the sim and the autopilot")  # fmt: skip
 
     def watch() -> None:
         for name, proc in children.items():

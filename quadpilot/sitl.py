@@ -101,9 +101,10 @@ def commands(args: argparse.Namespace, ep: Endpoints) -> dict[str, list[str]]:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "sitl",
-        help="run the simulator and the autopilot together (software in the loop)",
-        description="Start sim + autopilot with matching ports, pinned to cores; stop both "
-        "on exit, Ctrl-C or when either dies. Connect a GCS to udpin:0.0.0.0:14550+10·I.",
+        help="run the simulator, the autopilot and the terminal GCS (software in the loop)",
+        description="Start sim + autopilot with matching ports, pinned to cores, and the "
+        "terminal GCS in this terminal; quitting the GCS (q) stops them, and they are stopped on "
+        "Ctrl-C or when either dies. With --no-gcs connect any GCS to udpin:0.0.0.0:14550+10·I.",
     )
     p.add_argument("--no-gcs", action="store_true", help="do not start the terminal GCS")
     p.add_argument(

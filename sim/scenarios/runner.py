@@ -106,17 +106,28 @@ def record_truth(tr: Trace, s: TruthState, pwm: tuple[float, ...]) -> None:
 class ClosedLoop:
     """One vehicle flying one simulated airframe, stepped at the control rate."""
 
+    MAX_RATE_HZ = 2000.0
+
     def __init__(self, cfg: ScenarioConfig, sim_config: SimConfig | None = None) -> None:
+        self._setup(cfg, sim_config)
+        self.vehicle = Vehicle(self.registry)
+        self.trace = Trace()
+        self.record_every = 1
+
+    def _setup(self, cfg: ScenarioConfig, sim_config: SimConfig | None) -> None:
+        """What every closed loop has: the checked config and parameters, the simulation, the
+        pilot's sticks."""
         self.cfg = cfg
-        if not 50.0 <= cfg.control_rate_hz <= 2000.0:
-            raise ScenarioError(f"control rate {cfg.control_rate_hz:g} Hz outside 50..2000 Hz")
+        if not 50.0 <= cfg.control_rate_hz <= self.MAX_RATE_HZ:
+            raise ScenarioError(
+                f"control rate {cfg.control_rate_hz:g} Hz outside 50..{self.MAX_RATE_HZ:g} Hz"
+            )
         if not 100.0 <= cfg.battery_mah <= 20000.0:
             raise ScenarioError(f"battery {cfg.battery_mah:g} mAh outside 100..20000 mAh")
-        registry = make_registry(cfg.preset)
-        errors = registry.set_many(cfg.params)
+        self.registry = make_registry(cfg.preset)
+        errors = self.registry.set_many(cfg.params)
         if errors:
             raise ScenarioError("; ".join(errors))
-        self.vehicle = Vehicle(registry)
         sc = sim_config or SimConfig()
         sc.seed = cfg.seed
         sc.battery_mah = cfg.battery_mah
@@ -126,8 +137,6 @@ class ClosedLoop:
         self.sim = Simulation(sc)
         self.pilot = PilotInput(throttle=0.0, present=True)
         self.frame = self.sim.sensors()
-        self.trace = Trace()
-        self.record_every = 1
         self.pilot_alt_m: float | None = None  # a scripted pilot holds this on the throttle
         self._n = 0
         self.events: list[str] = []

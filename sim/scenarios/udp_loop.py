@@ -30,17 +30,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from autopilot.params import make_registry
 from autopilot.service.pilot import stick_to_pwm, throttle_to_pwm
 from autopilot.service.telemetry import mavlink
-from autopilot.types import PilotInput
 from protocol.hil import CMD_SIM_PUSH, ESC_PWM_MIN_US, ESC_PWM_SPAN_US
 from protocol.link import open_link
 from quadpilot.sitl import child_setup, stop_all
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig, ScenarioError, Trace, record_truth
 from sim.server import SimServer
 from sim.transport import UdpTransport
-from sim.world import SimConfig, Simulation
+from sim.world import SimConfig
 
 START_TIMEOUT_S = 20.0  # wall time for the autopilot to come up
 REPLY_TIMEOUT_S = 5.0  # wall time for any one answer
@@ -68,27 +66,12 @@ def _euler_deg(q: list[float]) -> tuple[float, float, float]:
 class UdpLoop(ClosedLoop):
     """A :class:`ClosedLoop` whose vehicle is a ``quadpilot autopilot`` process (see module)."""
 
+    MAX_RATE_HZ = 1000.0  # time_boot_ms matches setpoints to steps: at most one step a ms
+
     def __init__(self, cfg: ScenarioConfig, sim_config: SimConfig | None = None) -> None:
-        if not 50.0 <= cfg.control_rate_hz <= 1000.0:
-            raise ScenarioError(f"control rate {cfg.control_rate_hz:g} Hz outside 50..1000 Hz")
-        if not 100.0 <= cfg.battery_mah <= 20000.0:
-            raise ScenarioError(f"battery {cfg.battery_mah:g} mAh outside 100..20000 mAh")
-        self.cfg = cfg
-        self.registry = make_registry(cfg.preset)
-        errors = self.registry.set_many(cfg.params)
-        if errors:
-            raise ScenarioError("; ".join(errors))
-        sc = sim_config or SimConfig()
-        sc.seed, sc.battery_mah, sc.control_rate_hz = cfg.seed, cfg.battery_mah, cfg.control_rate_hz
-        sc.noise, sc.motor_lag = cfg.noise, cfg.motor_lag
-        self.sim = Simulation(sc)
-        self.pilot = PilotInput(throttle=0.0, present=True)
-        self.frame = self.sim.sensors()
+        self._setup(cfg, sim_config)
         self._trace = Trace()
         self._record_every = 1
-        self.pilot_alt_m: float | None = None
-        self.events: list[str] = []
-        self._n = 0
         self._period_us = round(1e6 / cfg.control_rate_hz)
         self._sent_sticks: tuple[int, ...] = ()
         self._sticks_sent_us = -RC_REFRESH_US

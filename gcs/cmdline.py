@@ -13,7 +13,7 @@ import shlex
 from collections.abc import Callable
 from dataclasses import dataclass
 from difflib import get_close_matches
-from typing import Literal
+from typing import Any, Literal, get_args
 
 # --- actions ---------------------------------------------------------------------------------
 
@@ -330,17 +330,18 @@ def _no_args(verb: str, make: Callable[[], Action]) -> Callable[[list[str]], Act
     return parse_verb
 
 
+def _one_of(verb: str, args: list[str], choices: object) -> Any:
+    """The one argument, lower-cased, when it is one of the ``Literal`` type ``choices``."""
+    allowed = get_args(choices)
+    usage = f"{verb} {'|'.join(allowed)}"
+    (word,) = _args(usage, args, 1, 1)
+    if word.lower() not in allowed:
+        raise _Bad(f"{usage}: got {args[0]!r}")
+    return word.lower()
+
+
 def _sticks(args: list[str]) -> Action:
-    usage = "sticks on|off|release"
-    (state,) = _args(usage, args, 1, 1)
-    state = state.lower()
-    if state == "on":
-        return Sticks("on")
-    if state == "off":
-        return Sticks("off")
-    if state == "release":
-        return Sticks("release")
-    raise _Bad(f"{usage}: got {args[0]!r}")
+    return Sticks(_one_of("sticks", args, SticksState))
 
 
 def _throttle(args: list[str]) -> Action:
@@ -378,16 +379,7 @@ def _link(args: list[str]) -> Action:
 
 
 def _tune(args: list[str]) -> Action:
-    usage = "tune roll|pitch|yaw"
-    (axis,) = _args(usage, args, 1, 1)
-    axis = axis.lower()
-    if axis == "roll":
-        return Tune("roll")
-    if axis == "pitch":
-        return Tune("pitch")
-    if axis == "yaw":
-        return Tune("yaw")
-    raise _Bad(f"{usage}: got {args[0]!r}")
+    return Tune(_one_of("tune", args, TuneAxis))
 
 
 def _step(args: list[str]) -> Action:

@@ -106,7 +106,7 @@ class CommandRunner:
         v = self._vehicle()
         if v is None:
             return
-        if v.autopilot == PX4 or v.autopilot not in (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,):
+        if v.autopilot != mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:  # PX4 and the rest
             if sticks.active:
                 x, y, z, r = sticks.manual_control(now_s)
                 self.link.send(lambda mav: mav.manual_control_send(v.sysid, x, y, z, r, 0))

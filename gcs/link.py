@@ -257,9 +257,7 @@ class GcsLink:
             return
         target = (v.sysid, v.compid)
         for msgid, hz in STREAMS_HZ.items():
-            self._send(lambda mav, m=msgid, hz=hz: mav.command_long_send(
-                *target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, m, 1e6 / hz, 0, 0, 0, 0, 0
-            ))  # fmt: skip
+            self.send_message_interval(target, msgid, hz)
         for msgid in (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, AVAILABLE_MODES_ID):
             self._send(lambda mav, m=msgid: mav.command_long_send(
                 *target, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, m, 0, 0, 0, 0, 0, 0
@@ -312,6 +310,12 @@ class GcsLink:
         """Send with the link's pymavlink ``mav`` (e.g. ``lambda mav: mav.rc_channels_...``).
         False when there is no connection (or in a replay)."""
         return self._send(fn)
+
+    def send_message_interval(self, target: tuple[int, int], msgid: int, hz: float) -> bool:
+        """SET_MESSAGE_INTERVAL, sent once and not tracked (its ACKs feed the stream setup)."""
+        return self.send(lambda mav: mav.command_long_send(
+            *target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msgid, 1e6 / hz, 0, 0, 0, 0, 0
+        ))  # fmt: skip
 
     def command(self, cmd: int, *params: float, label: str = "") -> bool:
         """COMMAND_LONG to the selected vehicle, tracked until its ACK (see module)."""

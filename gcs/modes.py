@@ -237,12 +237,13 @@ def find_mode(entries: Iterable[ModeEntry], name: str) -> ModeEntry | None:
 # --- AVAILABLE_MODES -------------------------------------------------------------------------
 
 
-def _text(raw: str | bytes | bytearray | None) -> str:
+def c_text(raw: object) -> str:
+    """A MAVLink ``char[]`` field as text: bytes decoded as UTF-8, cut at the first NUL."""
     if raw is None:
         return ""
     if isinstance(raw, bytes | bytearray):
-        raw = bytes(raw).split(b"\x00", 1)[0].decode("utf-8", errors="replace")
-    return raw.split("\x00", 1)[0].strip()
+        raw = raw.decode("utf-8", "replace")
+    return str(raw).split("\x00", 1)[0]
 
 
 @dataclass(frozen=True)
@@ -283,7 +284,10 @@ class AvailableModes:
         if not 1 <= index <= number:
             return
         self._by_index[index] = _AvailableMode(
-            int(msg.standard_mode), int(msg.custom_mode), int(msg.properties), _text(msg.mode_name)
+            int(msg.standard_mode),
+            int(msg.custom_mode),
+            int(msg.properties),
+            c_text(msg.mode_name).strip(),
         )
 
     @property

@@ -119,6 +119,12 @@ class PendingChange:
     undone: bool = False
 
 
+def matches(p: ParamInfo, text: str) -> bool:
+    """``text`` (case-insensitive, surrounding blanks ignored) is in the name or description."""
+    t = text.strip().lower()
+    return t in p.name.lower() or t in p.description.lower()
+
+
 def same_f32(a: float, b: float) -> bool:
     """Equal once both are rounded to float32 (how every value travels)."""
     return f32(a) == f32(b)
@@ -346,6 +352,10 @@ class ParamClient:
     def get(self, name: str) -> ParamInfo | None:
         return self._params.get(name)
 
+    def names(self) -> set[str]:
+        """Every parameter name (unsorted: cheaper than :meth:`all` for membership)."""
+        return set(self._params)
+
     def __len__(self) -> int:
         return len(self._params)
 
@@ -355,8 +365,7 @@ class ParamClient:
 
     def search(self, text: str) -> list[ParamInfo]:
         """Case-insensitive substring match over name and description, sorted by name."""
-        t = text.strip().lower()
-        return [p for p in self.all() if t in p.name.lower() or t in p.description.lower()]
+        return [p for p in self.all() if matches(p, text)]
 
     def changed_from_default(self) -> list[ParamInfo]:
         """Parameters whose default is known and whose value differs (float32)."""

@@ -16,7 +16,7 @@ from textual.containers import Horizontal
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Input, ProgressBar, Static
 
-from gcs.params import CONFIRMED, PENDING, REFUSED, TIMED_OUT, ParamClient, ParamInfo
+from gcs.params import CONFIRMED, PENDING, REFUSED, TIMED_OUT, ParamClient, ParamInfo, matches
 
 if TYPE_CHECKING:
     from gcs.state import GroundState
@@ -76,6 +76,7 @@ class ParamsScreen(Screen):
         self.filter_text = ""
         self.changed_only = False
         self._shown: list[str] = []
+        self._values: dict[str, tuple[str, str]] = {}  # (text, style) of each value cell shown
         self._file_action = ""
 
     def compose(self) -> ComposeResult:
@@ -112,11 +113,13 @@ class ParamsScreen(Screen):
         self._fill(client)
 
     def _rows(self, client: ParamClient) -> list[ParamInfo]:
-        rows = client.changed_from_default() if self.changed_only else client.all()
-        if self.filter_text:
-            hits = {p.name for p in client.search(self.filter_text)}
-            rows = [p for p in rows if p.name in hits]
-        return rows
+        """What the table shows: one sorted pass, filtered by both the view and the search."""
+        return [
+            p
+            for p in client.all()
+            if (not self.changed_only or p.is_default is False)
+            and (not self.filter_text or matches(p, self.filter_text))
+        ]
 
     def _fill(self, client: ParamClient) -> None:
         table = self.query_one(DataTable)
@@ -127,20 +130,30 @@ class ParamsScreen(Screen):
         pending = {c.name for c in client.changes if c.state == PENDING}
         if names != self._shown:
             table.clear()
+            self._values = {}
             for p in rows:
-                table.add_row(*self._cells(p, p.name in pending), key=p.name)
+                cells = self._cells(p, p.name in pending)
+                table.add_row(*cells, key=p.name)
+                self._values[p.name] = (cells[1].plain, str(cells[1].style))
             self._shown = names
             return
-        for p in rows:  # same rows: update values in place (keeps the cursor)
-            cells = self._cells(p, p.name in pending)
-            table.update_cell(p.name, table.ordered_columns[1].key, cells[1])
+        value_column = table.ordered_columns[1].key
+        for p in rows:  # same rows: update changed values in place (keeps the cursor)
+            value = self._value_cell(p, p.name in pending)
+            shown = (value.plain, str(value.style))  # Text's == ignores its base style
+            if shown != self._values.get(p.name):
+                table.update_cell(p.name, value_column, value)
+                self._values[p.name] = shown
 
     @staticmethod
-    def _cells(p: ParamInfo, pending: bool) -> tuple:
-        rng = f"{_fmt(p.min)}..{_fmt(p.max)}" if p.min is not None else ""
-        value = Text(_fmt(p.value), style="yellow" if pending else (
+    def _value_cell(p: ParamInfo, pending: bool) -> Text:
+        return Text(_fmt(p.value), style="yellow" if pending else (
             "bold" if p.default is not None and not p.is_default else ""))  # fmt: skip
-        return (p.name, value, _fmt(p.default), rng, p.unit, p.description)
+
+    @classmethod
+    def _cells(cls, p: ParamInfo, pending: bool) -> tuple:
+        rng = f"{_fmt(p.min)}..{_fmt(p.max)}" if p.min is not None else ""
+        return (p.name, cls._value_cell(p, pending), _fmt(p.default), rng, p.unit, p.description)
 
     # ------------------------------------------------------------------ actions
     def action_back(self) -> None:

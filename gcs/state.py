@@ -19,7 +19,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import protocol.link  # noqa: F401  (MAVLink 2, ArduPilot dialect)
-from gcs.modes import AvailableModes, mode_name
+from gcs.modes import AvailableModes, c_text, mode_name
 
 NAN = math.nan
 RAD2DEG = 180.0 / math.pi
@@ -52,10 +52,10 @@ class LinkHealth:
             gap = (seq - last - 1) & 0xFF
             # A gap larger than the sender could have sent in the silence is a restarted sender
             # (it counts from 0 again) or a reordering, not loss.
-            silence_s = now_s - self._last_s.get(key, now_s)
-            plausible = 8 + 2.0 * self.rate_hz(now_s) * silence_s
-            if gap < 128 and gap <= plausible:
-                self.lost += gap
+            if 0 < gap < 128:  # (no gap, the usual case: nothing to weigh)
+                silence_s = now_s - self._last_s.get(key, now_s)
+                if gap <= 8 + 2.0 * self.rate_hz(now_s) * silence_s:
+                    self.lost += gap
         self._seq[key] = seq
         self._last_s[key] = now_s
         self.received += 1
@@ -125,12 +125,6 @@ def _quat_euler_deg(q: list[float]) -> tuple[float, float, float]:
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return roll * RAD2DEG, pitch * RAD2DEG, yaw * RAD2DEG
-
-
-def _text(raw: object) -> str:
-    if isinstance(raw, bytes | bytearray):
-        raw = raw.decode("utf-8", "replace")
-    return str(raw).split("\x00", 1)[0]
 
 
 @dataclass
@@ -296,7 +290,7 @@ class VehicleView:
         elif t == "EXTENDED_SYS_STATE":
             self.landed_state = m.landed_state  # type: ignore[attr-defined]
         elif t == "STATUSTEXT":
-            text = _text(m.text)  # type: ignore[attr-defined]
+            text = c_text(m.text)  # type: ignore[attr-defined]
             self.status.append(StatusLine(now_s, m.severity, text, self.sysid))  # type: ignore[attr-defined]
             if text.startswith("PreArm:"):
                 self.prearm_texts[text] = now_s

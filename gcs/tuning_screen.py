@@ -129,9 +129,7 @@ class TuningScreen(Screen):
             if v is None:
                 return False
             target = (v.sysid, v.compid)
-        return link.send(lambda mav: mav.command_long_send(
-            *target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msgid, 1e6 / hz, 0, 0, 0, 0, 0
-        ))  # fmt: skip
+        return link.send_message_interval(target, msgid, hz)
 
     def _titles(self) -> None:
         self.query_one("#plot").border_title = f"{self.axis} {self.view}: target vs actual"
@@ -211,7 +209,7 @@ class TuningScreen(Screen):
 
     def _gain_text(self) -> Text:
         params = self.gcs.params
-        self._gains = names = tn.gains_for(self.axis, [p.name for p in params.all()])
+        self._gains = names = tn.gains_for(self.axis, params.names())
         if not names and params.downloading:
             return Text(f"parameters: {100 * params.progress:.0f} %…", style="yellow")
         self.selected = min(self.selected, max(0, len(names) - 1))
@@ -266,7 +264,7 @@ class TuningScreen(Screen):
         app = self.gcs
         params = app.params
         with app.link.lock:
-            names = tn.gains_for(self.axis, [p.name for p in params.all()])
+            names = tn.gains_for(self.axis, params.names())
             if not names:
                 app.say(f"no {self.axis} gains known for this vehicle", ok=False)
                 return

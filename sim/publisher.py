@@ -26,6 +26,7 @@ DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, alt m AMSL: a f
 GPS_PERIOD_US = 100_000  # HIL_GPS and BATTERY_STATUS: 10 Hz of sim time
 EARTH_RADIUS_M = 6_378_137.0
 GRAVITY_MPS2 = 9.80665
+MG_PER_MPS2 = 1000.0 / GRAVITY_MPS2
 UINT16_MAX = 65535
 RECORD_HEADER = "time_us,x_m,y_m,z_m,qw,qx,qy,qz,p_rps,q_rps,r_rps,rpm1,rpm2,rpm3,rpm4"
 
@@ -52,6 +53,7 @@ class Publisher:
         self.transport = transport
         self.mav = mav
         self.period_s = sim.control_period_s
+        self._per_period = 1.0 / self.period_s
         self.home = home
         self.record = record
         self._sensor = Framer(mav, mavlink.MAVLink_hil_sensor_message)
@@ -94,7 +96,7 @@ class Publisher:
         if pv is None:
             an = ae = ad = 0.0
         else:
-            k = 1.0 / self.period_s
+            k = self._per_period
             an, ae, ad = (vn - pv[0]) * k, (ve - pv[1]) * k, (vd - pv[2]) * k
         self._prev_vel = (vn, ve, vd)
         ad -= GRAVITY_MPS2
@@ -108,7 +110,7 @@ class Publisher:
         r20 = 2 * (qx * qz - qw * qy)
         r21 = 2 * (qy * qz + qw * qx)
         r22 = 1 - 2 * (qx * qx + qy * qy)
-        mg = 1000.0 / GRAVITY_MPS2
+        mg = MG_PER_MPS2
         bx = (r00 * an + r10 * ae + r20 * ad) * mg
         by = (r01 * an + r11 * ae + r21 * ad) * mg
         bz = (r02 * an + r12 * ae + r22 * ad) * mg

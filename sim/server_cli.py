@@ -9,7 +9,7 @@ import math
 import os
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from protocol import hil
@@ -40,9 +40,13 @@ def _url(text: str) -> str:
 def _speedup(text: str) -> float | None:
     if text.strip().lower() == "max":
         return None
-    v = _finite(text)
-    if not v > 0.0:
-        raise argparse.ArgumentTypeError(f"speedup must be > 0 or 'max', got {text!r}")
+    return _check(_finite(text), lambda v: v > 0.0, f"speedup must be > 0 or 'max', got {text!r}")
+
+
+def _check(v: Any, ok: Callable[[Any], bool], message: str) -> Any:
+    """``v`` if ``ok(v)``, else an argparse error with ``message`` (the flags' range checks)."""
+    if not ok(v):
+        raise argparse.ArgumentTypeError(message)
     return v
 
 
@@ -57,24 +61,16 @@ def _finite(text: str) -> float:
 
 
 def _positive(text: str) -> float:
-    v = _finite(text)
-    if not v > 0.0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return v
+    return _check(_finite(text), lambda v: v > 0.0, f"must be > 0, got {text!r}")
 
 
 def _non_negative(text: str) -> float:
-    v = _finite(text)
-    if v < 0.0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return v
+    return _check(_finite(text), lambda v: not v < 0.0, f"must be >= 0, got {text!r}")
 
 
 def _rate(text: str) -> float:
-    v = _positive(text)
-    if not 10.0 <= v <= 10_000.0:
-        raise argparse.ArgumentTypeError(f"control rate must be 10..10000 Hz, got {text!r}")
-    return v
+    msg = f"control rate must be 10..10000 Hz, got {text!r}"
+    return _check(_positive(text), lambda v: 10.0 <= v <= 10_000.0, msg)
 
 
 def _integer(text: str) -> int:
@@ -86,16 +82,12 @@ def _integer(text: str) -> int:
 
 def _sysid(text: str) -> int:
     v = _integer(text)
-    if not 1 <= v <= 255:
-        raise argparse.ArgumentTypeError(f"sysid must be 1..255, got {v}")
-    return v
+    return _check(v, lambda v: 1 <= v <= 255, f"sysid must be 1..255, got {v}")
 
 
 def _seed(text: str) -> int:
     v = _integer(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"seed must be >= 0, got {v}")
-    return v
+    return _check(v, lambda v: v >= 0, f"seed must be >= 0, got {v}")
 
 
 def _triple(text: str) -> tuple[float, float, float]:

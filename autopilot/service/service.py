@@ -96,8 +96,7 @@ class Service:
                 self._ground_ready.register(link.udp.fileno(), select.POLLIN)
         self.sim_addr: object = None
         self.foreign_sim_datagrams = 0
-        self.last_sensor_wall = -math.inf
-        self._last_step_clock = -math.inf
+        self.last_sensor_wall = -math.inf  # time.monotonic() of the last sample
         self._step_gap_s = math.inf  # wall time between the last two samples
         self.last_t_us = -1
         self.battery_v = math.nan
@@ -201,20 +200,17 @@ class Service:
         if self._ground_ready.poll(0):
             self.serve_ground()
         t_us = int(frame.time_us)
-        was_attached = self.sim_attached()
-        self.last_sensor_wall = time.monotonic()
-        if not was_attached:
+        now = time.monotonic()
+        self._step_gap_s = gap = now - self.last_sensor_wall
+        self.last_sensor_wall = now
+        if gap > SIM_TIMEOUT_S:  # was not attached (sim_attached(), one clock read per step)
             self.simstate.attached = True
             self.scheduler.resync(t_us)
             if self.steps:
                 self.statustext(SEVERITY_INFO, "Sim link back: vehicle clock resumed")
-        if t_us < self.last_t_us:  # the sim restarted
-            self.scheduler.resync(t_us)
+        if t_us < self.last_t_us:  # the sim restarted (Scheduler.due resyncs on a step back)
             self.pilot.restamp(t_us)
         self.last_t_us = t_us
-        now = time.perf_counter()
-        self._step_gap_s = now - self._last_step_clock
-        self._last_step_clock = now
         out = self.vehicle.step(frame, self.pilot.input, t_us)
         self.steps += 1
         self.sim.send_bytes(
@@ -261,6 +257,8 @@ class Service:
             if fd is not None:
                 fds[fd] = link
         all_udp = all(link.udp is not None for link in [self.sim, *self.ground])
+        # UDP ground links are all in _ground_ready: one poll(0) instead of a recvfrom on each
+        ground_ready = self._ground_ready.poll if all_udp else None
         end = time.monotonic() + duration_s
         sim_ready = select.poll()
         if self.sim.udp is not None:
@@ -285,7 +283,8 @@ class Service:
                     time.sleep(timeout)
             for msg, addr in self.sim.poll(self.fast_sensor):
                 self.on_sim_message(msg, addr)
-            self.serve_ground()
+            if ground_ready is None or ground_ready(0):
+                self.serve_ground()
             if not self.simstate.attached:  # no steps: announce a mode change by command now
                 for msgid in self.scheduler.changed():
                     m = self.build(msgid)

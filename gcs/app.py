@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import ClassVar
 
 from rich.text import Text
-from textual.app import App
+from textual.app import App, ScreenStackError
 from textual.binding import Binding, BindingType
 from textual.css.query import NoMatches
 from textual.widgets import Input
@@ -138,7 +138,10 @@ class GcsApp(App):
         self._collect_results(now)
         if now - self._message_s > MESSAGE_HOLD_S:
             self._message = Text("")
-        screen = self.screen
+        try:
+            screen = self.screen
+        except ScreenStackError:  # quitting: the screens are gone, the timer not yet
+            return
         update = getattr(screen, "update_view", None)
         if update is None:
             return

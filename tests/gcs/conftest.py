@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 
 from tests.gcs.vehicles import TestVehicle
+from tests.sitl.conftest import procs  # noqa: F401  (processes killed by PID at teardown)
 
 
 @pytest.fixture

@@ -7,6 +7,7 @@ import asyncio
 
 from gcs.confirm import ConfirmScreen
 from tests.gcs.fed_app import fed_app
+from tests.gcs.pilot_helpers import poll
 
 
 async def _type(pilot, line: str) -> None:  # type: ignore[no-untyped-def]
@@ -30,7 +31,7 @@ def test_force_disarm_asks_twice() -> None:
             assert "Really" in app.screen.question
             assert app.link.pending_commands() == []  # nothing sent yet
             await pilot.press("y")
-            await pilot.pause(0.1)
+            await poll(pilot, lambda: app.link.pending_commands() == ["force disarm"], 2.0)
             assert app.link.pending_commands() == ["force disarm"]
 
     asyncio.run(body())
@@ -43,7 +44,7 @@ def test_force_disarm_no_at_the_second_question_sends_nothing() -> None:
         async with app.run_test(size=(80, 24)) as pilot:
             await _type(pilot, "disarm force")
             await pilot.press("y", "n")
-            await pilot.pause(0.1)
+            await pilot.pause(0.1)  # a duration: nothing may be sent meanwhile
             assert not isinstance(app.screen, ConfirmScreen)
             assert app.link.pending_commands() == []
             assert "cancelled" in str(app._message)
@@ -63,7 +64,7 @@ def test_disarm_in_the_air_asks_and_on_the_ground_does_not() -> None:
             with app.link.lock:
                 app.link.state.vehicle.landed_state = 1  # on the ground now
             await pilot.press("D")
-            await pilot.pause(0.1)
+            await poll(pilot, lambda: app.link.pending_commands() == ["disarm"], 2.0)
             assert not isinstance(app.screen, ConfirmScreen)
             assert app.link.pending_commands() == ["disarm"]
 
@@ -83,7 +84,7 @@ def test_mode_list_picks_a_mode() -> None:
             options = app.screen.query_one("#picklist")
             assert options.get_option_at_index(options.highlighted).id == "ALT_HOLD"
             await pilot.press("up", "enter")  # the one above: STABILIZE
-            await pilot.pause(0.1)
+            await poll(pilot, lambda: app.link.pending_commands() == ["mode STABILIZE"], 2.0)
             assert app.link.pending_commands() == ["mode STABILIZE"]
             await pilot.press("m", "escape")
             assert app.link.pending_commands() == ["mode STABILIZE"]

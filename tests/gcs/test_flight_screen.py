@@ -42,3 +42,28 @@ def test_link_line_names_the_vehicle_at_80_columns() -> None:
             assert len(text) <= 80
 
     asyncio.run(body())
+
+
+def test_a_panel_repaints_when_only_the_style_changes() -> None:
+    """The same words turning from green (accepted) to red (refused) must be shown: rich's
+    Text == ignores the base style."""
+    from rich.text import Text
+    from textual.app import App, ComposeResult
+
+    from gcs.widgets.panel import TextPanel
+
+    class One(App):
+        def compose(self) -> ComposeResult:
+            yield TextPanel(id="p")
+
+    app = One()
+
+    async def body() -> None:
+        async with app.run_test(size=(40, 3)) as pilot:
+            panel = app.query_one(TextPanel)
+            panel.update(Text("arm: done", style="green"))
+            await pilot.pause(0.05)
+            panel.update(Text("arm: done", style="bold red"))
+            assert str(panel.render().style) == "bold red"
+
+    asyncio.run(body())

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import asyncio
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import pytest
 
 from gcs.app import GcsApp, build_app
 from gcs.params import CONFIRMED
+from tests.gcs import pilot_helpers
 from tests.sitl.conftest import Procs, free_udp_port
 
 SPEEDUP = "2"  # the vehicle clock runs twice as fast as the wall: a shorter test
@@ -40,11 +40,7 @@ def sitl(tmp_path: Path):
 
 
 async def wait_for(pilot, cond: Callable[[], bool], what: str, timeout_s: float = 20.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        await pilot.pause(0.05)
+    await pilot_helpers.wait_for(pilot, cond, timeout_s, what)  # 20 s unless told
 
 
 def _vehicle(app: GcsApp):
@@ -82,7 +78,7 @@ def test_fly_our_vehicle_from_the_keyboard(sitl: int, tmp_path: Path) -> None:
             for _ in range(6):  # back to 50 %: hold the height
                 await pilot.press("s")
             assert app.sticks.throttle == pytest.approx(0.5)
-            await pilot.pause(1.0)
+            await pilot.pause(1.0)  # a duration: still in the air a second later
             assert v.in_air
 
             # a gain change, confirmed only by the vehicle's echo

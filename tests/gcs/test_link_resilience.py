@@ -24,19 +24,12 @@ import pytest
 
 from gcs.link import RECONNECT_S, GcsLink, mavlink
 from tests.gcs.vehicles import TestVehicle
-from tests.sitl.conftest import ROOT, Proc, Procs, free_udp_port
+from tests.sitl.conftest import ROOT, Proc, Procs, alive, free_udp_port, wait_until
 
-POLL_S = 0.05
 STABILIZE, ALT_HOLD = 0, 2  # ArduCopter custom modes (ours speaks that dialect)
 
 
-@pytest.fixture
-def procs(tmp_path: Path) -> Iterator[Procs]:
-    ps = Procs(tmp_path)
-    try:
-        yield ps
-    finally:
-        ps.kill_all()
+# ``procs`` (every process killed by its PID at teardown): tests/gcs/conftest.py
 
 
 @pytest.fixture
@@ -55,17 +48,6 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
         return int(s.getsockname()[1])
-
-
-def wait_until(cond: Callable[[], bool], what: str, timeout_s: float) -> float:
-    """Poll ``cond`` until true (returns the time it took) or fail after ``timeout_s``."""
-    t0 = time.monotonic()
-    deadline = t0 + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(POLL_S)  # polling another thread's state: there is no event to wait on
-    return time.monotonic() - t0
 
 
 def pause(seconds: float) -> None:
@@ -106,18 +88,6 @@ class Tmux:
                               timeout=10, check=False)  # fmt: skip
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:
-        with open(f"/proc/{pid}/stat") as f:  # a zombie is not alive
-            return f.read().split(") ", 1)[1][0] != "Z"
-    except OSError:
-        return False
-
-
 def stop_link(link: GcsLink) -> None:
     link.stop()
     assert not link._thread.is_alive(), f"the link thread did not end (status {link.status!r})"
@@ -149,8 +119,8 @@ def test_tcp_vehicle_killed_and_restarted(procs: Procs, links: list[GcsLink],
     assert link._thread.is_alive(), f"the link thread died: {link.status!r}"
 
     start_autopilot(procs, out, tmp_path / "b", "autopilot-2")
-    took = wait_until(heard_since(link, t_kill), "heartbeats from the restarted vehicle", 15.0)
-    assert took < 15.0
+    # within 15 s: wait_until fails otherwise (an `assert took < 15.0` here could never fail)
+    wait_until(heard_since(link, t_kill), "heartbeats from the restarted vehicle", 15.0)
     assert link._thread.is_alive()
     stop_link(link)
 
@@ -162,7 +132,7 @@ def test_tcp_gcs_started_before_the_vehicle(procs: Procs, links: list[GcsLink],
     links.append(link)
     link.start()
     # connection refused for a while: the link keeps trying, never raises out of its thread
-    pause(2.0 * RECONNECT_S)
+    pause(2.0 * RECONNECT_S)  # a duration: what must NOT happen (the thread dying) meanwhile
     assert link._thread.is_alive(), f"the link thread died: {link.status!r}"
     assert heartbeat_s(link) == -1.0
 
@@ -225,7 +195,7 @@ def test_udp_restart_is_not_counted_as_loss(procs: Procs, links: list[GcsLink],
     t_kill = link.clock()
     start_autopilot(procs, out, tmp_path / "b", "autopilot-2")
     wait_until(heard_since(link, t_kill), "heartbeats from the restarted vehicle", 15.0)
-    pause(1.0)
+    pause(1.0)  # a duration: a second of the new vehicle's traffic, counted (or not) as loss
     with link.lock:
         assert link.state.link.lost - lost_before <= 5, link.state.link
     stop_link(link)
@@ -259,7 +229,7 @@ def test_terminal_lost_releases_the_sticks(tmp_path: Path) -> None:
         assert sticks_live(), "the 'w' key never reached the vehicle as an RC override"
 
         tm.run("kill-session", "-t", "t")  # the terminal goes: SIGHUP, as on an SSH drop
-        wait_until(lambda: not _alive(pid), "the GCS exiting after SIGHUP", 10.0)  # (a)
+        wait_until(lambda: not alive(pid), "the GCS exiting after SIGHUP", 10.0)  # (a)
 
         def released_after_sticks() -> bool:
             with vehicle.lock:
@@ -274,7 +244,7 @@ def test_terminal_lost_releases_the_sticks(tmp_path: Path) -> None:
         tm.run("kill-server")
         sock_dir = Path(os.environ.get("TMUX_TMPDIR", "/tmp")) / f"tmux-{os.getuid()}"
         (sock_dir / tm.name).unlink(missing_ok=True)  # the dead server's socket file
-        if pid is not None and _alive(pid):
+        if pid is not None and alive(pid):
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
         vehicle.stop()
@@ -288,7 +258,7 @@ def test_bad_connection_string_is_reported_not_raised(links: list[GcsLink]) -> N
     link.start()
     wait_until(lambda: link.status.startswith("cannot open"), "the 'cannot open' status", 5.0)
     assert "nonsense:" in link.status
-    pause(1.5 * RECONNECT_S)  # at least one retry
+    pause(1.5 * RECONNECT_S)  # a duration: at least one retry, and the thread still alive
     assert link._thread.is_alive(), "the link thread died on a bad connection string"
     assert link.status.startswith("cannot open")
     stop_link(link)

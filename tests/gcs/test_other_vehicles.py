@@ -7,9 +7,8 @@ wait is bounded, and every test ends with the .tlog the GCS recorded being check
 
 from __future__ import annotations
 
-import asyncio
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +23,7 @@ from gcs.modes import assign_keys, find_mode, table_for
 from gcs.params import CONFIRMED, REFUSED
 from gcs.picker import VehiclePicker
 from gcs.state import VehicleView
+from tests.gcs.pilot_helpers import poll, run, settle, wait_for
 from tests.gcs.vehicles import PREARM_TEXT, TestVehicle, f32
 
 SIZE = (80, 24)
@@ -38,27 +38,6 @@ AUTOPILOT = {
 }
 MakeVehicle = Callable[..., TestVehicle]
 MakeApp = Callable[[], Any]
-
-
-def run(body: Callable[[], Awaitable[None]]) -> None:
-    asyncio.run(body())
-
-
-async def wait_for(
-    pilot: Pilot[Any], cond: Callable[[], object], timeout_s: float = 10.0, what: str = ""
-) -> None:
-    """Let the app run until ``cond()`` is true; fail after ``timeout_s`` saying ``what``."""
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what or cond}")
-        await pilot.pause(0.05)
-
-
-async def settle(pilot: Pilot[Any], seconds: float) -> None:
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        await pilot.pause(0.05)
 
 
 def view(app: Any, sysid: int | None = None) -> VehicleView | None:
@@ -153,6 +132,7 @@ def test_sees_vehicle_asks_streams_and_names_mode(
             assert v.mode_name == mode
             await wait_for(pilot, lambda: mode in shown(app, "#flight"), 3.0, "mode on screen")
             if identity != "generic":  # refused streams only fall back; accepted ones do not
+                # a duration: nothing re-requested over the first 2 s (asserted as absent)
                 await settle(pilot, max(0.0, 2.0 - veh.uptime_s()))
                 assert veh.count("REQUEST_DATA_STREAM") == 0
             await pilot.press("q")
@@ -302,7 +282,7 @@ def test_keyboard_sticks_reach_the_vehicle(
             veh = make_vehicle(identity, arm_after_s=0.0)
             await seen(pilot, app)
             await pilot.press("w", "left", "d")
-            await settle(pilot, 1.1)
+            await settle(pilot, 1.1)  # a duration: the rate is measured over the last 1 s
             rate = veh.stick_rate_hz(1.0)
             assert rate >= 20.0, f"sticks at {rate:.1f} Hz"
             if identity == "ardupilot":
@@ -323,7 +303,7 @@ def test_keyboard_sticks_reach_the_vehicle(
                     assert any(r == 500 for _, _, _, r in veh.mc_history), "no yaw right"
                 assert veh.count("RC_CHANNELS_OVERRIDE") == 0
                 await pilot.press("x")
-                await settle(pilot, 0.3)
+                await settle(pilot, 0.3)  # durations: no MANUAL_CONTROL over 0.5 s after
                 n = veh.count("MANUAL_CONTROL")
                 await settle(pilot, 0.5)
                 assert veh.count("MANUAL_CONTROL") == n, "MANUAL_CONTROL still sent"
@@ -343,14 +323,21 @@ def test_pitch_keys_reach_the_vehicle(
             veh = make_vehicle(identity, arm_after_s=0.0)
             await seen(pilot, app)
             await pilot.press("up")
-            await settle(pilot, 0.4)
+
+            def sent(ap_pitch_us: int, mc_x: int) -> bool:
+                with veh.lock:
+                    if identity == "ardupilot":
+                        return any(h[1] == ap_pitch_us for h in veh.rc_history)
+                    return any(x == mc_x for x, _, _, _ in veh.mc_history)
+
+            await poll(pilot, lambda: sent(1250, 500), 2.0)  # bounded; asserted below
             with veh.lock:
                 if identity == "ardupilot":  # forward: nose down, pitch channel low
                     assert any(h[1] == 1250 for h in veh.rc_history), "pitch never sent"
                 else:  # MANUAL_CONTROL x: forward positive
                     assert any(x == 500 for x, _, _, _ in veh.mc_history), "pitch never sent"
             await pilot.press("down")
-            await settle(pilot, 0.4)
+            await poll(pilot, lambda: sent(1750, -500), 2.0)
             with veh.lock:
                 if identity == "ardupilot":
                     assert any(h[1] == 1750 for h in veh.rc_history), "pitch back never sent"
@@ -449,7 +436,7 @@ def test_disarm_in_the_air_asks_first(
             await wait_for(pilot, lambda: isinstance(app.screen, ConfirmScreen), 2.0, "confirm")
             await pilot.press("n")
             await wait_for(pilot, lambda: not isinstance(app.screen, ConfirmScreen), 2.0)
-            await settle(pilot, 0.3)
+            await settle(pilot, 0.3)  # a duration: no disarm is sent meanwhile
             assert [p[0] for p in veh.commands_of(ARM)] == [1.0], "disarm sent anyway"
             assert veh.armed and v.armed
             assert message(app) == "disarm cancelled"

@@ -4,7 +4,6 @@ socket against the real vehicle process."""
 from __future__ import annotations
 
 import math
-import socket
 import subprocess
 import sys
 import time
@@ -29,6 +28,7 @@ from gcs.params import (
     SetParam,
 )
 from protocol.link import open_link
+from tests.sitl.conftest import free_udp_port
 
 DECLS = {
     d.name: d
@@ -280,12 +280,6 @@ def test_load_missing_file(tmp_path: Path) -> None:
 
 
 # ---- the real vehicle over a socket -----------------------------------------------------
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_against_real_vehicle(tmp_path: Path) -> None:
     link = open_link("udpin:127.0.0.1:0", source_system=255, source_component=190)
     port = link.port.getsockname()[1]
@@ -294,7 +288,7 @@ def test_against_real_vehicle(tmp_path: Path) -> None:
         "-m",
         "autopilot.service",
         "--sim",
-        f"udpin:127.0.0.1:{_free_udp_port()}",
+        f"udpin:127.0.0.1:{free_udp_port()}",
         "--out",
         f"udpout:127.0.0.1:{port}",
         "--state-dir",

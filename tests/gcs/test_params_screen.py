@@ -6,9 +6,7 @@ Every wait is bounded; the fixtures stop the vehicle thread and the GCS link eve
 
 from __future__ import annotations
 
-import asyncio
-import time
-from collections.abc import Callable, Coroutine
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,33 +21,13 @@ from gcs.flight_screen import FlightScreen
 from gcs.params import CONFIRMED, REFUSED, ParamClient
 from gcs.params_screen import ParamsScreen
 from tests.gcs.fed_app import NOW_S, fed_app
+from tests.gcs.pilot_helpers import poll, run, settle, wait_for
 from tests.gcs.vehicles import TestVehicle, f32
 
 SIZE = (80, 24)
 MakeVehicle = Callable[..., TestVehicle]
 MakeApp = Callable[[], Any]
 NAME = "ATC_RAT_RLL_P"  # 0.135 on the test vehicle, which keeps it within 0.01..0.5
-
-
-def run(body: Callable[[], Coroutine[Any, Any, None]]) -> None:
-    asyncio.run(body())
-
-
-async def wait_for(
-    pilot: Pilot[Any], cond: Callable[[], object], timeout_s: float = 5.0, what: str = ""
-) -> None:
-    """Let the app run until ``cond()`` is true; fail after ``timeout_s`` saying ``what``."""
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what or cond}")
-        await pilot.pause(0.05)
-
-
-async def settle(pilot: Pilot[Any], seconds: float) -> None:
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        await pilot.pause(0.05)
 
 
 def text_of(app: Any, selector: str) -> str:
@@ -218,7 +196,7 @@ def test_edit_confirmed_refused_not_a_number_and_undo(
             assert ch2 is not None and ch2 is not ch
             await wait_for(pilot, lambda: ch2.state is REFUSED, 3.0, "set refused")
             assert veh.param_value(NAME) == f32(0.2)
-            await settle(pilot, 0.3)
+            await poll(pilot, lambda: shown_value(app, NAME) == "0.2", 2.0)  # asserted below
             assert shown_value(app, NAME) == "0.2"
             # not a number: said so, nothing sent
             await edit(pilot, app, NAME, "abc")
@@ -226,7 +204,7 @@ def test_edit_confirmed_refused_not_a_number_and_undo(
             assert "'abc'" in app._message.plain and NAME in app._message.plain
             await wait_for(pilot, lambda: "not a number" in screen_text(app), 2.0,
                            "the message on the screen")  # fmt: skip
-            await settle(pilot, 0.3)
+            await settle(pilot, 0.3)  # a duration: no set is sent meanwhile
             assert sets_received(veh) == 2
             assert app.params.last_change() is ch2
             # u: the last confirmed change (0.135 → 0.2) undone
@@ -240,7 +218,7 @@ def test_edit_confirmed_refused_not_a_number_and_undo(
             await wait_for(pilot, lambda: shown_value(app, NAME) == "0.135", 2.0, "old value")
             await pilot.press("u")  # nothing left to undo
             await wait_for(pilot, lambda: "nothing to undo" in app._message.plain, 2.0)
-            await settle(pilot, 0.3)
+            await settle(pilot, 0.3)  # a duration: no set is sent meanwhile
             assert sets_received(veh) == 3
 
     run(body)
@@ -319,7 +297,7 @@ def test_open_after_download_does_not_crash() -> None:
             await pilot.press("p")
             await wait_for(pilot, lambda: isinstance(app.screen, ParamsScreen), 2.0, "params")
             await wait_for(pilot, lambda: len(rows(app)) == len(OURS), 2.0, "every row")
-            await settle(pilot, 0.2)
+            await settle(pilot, 0.2)  # a duration: a few refreshes, where the crash was
 
     async def body() -> None:
         for _ in range(8):  # the race is lost about 2 times in 3 on this machine
@@ -391,7 +369,7 @@ def test_save_and_load_parm(make_vehicle: MakeVehicle, make_app: MakeApp, tmp_pa
             await wait_for(pilot, lambda: veh.param_value(NAME) == f32(0.25), 3.0, "set")
             await wait_for(pilot, lambda: shown_value(app, NAME) == "0.25", 3.0, "echo shown")
             assert "1 changes sent" in app._message.plain
-            await settle(pilot, 0.3)
+            await settle(pilot, 0.3)  # a duration: no other set is sent meanwhile
             assert sets_received(veh) == 1
             # a missing file: said so, nothing sent
             await pilot.press("l")

@@ -9,13 +9,12 @@ import os
 import select
 import sys
 import threading
-import time
 import tty
 from pathlib import Path
 
 from gcs.link import GcsLink, mavlink
 from gcs.params import ParamClient
-from tests.sitl.conftest import Procs, free_udp_port
+from tests.sitl.conftest import Procs, free_udp_port, wait_until
 
 
 class PtyBridge:
@@ -51,40 +50,37 @@ class PtyBridge:
                 os.close(fd)
 
 
-def wait_until(cond, what: str, timeout_s: float) -> None:  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.05)  # another thread's state: nothing to wait on
-
-
-def test_gcs_over_a_serial_line(tmp_path: Path) -> None:
+def test_gcs_over_a_serial_line(tmp_path: Path, procs: Procs) -> None:
     bridge = PtyBridge()
-    procs = Procs(tmp_path)
-    link = GcsLink(url=f"{bridge.b_name},57600")
-    client = ParamClient()
-    link.listeners.append(
-        lambda m, now: client.on_param_value(m.param_id, m.param_value, m.param_type,
-                                             m.param_count, m.param_index, now)
-        if m.get_type() == "PARAM_VALUE" else None
-    )  # fmt: skip
     try:
-        procs.start([sys.executable, "-m", "autopilot.service", "--sim",
-                     f"udpin:127.0.0.1:{free_udp_port()}", "--out", f"{bridge.a_name},57600",
-                     "--state-dir", str(tmp_path)], "autopilot")  # fmt: skip
-        link.start()
-        wait_until(lambda: link.state.vehicle is not None, "the vehicle's heartbeat", 20.0)
-        v = link.state.vehicle
-        assert v.mav_type == mavlink.MAV_TYPE_QUADROTOR
-        link.send(lambda mav: mav.param_request_list_send(v.sysid, v.compid))
-        wait_until(lambda: client.complete, "the parameter download over serial", 20.0)
-        assert len(client) > 50
-        link.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-                     label="version")  # fmt: skip
-        wait_until(lambda: link.result_count > 0, "the command's ACK", 10.0)
-        assert link.results[-1].ok and v.version_known
-        assert link.state.link.loss_pct < 5.0
+        link = GcsLink(url=f"{bridge.b_name},57600")
+        client = ParamClient()
+        link.listeners.append(
+            lambda m, now: client.on_param_value(m.param_id, m.param_value, m.param_type,
+                                                 m.param_count, m.param_index, now)
+            if m.get_type() == "PARAM_VALUE" else None
+        )  # fmt: skip
+        try:
+            procs.start([sys.executable, "-m", "autopilot.service", "--sim",
+                         f"udpin:127.0.0.1:{free_udp_port()}", "--out", f"{bridge.a_name},57600",
+                         "--state-dir", str(tmp_path)], "autopilot")  # fmt: skip
+            link.start()
+            wait_until(lambda: link.state.vehicle is not None, "the vehicle's heartbeat", 20.0)
+            v = link.state.vehicle
+            assert v.mav_type == mavlink.MAV_TYPE_QUADROTOR
+            link.send(lambda mav: mav.param_request_list_send(v.sysid, v.compid))
+            wait_until(lambda: client.complete, "the parameter download over serial", 20.0)
+            assert len(client) > 50
+            link.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                         label="version")  # fmt: skip
+            wait_until(lambda: link.result_count > 0, "the command's ACK", 10.0)
+            assert link.results[-1].ok and v.version_known
+            assert link.state.link.loss_pct < 5.0
+        finally:
+            try:
+                with contextlib.suppress(RuntimeError):  # a link thread never started
+                    link.stop()
+            finally:
+                procs.kill_all()  # before the ptys go away under the service
     finally:
-        link.stop()
-        procs.kill_all()
         bridge.close()

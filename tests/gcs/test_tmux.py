@@ -1,14 +1,16 @@
 """End to end in a real terminal: ``quadpilot sitl`` (sim + autopilot + the GCS) in tmux at
 80×24, keys sent with ``send-keys``, the screen read with ``capture-pane``. A private tmux server
-(``-L``) per test, killed at the end with everything in it; the launcher's children die with it.
+(``-L``) per test, killed at the end with everything in it; every process of the pane (the
+launcher and its children, seen while the test ran) is then killed by its PID if still alive.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import shutil
-import socket
+import signal
 import subprocess
 import sys
 import time
@@ -17,19 +19,22 @@ from pathlib import Path
 
 import pytest
 
+from tests.sitl.conftest import alive, sitl_ports_free
+
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed")
 
 
-def _ports_free(instance: int) -> bool:
-    ports = [(4560, socket.SOCK_DGRAM), (14550, socket.SOCK_DGRAM), (14540, socket.SOCK_DGRAM)]
-    for base, kind in ports:
-        with socket.socket(socket.AF_INET, kind) as s:
-            try:
-                s.bind(("127.0.0.1", base + 10 * instance))
-            except OSError:
-                return False
-    return True
+def _tree(pid: int) -> list[int]:
+    """``pid`` and its descendants now (from /proc; the ones gone are not followed)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        for task in Path(f"/proc/{p}/task").glob("*/children"):
+            with contextlib.suppress(OSError):
+                todo += [int(x) for x in task.read_text().split()]
+    return out
 
 
 class Tmux:
@@ -60,14 +65,18 @@ class Tmux:
 
 def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
     rng = random.Random(os.getpid())  # seeded: a free instance, reproducible per process
-    instance = next(n for n in (rng.randrange(100, 201) for _ in range(50)) if _ports_free(n))
+    instance = next(n for n in (rng.randrange(100, 201) for _ in range(50)) if sitl_ports_free(n))
     tm = Tmux(f"qp-test-{os.getpid()}")
     cmd = (f"cd {ROOT} && exec {sys.executable} -m quadpilot.cli sitl -I {instance} "
            f"--state-dir {tmp_path}")  # fmt: skip
+    seen: set[int] = set()  # every PID of the pane's tree: killed at the end if still alive
+    pane: list[str] = []
     try:
         tm.run("new-session", "-d", "-s", "qp", "-x", "80", "-y", "24", cmd)
+        pane = tm.run("list-panes", "-t", "qp", "-F", "#{pane_pid}").split()
         sysid = 1 + instance
         tm.wait_for(lambda s: f"#{sysid} quad" in s, "the vehicle on the link line")
+        seen.update(q for p in pane for q in _tree(int(p)))  # the launcher's children are up
         tm.keys("s")  # sticks active at idle throttle: the vehicle has pilot input
         tm.wait_for(lambda s: "ready to arm" in s, "ready to arm")
         tm.keys("A")
@@ -90,4 +99,11 @@ def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
         assert not tm.run("list-panes", "-a", "-F", "#{pane_pid}").strip()
         assert list(tmp_path.rglob("*.tlog"))
     finally:
+        seen.update(q for p in pane for q in _tree(int(p)))  # as now, if the test failed early
         tm.run("kill-server")
+        for pid in seen:
+            if alive(pid):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+        sock_dir = Path(os.environ.get("TMUX_TMPDIR", "/tmp")) / f"tmux-{os.getuid()}"
+        (sock_dir / tm.name).unlink(missing_ok=True)  # the dead server's socket file

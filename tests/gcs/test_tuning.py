@@ -30,6 +30,7 @@ from gcs.tuning import (
     step_refusal,
 )
 from gcs.tuning_screen import TuningScreen
+from tests.gcs.pilot_helpers import poll
 
 # --------------------------------------------------------------------- gain sets
 
@@ -282,7 +283,7 @@ def test_tuning_screen_renders_and_keys(size: tuple[int, int]) -> None:
             assert change.name == "ANG_RLL_P"
             assert change.requested == pytest.approx(0.44)
             assert change.state is PENDING
-            await pilot.pause(0.2)
+            await poll(pilot, lambda: "0.44" in screen_text(app), 2.0)  # asserted below
             assert "0.44" in screen_text(app)  # the pending value is shown beside the gain
             await pilot.press("escape")
             assert not isinstance(app.screen, TuningScreen)

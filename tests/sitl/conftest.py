@@ -1,6 +1,7 @@
 """Helpers for tests over real processes and loopback sockets.
 
-- :func:`free_udp_port`: a free UDP port on 127.0.0.1.
+- :func:`free_udp_port`: a free UDP port on 127.0.0.1; :func:`alive`: a PID running (not a zombie);
+  :func:`wait_until`: a bounded poll of a condition.
 - ``procs`` fixture: ``procs.start(cmd, name)`` starts a command with :class:`subprocess.Popen`
   (stdout/stderr to files in ``tmp_path``); teardown ALWAYS kills every one still running by
   its PID (SIGKILL) and reaps it, whatever the test did.
@@ -37,6 +38,43 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind((host, 0))
         return s.getsockname()[1]
+
+
+SITL_BASES = (4560, 14550, 14540)  # `quadpilot sitl -I N`: sim, GCS, API ports + 10·N
+
+
+def sitl_ports_free(instance: int) -> bool:
+    """Every UDP port of SITL instance ``instance`` can be bound on 127.0.0.1 right now."""
+    for base in SITL_BASES:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind(("127.0.0.1", base + 10 * instance))
+            except OSError:
+                return False
+    return True
+
+
+def wait_until(
+    cond: Callable[[], object], what: str, timeout_s: float, poll_s: float = 0.05
+) -> float:
+    """Poll ``cond`` (another thread's or process's state: no event to wait on) until true;
+    the time it took, or fail after ``timeout_s`` saying ``what``."""
+    t0 = time.monotonic()
+    deadline = t0 + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(poll_s)
+    return time.monotonic() - t0
+
+
+def alive(pid: int) -> bool:
+    """``pid`` exists and is not a zombie (an exited child not reaped yet is not alive)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
 def sim_command(port: int, *args: str) -> list[str]:
@@ -100,6 +138,26 @@ def procs(tmp_path: Path):
         yield ps
     finally:
         ps.kill_all()
+
+
+@pytest.fixture(scope="module")
+def state_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A state directory shared by a module's tests (and its ``rig``)."""
+    return tmp_path_factory.mktemp("state")
+
+
+def rig_fixture(rig_cls: Callable[[Path, Path], Any]) -> Any:
+    """A module-scoped ``rig`` fixture: ``rig_cls(state_dir, logdir)``, closed at teardown."""
+
+    @pytest.fixture(scope="module")
+    def rig(state_dir: Path, tmp_path_factory: pytest.TempPathFactory):
+        r = rig_cls(state_dir, tmp_path_factory.mktemp("logs"))
+        try:
+            yield r
+        finally:
+            r.close()
+
+    return rig
 
 
 @dataclass

@@ -33,6 +33,7 @@ from protocol.hil import (
     CMD_SIM_PUSH,
 )
 from tests.sitl._fake_sim import FakeSim
+from tests.sitl.conftest import free_udp_port, rig_fixture
 
 ROOT = Path(__file__).resolve().parents[2]
 SYSID = 1
@@ -120,15 +121,9 @@ def test_command_server_results_and_retry() -> None:
 
 
 # ---------------------------------------------------------------------------- the rig
-def _udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 class Rig:
     def __init__(self, state_dir: Path, logdir: Path, sim: bool = True) -> None:
-        self.sim_port = _udp_port()
+        self.sim_port = free_udp_port()
         self.gcs = mavutil.mavlink_connection(
             "udpin:127.0.0.1:0", source_system=255, source_component=190, dialect="ardupilotmega"
         )
@@ -149,10 +144,14 @@ class Rig:
         self.proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=self.err, stderr=self.err)
         self.fake: FakeSim | None = None
         self.closed = False
-        if sim:
-            self.fake = FakeSim(self.sim_port).start()
         self.texts: list[str] = []
-        self.wait(lambda m: m.get_type() == "HEARTBEAT", 15)
+        try:  # a failed start must not leave the service (or the fake sim) running
+            if sim:
+                self.fake = FakeSim(self.sim_port).start()
+            self.wait(lambda m: m.get_type() == "HEARTBEAT", 15)
+        except BaseException:
+            self.close()
+            raise
 
     def close(self) -> None:
         if self.closed:
@@ -208,18 +207,7 @@ class Rig:
         )
 
 
-@pytest.fixture(scope="module")
-def state_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.mktemp("state")
-
-
-@pytest.fixture(scope="module")
-def rig(state_dir: Path, tmp_path_factory: pytest.TempPathFactory):
-    r = Rig(state_dir, tmp_path_factory.mktemp("logs"))
-    try:
-        yield r
-    finally:
-        r.close()
+rig = rig_fixture(Rig)  # module-scoped, closed at teardown; ``state_dir`` from conftest
 
 
 # ---------------------------------------------------------------------------- over sockets

@@ -15,6 +15,7 @@ import pytest
 
 from sim.scenarios.catalog import run
 from sim.scenarios.runner import ScenarioConfig, ScenarioError, close_loops, open_loop
+from tests.sitl.conftest import alive
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 UDP = ScenarioConfig(transport="udp")
@@ -30,15 +31,6 @@ def _close(name: str, a: float, b: float) -> bool:
         return math.isnan(a) and math.isnan(b)
     tol = next((t for suffix, t in ABS.items() if name.endswith(suffix)), 1e-3)
     return abs(a - b) <= max(REL * abs(a), tol)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    with open(f"/proc/{pid}/stat") as f:  # a zombie is not alive
-        return f.read().split(") ", 1)[1][0] != "Z"
 
 
 @pytest.mark.parametrize(
@@ -84,20 +76,25 @@ def test_params_reach_the_autopilot_process() -> None:
 
 def test_autopilot_process_stopped_even_when_the_scenario_fails() -> None:
     loop = open_loop(UDP)
-    pid = loop._proc.pid  # type: ignore[attr-defined]
-    assert _alive(pid)
-    with pytest.raises(ScenarioError, match="refused"):
-        try:
-            loop.set_mode(9)  # LAND: not available, the vehicle says so
-        finally:
-            close_loops()
-    assert not _alive(pid)
+    try:
+        pid = loop._proc.pid  # type: ignore[attr-defined]
+        assert alive(pid)
+        with pytest.raises(ScenarioError, match="refused"):
+            try:
+                loop.set_mode(9)  # LAND: not available, the vehicle says so
+            finally:
+                close_loops()
+        assert not alive(pid)
+    finally:
+        close_loops()  # whatever failed above: no autopilot process left behind
 
 
 def test_bad_param_refused_before_any_process() -> None:
-    with pytest.raises(ScenarioError, match="RAT_RLL_P"):
-        open_loop(replace(UDP, params={"RAT_RLL_P": math.nan}))
-    close_loops()
+    try:
+        with pytest.raises(ScenarioError, match="RAT_RLL_P"):
+            open_loop(replace(UDP, params={"RAT_RLL_P": math.nan}))
+    finally:
+        close_loops()
 
 
 def test_cli_transport_udp_json() -> None:

@@ -34,6 +34,7 @@ from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
 from protocol.modes import MODE_TABLE, FlightMode
 from tests.sitl._fake_sim import FakeSim
+from tests.sitl.conftest import rig_fixture
 
 ROOT = Path(__file__).resolve().parents[2]
 SYSID = 1
@@ -258,18 +259,7 @@ def rc(throttle_us: int, ch5_us: int = CH5_ALT_HOLD) -> list[int]:
     return [1500, 1500, throttle_us, 1500, ch5_us, 0, 0, 0]
 
 
-@pytest.fixture(scope="module")
-def state_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.mktemp("state")
-
-
-@pytest.fixture(scope="module")
-def rig(state_dir: Path, tmp_path_factory: pytest.TempPathFactory):
-    r = Rig(state_dir, tmp_path_factory.mktemp("logs"))
-    try:
-        yield r
-    finally:
-        r.close()
+rig = rig_fixture(Rig)  # module-scoped, closed at teardown; ``state_dir`` from conftest
 
 
 def _kinds(msgs: list[Any], kind: str) -> list[Any]:

@@ -2,22 +2,17 @@
 
 from __future__ import annotations
 
-import socket
-
 from autopilot.service.service import Service
 from protocol.hil import SensorFrame, sensor_frame_to_hil_sensor
 from protocol.link import open_link
-
-
-def _port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from tests.sitl.conftest import free_udp_port
 
 
 def test_a_foreign_sample_cannot_take_over_the_lockstep(tmp_path):
-    svc = Service(f"udpin:127.0.0.1:{_port()}", [f"udpout:127.0.0.1:{_port()}"], 1, tmp_path)
-    packer = open_link(f"udpout:127.0.0.1:{_port()}")
+    svc = Service(
+        f"udpin:127.0.0.1:{free_udp_port()}", [f"udpout:127.0.0.1:{free_udp_port()}"], 1, tmp_path
+    )
+    packer = open_link(f"udpout:127.0.0.1:{free_udp_port()}")
     try:
 
         def datagram(t_us: int) -> bytes:
@@ -43,8 +38,10 @@ def test_a_foreign_sample_cannot_take_over_the_lockstep(tmp_path):
 def test_frames_after_the_sample_in_one_datagram(tmp_path):
     """The sim appends the truth to each sample: skipped unparsed. Any other frame after the
     sample (a battery report here) is still parsed and used."""
-    svc = Service(f"udpin:127.0.0.1:{_port()}", [f"udpout:127.0.0.1:{_port()}"], 1, tmp_path)
-    packer = open_link(f"udpout:127.0.0.1:{_port()}")
+    svc = Service(
+        f"udpin:127.0.0.1:{free_udp_port()}", [f"udpout:127.0.0.1:{free_udp_port()}"], 1, tmp_path
+    )
+    packer = open_link(f"udpout:127.0.0.1:{free_udp_port()}")
     try:
         mav = packer.mav
         sim = ("127.0.0.1", 40001)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -14,25 +14,16 @@ from pathlib import Path
 import pytest
 
 from protocol.link import open_link
+from tests.sitl.conftest import SITL_BASES, alive, sitl_ports_free
 
-SIM_BASE, GCS_BASE, API_BASE = 4560, 14550, 14540
-
-
-def _ports_free(instance: int) -> bool:
-    for base in (SIM_BASE, GCS_BASE, API_BASE):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", base + 10 * instance))
-            except OSError:
-                return False
-    return True
+SIM_BASE, GCS_BASE, API_BASE = SITL_BASES
 
 
 def _free_instance() -> int:
     rng = random.Random(os.getpid())
     for _ in range(50):
         n = rng.randint(20, 200)
-        if _ports_free(n):
+        if sitl_ports_free(n):
             return n
     pytest.skip("no free SITL instance ports on loopback")
 
@@ -42,14 +33,6 @@ def _children(pid: int) -> list[int]:
     for task in Path(f"/proc/{pid}/task").glob("*/children"):
         kids += [int(x) for x in task.read_text().split()]
     return kids
-
-
-def _alive(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except FileNotFoundError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"  # a zombie is dead
 
 
 def _wait_until(cond, timeout_s: float) -> bool:
@@ -73,9 +56,12 @@ def sitl(tmp_path):
         kids = _children(proc.pid)
         yield proc, instance, kids
     finally:
+        if alive(proc.pid):  # children started so far, even when not both came up
+            kids = [*kids, *(k for k in _children(proc.pid) if k not in kids)]
         for pid in [proc.pid, *kids]:
-            if _alive(pid):
-                os.kill(pid, signal.SIGKILL)
+            if alive(pid):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
         proc.wait(timeout=10)
 
 
@@ -102,21 +88,21 @@ def test_starts_both_armable_within_3_s_and_stops_everything(sitl):
         link.close()
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=15) == 0
-    assert _wait_until(lambda: not any(_alive(k) for k in kids), 10.0), "orphans left"
+    assert _wait_until(lambda: not any(alive(k) for k in kids), 10.0), "orphans left"
 
 
 def test_children_die_with_a_killed_launcher(sitl):
     proc, _instance, kids = sitl
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
-    assert _wait_until(lambda: not any(_alive(k) for k in kids), 10.0), "orphans left"
+    assert _wait_until(lambda: not any(alive(k) for k in kids), 10.0), "orphans left"
 
 
 def test_a_dying_child_stops_the_launcher(sitl):
     proc, _instance, kids = sitl
     os.kill(kids[-1], signal.SIGKILL)
     assert proc.wait(timeout=15) == 1  # it exits, reporting the failure
-    assert _wait_until(lambda: not any(_alive(k) for k in kids), 10.0), "orphans left"
+    assert _wait_until(lambda: not any(alive(k) for k in kids), 10.0), "orphans left"
 
 
 # --- MAVProxy (from PyPI) as a real ground station against `quadpilot sitl --no-gcs` -----------
@@ -132,7 +118,8 @@ class _Console:
         self.proc = proc
         self.lines: queue.Queue[str] = queue.Queue()
         self.seen: list[str] = []
-        threading.Thread(target=self._read, daemon=True).start()
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()  # ends at EOF, once MAVProxy has gone: joined in the test's finally
 
     def _read(self) -> None:
         for line in self.proc.stdout:
@@ -206,3 +193,4 @@ def test_mavproxy_drives_the_vehicle(sitl, tmp_path):
         if mp.poll() is None:
             mp.kill()
         mp.wait(timeout=10)
+        con.thread.join(timeout=10)

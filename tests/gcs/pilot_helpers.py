@@ -1,0 +1,44 @@
+"""Helpers shared by the GCS tests that drive the app with Textual's Pilot: every wait is a
+bounded poll of a condition; :func:`settle` is for a *duration* (what must not happen meanwhile,
+a rate measured over a window), never for waiting on something."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Awaitable, Callable
+from typing import Any
+
+from textual.pilot import Pilot
+
+POLL_S = 0.05
+
+
+def run(body: Callable[[], Awaitable[None]]) -> None:
+    asyncio.run(body())  # type: ignore[arg-type]
+
+
+async def wait_for(
+    pilot: Pilot[Any], cond: Callable[[], object], timeout_s: float = 5.0, what: str = ""
+) -> None:
+    """Let the app run until ``cond()`` is true; fail after ``timeout_s`` saying ``what``."""
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what or cond}")
+        await pilot.pause(POLL_S)
+
+
+async def poll(pilot: Pilot[Any], cond: Callable[[], object], timeout_s: float) -> None:
+    """Let the app run until ``cond()`` is true or ``timeout_s`` has passed, without failing:
+    the caller asserts the condition itself afterwards (with its own message)."""
+    deadline = time.monotonic() + timeout_s
+    while not cond() and time.monotonic() < deadline:
+        await pilot.pause(POLL_S)
+
+
+async def settle(pilot: Pilot[Any], seconds: float) -> None:
+    """Let the app run for ``seconds`` (a duration, not a condition)."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        await pilot.pause(POLL_S)

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import protocol.link  # noqa: F401  (MAVLink 2, ArduPilot dialect)
 from gcs.modes import AvailableModes, c_text, mode_name
+from protocol.attitude import quat_to_euler_deg
 
 NAN = math.nan
 RAD2DEG = 180.0 / math.pi
@@ -117,14 +118,6 @@ SIGNALS = (
     "p_dps", "q_dps", "r_dps", "p_target_dps", "q_target_dps", "r_target_dps", "alt_m",
     "climb_mps",
 )  # fmt: skip
-
-
-def _quat_euler_deg(q: list[float]) -> tuple[float, float, float]:
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll * RAD2DEG, pitch * RAD2DEG, yaw * RAD2DEG
 
 
 @dataclass
@@ -236,7 +229,7 @@ class VehicleView:
         elif t == "ATTITUDE_TARGET":
             q = list(m.q)  # type: ignore[attr-defined]
             if not m.type_mask & 0x80 and all(math.isfinite(x) for x in q):  # type: ignore[attr-defined]
-                r, p, y = _quat_euler_deg(q)
+                r, p, y = quat_to_euler_deg(q)
                 self.roll_target_deg, self.pitch_target_deg, self.yaw_target_deg = r, p, y
             self.p_target_dps = m.body_roll_rate * RAD2DEG  # type: ignore[attr-defined]
             self.q_target_dps = m.body_pitch_rate * RAD2DEG  # type: ignore[attr-defined]

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.attitude import quat_to_euler_rad
 from protocol.hil import FIELDS_ALL, SensorFrame
 from sim import battery as bat
 from sim import dynamics as dyn
@@ -216,9 +217,7 @@ class Simulation:
     def truth(self) -> TruthState:
         s = self._s.tolist()
         qw, qx, qy, qz = s[dyn.S_QUAT : dyn.S_QUAT + 4]
-        roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
-        pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qz * qx))))
-        yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        roll, pitch, yaw = quat_to_euler_rad((qw, qx, qy, qz))
         used_mah = s[dyn.S_USED_AH] * 1000.0
         cap = self.battery_spec.capacity_mah
         rpm = s[dyn.S_RPM : dyn.S_RPM + 4]

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from autopilot.service.pilot import stick_to_pwm, throttle_to_pwm
 from autopilot.service.telemetry import mavlink
+from protocol.attitude import quat_to_euler_deg
 from protocol.hil import CMD_SIM_PUSH, ESC_PWM_MIN_US, ESC_PWM_SPAN_US
 from protocol.link import open_link
 from quadpilot.sitl import child_setup, stop_all
@@ -53,14 +54,6 @@ def _free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _euler_deg(q: list[float]) -> tuple[float, float, float]:
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return math.degrees(roll), math.degrees(pitch), math.degrees(yaw)
 
 
 class UdpLoop(ClosedLoop):
@@ -168,7 +161,7 @@ class UdpLoop(ClosedLoop):
     def _on_ground(self, m: object) -> None:
         t = m.get_type()  # type: ignore[attr-defined]
         if t == "ATTITUDE_TARGET":
-            r, p, y = _euler_deg(list(m.q))  # type: ignore[attr-defined]
+            r, p, y = quat_to_euler_deg(m.q)  # type: ignore[attr-defined]
             self._targets[m.time_boot_ms] = (r, p, y, math.degrees(m.body_roll_rate))  # type: ignore[attr-defined]
         elif t == "POSITION_TARGET_LOCAL_NED":
             self._alt_targets[m.time_boot_ms] = -m.z  # type: ignore[attr-defined]

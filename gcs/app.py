@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
 import signal
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -35,6 +37,7 @@ REFRESH_HZ = 10.0
 PARAM_TICK_HZ = 10.0
 MESSAGE_HOLD_S = 8.0
 SEVERITY_NOTICE = 5
+TERMINAL_LOST_EXIT_S = 2.0
 VERSION_WAIT_S = 1.5  # wait this long for AUTOPILOT_VERSION before the parameter download
 ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 
@@ -95,8 +98,19 @@ class GcsApp(App):
             asyncio.get_running_loop().add_signal_handler(signal.SIGHUP, self._terminal_lost)
 
     def _terminal_lost(self) -> None:
+        """The sticks go back first; then quit. Textual's shutdown writes to the terminal that
+        is gone and can hang there: if it has not finished in TERMINAL_LOST_EXIT_S, close the
+        link (the .tlog is flushed) and end the process."""
         self.release_sticks_now()
         self.exit()
+
+        def force_exit() -> None:
+            self.link.stop()
+            os._exit(0)
+
+        timer = threading.Timer(TERMINAL_LOST_EXIT_S, force_exit)
+        timer.daemon = True  # a clean exit does not wait for it
+        timer.start()
 
     def on_unmount(self) -> None:
         self.release_sticks_now()

@@ -80,6 +80,8 @@ def commands(args: argparse.Namespace, ep: Endpoints) -> dict[str, list[str]]:
         "--seed", str(args.seed),
         "--battery-mah", f"{args.battery_mah:g}",
     ]  # fmt: skip
+    if args.free_run:
+        sim.append("--free-run")
     if args.wind:
         sim += ["--wind", f"{args.wind:g}", "--wind-from", f"{args.wind_from:g}"]
     if args.gust:
@@ -110,7 +112,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "-I", "--instance", type=int, default=0, help="instance N: sysid 1+N, ports +10·N"
     )
-    p.add_argument("--speedup", default="1", help="sim speed: a factor (1 = real time) or 'max'")
+    p.add_argument("--speedup", default="1",
+                   help="sim speed: a factor (1 = real time) or 'max'; lockstep either way: "
+                   "a busy machine slows the clock, never changes the flight")  # fmt: skip
+    p.add_argument("--free-run", action="store_true",
+                   help="real-time bench with --speedup N: the sim does not wait for a late "
+                   "answer, it flies on the last command (load can change the flight)")  # fmt: skip
     p.add_argument("--rate-hz", type=float, default=400.0, help="control rate (400)")
     p.add_argument("--seed", type=int, default=0, help="sim random seed (0)")
     p.add_argument("--battery-mah", type=float, default=2200.0, help="pack capacity (2200)")

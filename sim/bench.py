@@ -5,7 +5,7 @@
   the simulator (substeps + sensors).
 * ``rtf_inprocess_400hz`` / ``rtf_inprocess_1khz``: simulated seconds per wall second of the
   whole closed loop in-process (vehicle + physics at ≥ 1 kHz).
-* ``rtf_udp_400hz`` / ``rtf_udp_1khz``, ``param_download_ms``, ``command_ack_rtt_ms``: the SITL
+* ``rtf_udp_400hz`` / ``rtf_udp_1khz``, the paced ``--speedup 1`` figures, ``param_download_ms``, ``command_ack_rtt_ms``: the SITL
   processes over loopback UDP (:mod:`sim.bench_sitl`).
 * ``core_compiled``: whether the flight core ran compiled (mypyc) or as pure Python
   (``QUADPILOT_PURE=1``); run both to compare.
@@ -82,6 +82,7 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
     figures: dict[str, float | bool] = {
         k: round(statistics.median(v), 3) for k, v in samples.items()
     }
+    figures.update(bench_sitl.paced_figures(1.0 if quick else 5.0, min(repeats, 3)))
     figures.update(bench_sitl.ground_figures(repeats=3 if quick else 5))
     figures["repeats"] = repeats
     figures["core_compiled"] = autopilot.COMPILED
@@ -94,6 +95,7 @@ GOALS = {
     "rtf_inprocess_400hz": (">=", 150.0),
     "rtf_udp_400hz": (">=", 40.0),
     "rtf_udp_1khz": (">=", 12.0),
+    "rtf_paced_1x": (">=", 0.98),
     "param_download_ms": ("<=", 100.0),
     "command_ack_rtt_ms": ("<=", 2.0),
 }

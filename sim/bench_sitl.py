@@ -3,6 +3,8 @@
 * ``rtf_udp_400hz`` / ``rtf_udp_1khz``: lockstep real-time factor of ``quadpilot sim
   --speedup max`` against ``quadpilot autopilot`` (each on a core of its own, as
   ``quadpilot sitl`` runs them), from the sim's exit summary.
+* ``rtf_paced_1x``, ``late_steps_paced_1x_pct``, ``max_lag_paced_1x_ms``: the same pair at
+  ``--speedup 1`` (lockstep, real time): how well the wall clock is kept (:func:`paced_figures`).
 * ``param_download_ms``: a full PARAM_REQUEST_LIST download by a pymavlink client.
 * ``command_ack_rtt_ms``: COMMAND_LONG → COMMAND_ACK round trip (REQUEST_MESSAGE of
   AUTOPILOT_VERSION), median.
@@ -65,13 +67,34 @@ def _processes(rate_hz: float, speedup: str, duration_s: float | None) -> Iterat
                 p.wait(timeout=10)
 
 
-def lockstep_rtf(rate_hz: float, sim_seconds: float) -> float:
-    with _processes(rate_hz, "max", sim_seconds) as (_ap, sim, _port):
+def _sim_summary(rate_hz: float, speedup: str, sim_seconds: float) -> dict[str, float]:
+    """The numeric ``key=value`` fields of the sim's exit summary after ``sim_seconds``."""
+    with _processes(rate_hz, speedup, sim_seconds) as (_ap, sim, _port):
         out, _ = sim.communicate(timeout=sim_seconds * 10 + 60)
-    m = re.search(r"rtf=([0-9.]+)x", out)
-    if not m:
-        raise RuntimeError(f"sim printed no rtf: {out[-400:]!r}")
-    return float(m.group(1))
+    lines = [ln for ln in out.splitlines() if ln.startswith("sim: t=")]
+    if not lines:
+        raise RuntimeError(f"sim printed no summary: {out[-400:]!r}")
+    fields = dict(re.findall(r"(\w+)=([0-9.]+)", lines[-1]))
+    return {k: float(v) for k, v in fields.items()}
+
+
+def lockstep_rtf(rate_hz: float, sim_seconds: float) -> float:
+    return _sim_summary(rate_hz, "max", sim_seconds)["rtf"]
+
+
+def paced_figures(sim_seconds: float, repeats: int) -> dict[str, float]:
+    """``quadpilot sim --speedup 1`` (lockstep, 400 Hz) against the autopilot: how close to real
+    time it runs (``rtf_paced_1x``, 1.0 = kept up), the share of steps answered after their
+    2.5 ms deadline (``late_steps_paced_1x_pct``) and the worst delay (``max_lag_paced_1x_ms``);
+    medians of ``repeats`` runs. On a busy machine these move, the flight does not."""
+    runs = [_sim_summary(400.0, "1", sim_seconds) for _ in range(repeats)]
+    return {
+        "rtf_paced_1x": round(statistics.median(r["t"] / r["wall_s"] for r in runs), 3),
+        "late_steps_paced_1x_pct": round(
+            statistics.median(100.0 * r["late_steps"] / max(r["steps"], 1.0) for r in runs), 3
+        ),
+        "max_lag_paced_1x_ms": round(statistics.median(r["max_lag_ms"] for r in runs), 3),
+    }
 
 
 def _connect(port: int, timeout_s: float = 20.0):  # type: ignore[no-untyped-def]

@@ -9,11 +9,20 @@ Lockstep over MAVLink 2 / UDP (default ``udpout:127.0.0.1:4560``, the autopilot 
 3. hold its ``controls[0..3]`` for one control period (:meth:`sim.world.Simulation.step`),
    ``t += period``; repeat.
 
-``--speedup max`` never steps without an answer: before the first one the current sample is
+Every run is lockstep unless ``free_run`` is asked for: the physics never steps without the
+answer to its sample, so the same seed gives the same flight, byte for byte, at any speed and
+however busy the machine is (README, "One clock"). Before the first answer the current sample is
 resent every 0.1 s of wall time (the autopilot may start later), mid-run after 0.5 s of silence.
-``--speedup N`` paces to the wall clock: step ``k`` is published at ``k·period/N`` after the first
-answer and must be answered within ``period/N``; a late step holds the last command and is
-counted (``late_steps``). Falling more than one period behind re-anchors the clock (no bursts).
+
+* ``--speedup max``: as fast as the answers come.
+* ``--speedup N``: paced to the wall clock too. Step ``k`` is published at ``k·period/N`` after
+  the first answer and is due within ``period/N``. An answer later than that delays the wall
+  clock, never the physics: it is counted (``late_steps``) with the worst delay
+  (``max_lag_ms``). Falling more than one period behind re-anchors the schedule (no bursts).
+  So ``--speedup 1`` is real time when the machine keeps up and the same flight when it cannot.
+* ``--speedup N --free-run``: the real-time bench of a hardware rig: the sim never waits; an
+  answer not in by the deadline is a late step that flies on the last command. Only here can
+  the machine's load change a flight.
 
 Disturbances on demand: ``COMMAND_LONG`` 31010 (push) and 31011 (wind), see
 :data:`protocol.hil.CMD_SIM_PUSH`, arrive on the sim link (the autopilot relays them from the
@@ -59,7 +68,8 @@ MAV_RESULT_DENIED = 2
 @dataclass
 class ServerStats:
     steps: int = 0
-    late_steps: int = 0
+    late_steps: int = 0  # answers later than their wall-clock deadline (paced runs only)
+    max_lag_s: float = 0.0  # paced lockstep: the worst delay of an answer past its deadline
     resends: int = 0
     stale_answers: int = 0  # actuator controls without lockstep flag or for an older sample
     ignored: int = 0  # other messages received
@@ -74,7 +84,9 @@ class SimServer:
     ``transport`` has ``send(bytes)``, ``recv() -> bytes | None`` (non-blocking) and
     ``wait(timeout_s) -> bool``; ``mav`` is a pymavlink ``MAVLink`` (the link's ``.mav``) used
     to frame and parse. ``speedup`` None = as fast as the loop goes; N > 0 paces to the wall
-    clock. ``record`` is a text file for the truth CSV (or None). ``clock`` is the wall clock.
+    clock, still in lockstep unless ``free_run`` (then a late answer is not waited for: the
+    last command is held). ``record`` is a text file for the truth CSV (or None). ``clock`` is
+    the wall clock.
     What goes out every step is :attr:`out` (a :class:`sim.publisher.Publisher`).
     """
 
@@ -85,6 +97,7 @@ class SimServer:
         mav: Any,
         *,
         speedup: float | None = None,
+        free_run: bool = False,
         duration_s: float | None = None,
         home: tuple[float, float, float] = DEFAULT_HOME,
         record: TextIO | None = None,
@@ -93,7 +106,10 @@ class SimServer:
         self.sim = sim
         self.transport = transport
         self.mav = mav
+        if free_run and speedup is None:
+            raise ValueError("free run needs a speedup N to pace to (not max)")
         self.speedup = speedup
+        self.free_run = free_run
         self.period_s = sim.control_period_s
         self.end_us = None if duration_s is None else round(duration_s * 1e6)
         self.clock = clock
@@ -243,7 +259,7 @@ class SimServer:
             stats.wall_s = clock() - t0
             return stats
         t0 = clock()
-        paced = self.speedup is not None
+        paced, free_run = self.speedup is not None, self.free_run
         period_wall = self.period_s / self.speedup if paced else 0.0
         slot = t0
         answered = True
@@ -266,10 +282,19 @@ class SimServer:
                 elif now < slot:
                     self._drain_until(slot, frame.time_us)
                 publish(frame)
-                answered = poll_until(frame.time_us, slot + period_wall, 0.0)
+                due = slot + period_wall
+                if free_run:
+                    answered = poll_until(frame.time_us, due, 0.0)
+                else:  # lockstep: a late answer delays the wall clock, never the physics
+                    poll_until(frame.time_us, None, STALL_RESEND_S)
+                    lag = clock() - due
+                    if lag > 0.0:
+                        stats.late_steps += 1
+                        if lag > stats.max_lag_s:
+                            stats.max_lag_s = lag
             else:
                 publish(frame)
-                answered = poll_until(frame.time_us, None, STALL_RESEND_S)
+                poll_until(frame.time_us, None, STALL_RESEND_S)
             if self.stop_requested:
                 self.out.flush()
                 break
@@ -280,7 +305,8 @@ class SimServer:
         st, t = self.stats, self.sim.time_us / 1e6
         rtf = t / st.wall_s if st.wall_s > 0 else 0.0
         return (
-            f"sim: t={t:.3f} s steps={st.steps} late_steps={st.late_steps} rtf={rtf:.1f}x "
+            f"sim: t={t:.3f} s steps={st.steps} late_steps={st.late_steps} "
+            f"max_lag_ms={st.max_lag_s * 1e3:.3f} wall_s={st.wall_s:.3f} rtf={rtf:.1f}x "
             f"resends={st.resends} commands={st.commands} denied={st.denied} "
             f"ignored={st.ignored} stale={st.stale_answers}"
         )

@@ -141,9 +141,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=_speedup,
         default=1.0,
         metavar="N|max",
-        help="N > 0 paces to the wall clock (1 = real time; a late answer steps on "
-        "the last command and is counted); 'max' runs as fast as the loop goes, "
-        "strictly in lockstep (default 1)",
+        help="N > 0 paces to the wall clock (1 = real time), 'max' runs as fast as the "
+        "answers come (default 1). Both are lockstep: the physics waits for the answer to "
+        "each sample, so a seed flies the same at any speed; a paced answer later than its "
+        "deadline delays the wall clock and is counted (late_steps, max_lag_ms)",
+    )
+    p.add_argument(
+        "--free-run",
+        action="store_true",
+        help="with --speedup N: a real-time bench, not lockstep: the sim never waits; an "
+        "answer not in by its deadline is a late step that flies on the last command (the "
+        "only mode where the machine's load can change a flight)",
     )
     p.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     p.add_argument(
@@ -238,6 +246,10 @@ def run(args: argparse.Namespace) -> int:
     from protocol.link import open_link
     from sim.world import SimConfig, Simulation
 
+    if args.free_run and args.speedup is None:
+        print("sim: error: argument --free-run: needs --speedup N (it paces to the wall "
+              "clock), not max", file=sys.stderr)  # fmt: skip
+        return 2
     try:
         cfg = SimConfig(
             seed=args.seed,
@@ -268,7 +280,8 @@ def run(args: argparse.Namespace) -> int:
             transport.close()
             return 1
     server = SimServer(
-        sim, transport, link.mav, speedup=args.speedup, duration_s=args.duration,
+        sim, transport, link.mav, speedup=args.speedup, free_run=args.free_run,
+        duration_s=args.duration,
         home=tuple(args.home), record=record,
     )  # fmt: skip
 
@@ -277,6 +290,7 @@ def run(args: argparse.Namespace) -> int:
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     mode = "max" if args.speedup is None else f"{args.speedup:g}x"
+    mode += ", free run" if args.free_run else ", lockstep"
     print(
         f"sim: {args.out} sysid {args.sysid} comp {SIM_COMPONENT_ID}, {args.rate_hz:g} Hz, "
         f"speedup {mode}, seed {args.seed}, pid {os.getpid()}",

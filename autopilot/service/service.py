@@ -99,6 +99,8 @@ class Service:
         self.last_sensor_wall = -math.inf  # time.monotonic() of the last sample
         self._step_gap_s = math.inf  # wall time between the last two samples
         self.last_t_us = -1
+        self._last_answer = b""  # the HIL_ACTUATOR_CONTROLS datagram for sample last_t_us
+        self.resent_samples = 0  # samples the sim sent again, answered without a step
         self.battery_v = math.nan
         self.battery_a = math.nan
         self._next_wall_hb = 0.0
@@ -208,20 +210,24 @@ class Service:
             self.scheduler.resync(t_us)
             if self.steps:
                 self.statustext(SEVERITY_INFO, "Sim link back: vehicle clock resumed")
+        if t_us == self.last_t_us and self._last_answer:
+            # The sim resent a sample whose answer it missed (lost, or later than its resend
+            # timer): answer it again, do not step twice on one sample (one clock, the sim's).
+            self.resent_samples += 1
+            self.sim.send_bytes(self._last_answer, self.sim_addr)
+            return
         if t_us < self.last_t_us:  # the sim restarted (Scheduler.due resyncs on a step back)
             self.pilot.restamp(t_us)
         self.last_t_us = t_us
         out = self.vehicle.step(frame, self.pilot.input, t_us)
         self.steps += 1
-        self.sim.send_bytes(
-            self._frame_actuator(
-                t_us,
-                ACTUATOR_FLAG_LOCKSTEP,
-                *motor_commands_from_pwm(out.motor_pwm_us),
-                MODE_FLAG_SAFETY_ARMED if out.armed else 0,
-            ),
-            self.sim_addr,
+        self._last_answer = answer = self._frame_actuator(
+            t_us,
+            ACTUATOR_FLAG_LOCKSTEP,
+            *motor_commands_from_pwm(out.motor_pwm_us),
+            MODE_FLAG_SAFETY_ARMED if out.armed else 0,
         )
+        self.sim.send_bytes(answer, self.sim_addr)
         if self.vehicle.events:
             self.flush_events()
         for msgid in self.scheduler.due(t_us):

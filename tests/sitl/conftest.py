@@ -6,7 +6,10 @@
   (stdout/stderr to files in ``tmp_path``); teardown ALWAYS kills every one still running by
   its PID (SIGKILL) and reaps it, whatever the test did.
 - :class:`FakeAutopilot`: a minimal autopilot on the sim link (binds ``udpin``), answering each
-  ``HIL_SENSOR`` with fixed controls and keeping what it received; every wait has a timeout.
+  ``HIL_SENSOR`` with fixed controls (or controls computed from the sample) and keeping what it
+  received; every wait has a timeout.
+- ``cpu_hog`` fixture: one busy process per core for the length of a test (a loaded machine,
+  made on purpose), each killed by PID at teardown.
 """
 
 from __future__ import annotations
@@ -168,6 +171,7 @@ class FakeAutopilot:
     url: str = "udpin:127.0.0.1:0"
     controls: Sequence[float] = (HOVER, HOVER, HOVER, HOVER)
     answer: Callable[[Any], bool] = lambda msg: True  # answer this HIL_SENSOR?
+    control_law: Callable[[Any], Sequence[float]] | None = None  # HIL_SENSOR -> controls
     link: Any = None
     sensor_times: list[int] = field(default_factory=list)
     received: dict[str, list] = field(default_factory=dict)
@@ -190,8 +194,11 @@ class FakeAutopilot:
         assert self.peer is not None, "no sim heard yet"
         self.sock.sendto(msg.pack(self.link.mav), self.peer)
 
-    def reply(self, time_usec: int, flags: int = ACTUATOR_FLAG_LOCKSTEP) -> None:
-        c = [*self.controls, *([0.0] * (16 - len(self.controls)))]
+    def reply(
+        self, time_usec: int, flags: int = ACTUATOR_FLAG_LOCKSTEP, controls: Sequence[float] = ()
+    ) -> None:
+        controls = controls or self.controls
+        c = [*controls, *([0.0] * (16 - len(controls)))]
         m = self.link.mav.hil_actuator_controls_encode(time_usec, c, MODE_FLAG_SAFETY_ARMED, flags)
         self.send(m)
         self.answers += 1
@@ -218,10 +225,40 @@ class FakeAutopilot:
                 if kind == "HIL_SENSOR":
                     self.sensor_times.append(m.time_usec)
                     if self.answer(m):
-                        self.reply(m.time_usec)
+                        law = self.control_law
+                        self.reply(m.time_usec, controls=law(m) if law else ())
 
     def counts(self) -> dict[str, int]:
         return {k: len(v) for k, v in self.received.items()}
+
+
+HOG_S = 300.0  # a hog stops by itself after this long, whatever happens to the test
+_HOG_CODE = (
+    "import time\n"
+    f"end = time.monotonic() + {HOG_S}\n"
+    "while time.monotonic() < end:\n"
+    "    sum(i * i for i in range(10_000))\n"
+)
+
+
+@pytest.fixture
+def cpu_hog(procs: Procs) -> list[Proc]:
+    """Every core kept busy by another process while the test runs (killed by PID after it)."""
+    hogs = [
+        procs.start([sys.executable, "-c", _HOG_CODE], name=f"hog{i}")
+        for i in range(len(os.sched_getaffinity(0)))
+    ]
+    wait_until(lambda: all(_running(h.pid) for h in hogs), "the CPU hogs running", 30.0)
+    return hogs
+
+
+def _running(pid: int) -> bool:
+    """``pid`` has used CPU time (past its start-up, on the CPU)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return False
+    return fields[0] in "RS" and int(fields[11]) > 5  # utime > 5 clock ticks
 
 
 @pytest.fixture

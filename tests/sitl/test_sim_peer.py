@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import socket
+
+from autopilot.estimator import STATE_FIELDS
 from autopilot.service.service import Service
 from protocol.hil import SensorFrame, sensor_frame_to_hil_sensor
 from protocol.link import open_link
@@ -67,3 +70,43 @@ def test_frames_after_the_sample_in_one_datagram(tmp_path):
     finally:
         packer.close()
         svc.close()
+
+
+def test_a_resent_sample_is_answered_again_not_stepped_twice(tmp_path):
+    """A sim that missed an answer resends the sample: the vehicle answers it again, byte for
+    byte, without stepping its core a second time (a double step would change the flight)."""
+    svc = Service(
+        f"udpin:127.0.0.1:{free_udp_port()}", [f"udpout:127.0.0.1:{free_udp_port()}"], 1, tmp_path
+    )
+    sim = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sim.bind(("127.0.0.1", 0))
+    sim.settimeout(5.0)
+    packer = open_link(f"udpout:127.0.0.1:{free_udp_port()}")
+    try:
+        mav = packer.mav
+
+        def sample(t_us: int) -> bytes:
+            frame = SensorFrame(time_us=t_us, gyro_x_rps=0.1)
+            return bytes(sensor_frame_to_hil_sensor(mav, frame).pack(mav))
+
+        addr = sim.getsockname()
+        assert svc.fast_sensor(sample(2500), addr)
+        first = sim.recv(512)
+        est = _estimator_state(svc)
+        assert svc.fast_sensor(sample(2500), addr)  # the same sample again
+        again = sim.recv(512)
+        assert svc.steps == 1 and svc.resent_samples == 1
+        assert again == first
+        assert _estimator_state(svc) == est
+        assert svc.fast_sensor(sample(5000), addr)
+        assert sim.recv(512) != first and svc.steps == 2
+        assert _estimator_state(svc) != est
+    finally:
+        packer.close()
+        sim.close()
+        svc.close()
+
+
+def _estimator_state(svc: Service) -> dict[str, object]:
+    est = svc.vehicle.est
+    return {f: repr(getattr(est, f)) for f in STATE_FIELDS if not f.startswith("_values")}

@@ -20,7 +20,7 @@ import pytest
 
 from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
 from protocol.link import mavutil
-from tests.sitl.conftest import FakeAutopilot, sim_command
+from tests.sitl.conftest import HOVER, FakeAutopilot, sim_command
 
 ML = mavutil.mavlink
 STARTUP_S = 30.0  # generous bound for a process start (numba cache load) on a busy machine
@@ -41,6 +41,7 @@ STARTUP_S = 30.0  # generous bound for a process start (numba cache load) on a b
         ["--duration", "0"],
         ["--out", "udpout:127.0.0.1"],
         ["--battery-mah", "inf"],
+        ["--speedup", "max", "--free-run"],
     ],
 )
 def test_bad_flags_exit_2_with_a_message(procs, bad):
@@ -56,7 +57,7 @@ def test_help_documents_every_flag(procs):
     for flag in (
         "--out", "--sysid", "--rate-hz", "--speedup", "--seed", "--wind", "--wind-from",
         "--gust", "--battery-mah", "--home", "--start-ned", "--no-noise", "--duration",
-        "--record", str(CMD_SIM_PUSH), str(CMD_SIM_WIND),
+        "--record", "--free-run", str(CMD_SIM_PUSH), str(CMD_SIM_WIND),
     ):  # fmt: skip
         assert flag in text, flag
 
@@ -126,47 +127,110 @@ def test_lockstep_gps_battery_push_and_wind(procs, autopilot, tmp_path):
     assert acks == [(CMD_SIM_PUSH, 0), (CMD_SIM_WIND, 2), (CMD_SIM_WIND, 0)]
 
 
-def test_same_seed_same_flight_at_speedup_1_and_max(procs, tmp_path):
-    """Lockstep determinism: recorded truth identical, byte for byte. 100 Hz control so the
-    paced run's 10 ms deadlines are not missed on a loaded CI machine (a late step would
-    change the flight by design)."""
-    runs = {}
-    aps = {mode: FakeAutopilot() for mode in ("max", "1")}
+def _wobble_and_damp(m) -> list[float]:
+    """Controls that depend on the sample (a 2 Hz roll wobble plus a roll-rate damper), so a
+    held command flies differently from the answer it stands in for."""
+    t_s = m.time_usec * 1e-6
+    u = 0.03 * math.sin(4.0 * math.pi * t_s) - 0.02 * m.xgyro
+    return [HOVER - u, HOVER + u, HOVER + u, HOVER - u]  # M2, M3 (left) up: roll right
+
+
+def _slow_every(n: int, delay_s: float):
+    """An answer rule: every ``n``-th sample is answered ``delay_s`` of wall time late (an
+    autopilot that stalls on purpose, deterministically: the stall is the test's input)."""
+
+    def answer(m) -> bool:
+        if (m.time_usec // 2500) % n == n - 1:
+            time.sleep(delay_s)
+        return True
+
+    return answer
+
+
+DET_FLAGS = ("--duration", "1", "--seed", "7", "--wind", "2", "--gust", "1",
+             "--start-ned", "0,0,-10")  # fmt: skip
+
+
+def _fly_recorded(procs, tmp_path, name: str, ap: FakeAutopilot, *flags: str):
+    """One sim run of :data:`DET_FLAGS` against ``ap``: (its summary, the recorded truth)."""
+    rec = tmp_path / f"truth-{name}.csv"
+    p = procs.start(sim_command(ap.port, *DET_FLAGS, *flags, "--record", str(rec)), name=name)
     try:
-        for mode, ap in aps.items():  # start both: their start-up overlaps
-            rec = tmp_path / f"truth-{mode}.csv"
-            flags = ("--speedup", mode, "--duration", "1", "--rate-hz", "100", "--seed", "7",
-                     "--wind", "2", "--gust", "1", "--start-ned", "0,0,-10", "--record", str(rec))  # fmt: skip
-            runs[mode] = (procs.start(sim_command(ap.port, *flags), name=f"det{mode}"), rec)
-        for mode, ap in aps.items():
-            p, _ = runs[mode]
-            ap.pump(lambda p=p: p.popen.poll() is not None, timeout=STARTUP_S)
-            assert p.wait(timeout=10) == 0, p.stderr()
-            assert p.summary()["late_steps"] == "0"
+        ap.pump(lambda: p.popen.poll() is not None, timeout=STARTUP_S + 60)
     finally:
-        for ap in aps.values():
-            ap.close()
-    a, b = runs["max"][1].read_text(), runs["1"][1].read_text()
-    assert a.count("\n") == 102  # header + t = 0 + 100 steps
-    assert a == b
+        ap.close()
+    assert p.wait(timeout=10) == 0, p.stderr()
+    return p.summary(), rec.read_text()
 
 
-def test_slow_responder_paced_counts_late_steps_and_sigterm_summary(procs, autopilot):
-    """Real time, an autopilot that answers only every 4th sample: the sim keeps the wall
-    clock, steps on the last command, counts late steps; SIGTERM ends it cleanly."""
+def test_same_seed_same_flight_at_speedup_1_and_max_on_a_busy_machine(procs, tmp_path, cpu_hog):
+    """Lockstep at every speed: with every core loaded by another process and an autopilot
+    that answers every 40th sample 12 ms late (ten late steps at least, at 400 Hz where a
+    step is due within 2.5 ms), the paced run waits for each answer: the recorded truth is the
+    max run's byte for byte, and the late steps are counted with their worst lag."""
+    law = _wobble_and_damp
+    s_max, truth_max = _fly_recorded(procs, tmp_path, "max", FakeAutopilot(control_law=law),
+                                     "--speedup", "max")  # fmt: skip
+    slow = FakeAutopilot(control_law=law, answer=_slow_every(40, 0.012))
+    s_1x, truth_1x = _fly_recorded(procs, tmp_path, "1x", slow, "--speedup", "1")
+    assert truth_max.count("\n") == 402  # header + t = 0 + 400 steps
+    assert truth_1x == truth_max
+    assert s_max["steps"] == s_1x["steps"] == "400"
+    assert s_max["late_steps"] == "0"  # nothing is late without a deadline
+    assert int(s_1x["late_steps"]) >= 10 and float(s_1x["max_lag_ms"]) >= 9.5
+    assert all(h.popen.poll() is None for h in cpu_hog)  # the machine was busy throughout
+
+
+def test_free_run_flies_on_the_last_command_when_an_answer_is_late(procs, tmp_path):
+    """The real-time bench (``--free-run``) does not wait: the same stalls that the lockstep run
+    absorbs change the flight here, and are counted as late steps."""
+    law = _wobble_and_damp
+    _, truth_max = _fly_recorded(procs, tmp_path, "max", FakeAutopilot(control_law=law),
+                                 "--speedup", "max")  # fmt: skip
+    slow = FakeAutopilot(control_law=law, answer=_slow_every(40, 0.012))
+    s_free, truth_free = _fly_recorded(procs, tmp_path, "free", slow,
+                                       "--speedup", "1", "--free-run")  # fmt: skip
+    assert s_free["steps"] == "400" and int(s_free["late_steps"]) >= 10
+    assert truth_free.count("\n") == 402
+    assert truth_free != truth_max
+
+
+def test_free_run_steps_on_without_answers_and_sigterm_summary(procs, autopilot):
+    """``--free-run``, an autopilot that answers only every 4th sample: the sim publishes
+    every sample once, one period apart, stepping on the last command; at least the three
+    unanswered steps in four are counted late; SIGTERM ends it cleanly."""
     ap = autopilot
     ap.answer = lambda m: (m.time_usec // 2500) % 4 == 0
-    p = procs.start(sim_command(ap.port, "--speedup", "1"), name="paced")
-    ap.pump(lambda: bool(ap.sensor_times) and ap.sensor_times[-1] >= 400_000, timeout=STARTUP_S)
-    t_first = time.monotonic()
-    ap.pump(lambda: ap.sensor_times[-1] >= 700_000, timeout=5)
-    wall = time.monotonic() - t_first
+    p = procs.start(sim_command(ap.port, "--speedup", "1", "--free-run"), name="free")
+    ap.pump(lambda: bool(ap.sensor_times) and ap.sensor_times[-1] >= 700_000, timeout=STARTUP_S)
     os.kill(p.pid, signal.SIGTERM)
     assert p.wait(timeout=10) == 0, p.stderr()
     s = p.summary()
     steps, late = int(s["steps"]), int(s["late_steps"])
     assert steps >= 280 and late >= steps // 2
-    assert 0.2 < wall < 1.5  # ~0.3 s of sim took ~0.3 s of wall: paced, not blocked
+    distinct = sorted(set(ap.sensor_times))
+    assert all(b - a == 2500 for a, b in itertools.pairwise(distinct))
+    assert len(distinct) > 2 * ap.answers  # stepped past unanswered samples: not lockstep
+
+
+def test_paced_lockstep_waits_for_a_silent_autopilot(procs, autopilot):
+    """Paced, not free-running: an autopilot that stops answering stops the physics (the sample
+    is resent, never skipped) until it answers again."""
+    ap = autopilot
+    silent = {"on": False}
+    ap.answer = lambda m: not silent["on"]
+    p = procs.start(sim_command(ap.port, "--speedup", "4"), name="paced")
+    ap.pump(lambda: bool(ap.sensor_times) and ap.sensor_times[-1] >= 100_000, timeout=STARTUP_S)
+    silent["on"] = True  # the next sample is the first one left unanswered
+    held = ap.sensor_times[-1] + 2500
+    n = len(ap.sensor_times)
+    ap.pump(lambda: len(ap.sensor_times) >= n + 3, timeout=10)  # sent, then resent twice
+    assert set(ap.sensor_times[n:]) == {held}
+    silent["on"] = False
+    ap.pump(lambda: ap.sensor_times[-1] >= held + 50_000, timeout=STARTUP_S)
+    os.kill(p.pid, signal.SIGTERM)
+    assert p.wait(timeout=10) == 0, p.stderr()
+    assert int(p.summary()["resends"]) >= 2
     distinct = sorted(set(ap.sensor_times))
     assert all(b - a == 2500 for a, b in itertools.pairwise(distinct))
 

@@ -1,10 +1,12 @@
 """A small lockstep sim driver for tests: a real :class:`sim.world.Simulation` speaking HIL over
 UDP in a background thread.
 
-Per step: send ``HIL_SENSOR`` (+ ``BATTERY_STATUS``, and ``HIL_GPS`` at 10 Hz), wait (bounded)
-for the ``HIL_ACTUATOR_CONTROLS`` with the same ``time_usec``, step the physics on its
-controls (or on the last ones if late, counting the miss). Paced to ``speedup`` × real time.
-``pause()`` stops it sending (the "sim stopped" case), ``resume()`` goes on.
+Per step: send ``HIL_SENSOR`` (+ ``BATTERY_STATUS``, and ``HIL_GPS`` at 10 Hz), wait for the
+``HIL_ACTUATOR_CONTROLS`` with the same ``time_usec`` (resending the sample after
+``RESEND_S`` of silence, counted in ``resends``), step the physics on its controls. Lockstep,
+as ``quadpilot sim`` runs: a slow machine slows the clock, never changes the flight. Paced to
+``speedup`` × real time, never catching up in a burst. ``pause()`` stops it sending (the "sim
+stopped" case), ``resume()`` goes on with the sample it was waiting on.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import protocol.link  # noqa: F401
 from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND, SIM_BATTERY_ID, sensor_frame_to_hil_sensor
 from sim.world import SimConfig, Simulation
 
-REPLY_TIMEOUT_S = 0.05
+RESEND_S = 0.5  # as quadpilot sim's STALL_RESEND_S
 
 
 class FakeSim:
@@ -35,7 +37,7 @@ class FakeSim:
         self.cmd = [0.0, 0.0, 0.0, 0.0]
         self.armed_flag = False
         self.steps = 0
-        self.misses = 0
+        self.resends = 0
         self.relayed: list[tuple[int, list[float]]] = []
         self.lock = threading.Lock()
         self._run = threading.Event()
@@ -90,32 +92,41 @@ class FakeSim:
     def _loop(self) -> None:
         t0 = time.monotonic()
         sim_t0 = 0.0
+        period_s = self.sim.control_period_s
         while not self._stop.is_set():
             if not self._run.is_set():
                 self._run.wait(0.1)
                 t0, sim_t0 = time.monotonic(), self.sim.time_us * 1e-6
                 continue
-            t_us = self._send_frame()
-            deadline = time.monotonic() + REPLY_TIMEOUT_S
-            got = False
-            while time.monotonic() < deadline and not got:
-                m = self.link.recv_match(blocking=True, timeout=0.01)
-                if m is None:
-                    continue
-                t = m.get_type()
-                if t == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t_us:
-                    self.cmd = [min(max(c, 0.0), 1.0) for c in m.controls[:4]]
-                    self.armed_flag = bool(m.mode & 128)
-                    got = True
-                elif t == "COMMAND_LONG" and m.command in (CMD_SIM_PUSH, CMD_SIM_WIND):
-                    self.relayed.append((m.command, [m.param1, m.param2, m.param3]))
-            if not got:
-                self.misses += 1
+            if not self._exchange():
+                continue  # paused or stopped while waiting: the same sample goes out again
             with self.lock:
                 self.sim.step(self.cmd)
             self.steps += 1
             ahead = (self.sim.time_us * 1e-6 - sim_t0) / self.speedup - (time.monotonic() - t0)
             if ahead > 0:
-                time.sleep(ahead)
-            elif ahead < -0.5:  # fell far behind: do not try to catch up in a burst
+                time.sleep(ahead)  # pacing to the wall clock
+            elif ahead < -period_s:  # behind: go on from here, no burst to catch up
                 t0, sim_t0 = time.monotonic(), self.sim.time_us * 1e-6
+
+    def _exchange(self) -> bool:
+        """Send the current sample and wait for its answer (into :attr:`cmd`), resending it
+        every ``RESEND_S`` of silence; False if paused or stopped first."""
+        t_us = self._send_frame()
+        quiet_since = time.monotonic()
+        while self._run.is_set() and not self._stop.is_set():
+            m = self.link.recv_match(blocking=True, timeout=0.01)
+            if m is None:
+                if time.monotonic() - quiet_since > RESEND_S:
+                    self._send_frame()
+                    self.resends += 1
+                    quiet_since = time.monotonic()
+                continue
+            t = m.get_type()
+            if t == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t_us:
+                self.cmd = [min(max(c, 0.0), 1.0) for c in m.controls[:4]]
+                self.armed_flag = bool(m.mode & 128)
+                return True
+            if t == "COMMAND_LONG" and m.command in (CMD_SIM_PUSH, CMD_SIM_WIND):
+                self.relayed.append((m.command, [m.param1, m.param2, m.param3]))
+        return False

@@ -71,6 +71,40 @@ def wait_until(
     return time.monotonic() - t0
 
 
+@dataclass
+class VehicleWindow:
+    """A window of ``seconds`` on the vehicle's clock, read off the ``time_boot_ms`` of the
+    messages received (in order, on one link): :meth:`done` is true at the first message
+    stamped ``seconds`` after the first stamped one. Counts taken inside it do not depend on how
+    fast the machine runs the lockstep."""
+
+    seconds: float
+    start_ms: int | None = None
+    last_ms: int | None = None
+
+    def done(self, m: Any) -> bool:
+        t = getattr(m, "time_boot_ms", None)
+        if t is None:
+            return False
+        self.last_ms = t
+        if self.start_ms is None:
+            self.start_ms = t
+        return t - self.start_ms >= self.seconds * 1e3
+
+
+@dataclass
+class Nth:
+    """A stop rule for a receive loop: true at the ``n``-th message of type ``kind``."""
+
+    kind: str
+    n: int
+    seen: int = 0
+
+    def __call__(self, m: Any) -> bool:
+        self.seen += m.get_type() == self.kind
+        return self.seen >= self.n
+
+
 def alive(pid: int) -> bool:
     """``pid`` exists and is not a zombie (an exited child not reaped yet is not alive)."""
     try:

@@ -7,6 +7,7 @@ Every wait is bounded; every process is killed by PID in teardown.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import random
@@ -33,10 +34,11 @@ from protocol.hil import (
     CMD_SIM_PUSH,
 )
 from tests.sitl._fake_sim import FakeSim
-from tests.sitl.conftest import free_udp_port, rig_fixture
+from tests.sitl.conftest import Nth, VehicleWindow, free_udp_port, rig_fixture, wait_until
 
 ROOT = Path(__file__).resolve().parents[2]
 SYSID = 1
+WAIT_S = 15.0  # bound of a wait for something the vehicle sends every second or less often
 RC_IDLE = [1500, 1500, 1000, 1500, 1000, 0, 0, 0]
 RESULTS: dict[str, float] = {}
 
@@ -148,7 +150,7 @@ class Rig:
         try:  # a failed start must not leave the service (or the fake sim) running
             if sim:
                 self.fake = FakeSim(self.sim_port).start()
-            self.wait(lambda m: m.get_type() == "HEARTBEAT", 15)
+            self.wait(lambda m: m.get_type() == "HEARTBEAT", 30)
         except BaseException:
             self.close()
             raise
@@ -181,25 +183,44 @@ class Rig:
                 return m
         raise AssertionError(f"timed out ({timeout} s) waiting for {what}")
 
-    def collect(self, seconds: float, kind: str | None = None, rc: list[int] | None = None) -> list:
+    def collect(
+        self,
+        seconds: float,
+        kind: str | None = None,
+        rc: list[int] | None = None,
+        stop=None,
+    ) -> list:
+        """Receive for ``seconds`` of wall time (RC override resent at 20 Hz), or until
+        ``stop(m)`` (then the messages up to it; failing after ``seconds``)."""
         out, end, next_rc = [], time.monotonic() + seconds, 0.0
         while (now := time.monotonic()) < end:
             if rc is not None and now >= next_rc:
                 self.rc(rc)
                 next_rc = now + 0.05
             m = self.recv(0.02)
-            if m is not None and (kind is None or m.get_type() == kind):
+            if m is None or m.get_srcSystem() != SYSID:
+                continue
+            if kind is None or m.get_type() == kind:
                 out.append(m)
+            if stop is not None and stop(m):
+                return out
+        if stop is not None:
+            raise AssertionError(f"timed out after {seconds} s")
         return out
 
+    def collect_vehicle(self, seconds: float, kind: str | None = None, rc=None) -> list:
+        """What the vehicle sends in ``seconds`` of its own clock (see
+        :class:`tests.sitl.conftest.VehicleWindow`), however slowly the machine runs it."""
+        return self.collect(WAIT_S + 4 * seconds, kind, rc, VehicleWindow(seconds).done)
+
     def heartbeat(self):
-        return self.wait(lambda m: m.get_type() == "HEARTBEAT", 3, "heartbeat")
+        return self.wait(lambda m: m.get_type() == "HEARTBEAT", WAIT_S, "heartbeat")
 
     # --- send
     def rc(self, chans: list[int]) -> None:
         self.gcs.mav.rc_channels_override_send(SYSID, 1, *chans)
 
-    def command(self, cmd: int, *params: float, confirmation: int = 0, timeout: float = 2.0):
+    def command(self, cmd: int, *params: float, confirmation: int = 0, timeout: float = 10.0):
         p = [*params, *([0.0] * (7 - len(params)))]
         self.gcs.mav.command_long_send(SYSID, 1, cmd, confirmation, *p)
         return self.wait(
@@ -227,13 +248,14 @@ def test_arm_refused_with_prearm_text_then_accepted(rig: Rig) -> None:
     assert ack.result == mavlink.MAV_RESULT_FAILED
     assert any(t.startswith("PreArm: ") for t in rig.texts), rig.texts  # sent before the ACK
     rig.collect(0.3, rc=RC_IDLE)
-    end = time.monotonic() + 5
+    end = time.monotonic() + 30
     while (ack := rig.command(400, 1)).result != ACCEPTED and time.monotonic() < end:
-        rig.collect(0.2, rc=RC_IDLE)  # estimator still calibrating
+        rig.collect(0.2, rc=RC_IDLE)  # estimator still calibrating (on the vehicle clock)
     assert ack.result == ACCEPTED
-    rig.wait(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & 128, 3, "armed heartbeat")
+    armed = rig.wait(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & 128, WAIT_S, "armed")
+    assert armed
     assert rig.command(400, 0).result == ACCEPTED
-    rig.wait(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & 128, 3, "disarmed")
+    rig.wait(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & 128, WAIT_S, "disarmed")
 
 
 @pytest.mark.parametrize("code", [21196, 2989])
@@ -248,11 +270,11 @@ def test_arm_by_force_codes(rig: Rig, code: int) -> None:
 def test_mode_changes_reflected_in_heartbeat(rig: Rig) -> None:
     nan = math.nan
     assert rig.command(176, 1, 2, nan, nan, nan, nan, nan).result == ACCEPTED
-    rig.wait(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 2, 3, "ALT_HOLD")
+    rig.wait(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 2, WAIT_S, "ALT_HOLD")
     rig.gcs.mav.set_mode_send(SYSID, 1, 1)
-    ack = rig.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == 11, 2, "SET_MODE ack")
+    ack = rig.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == 11, 10, "SET_MODE")
     assert ack.result == ACCEPTED
-    rig.wait(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 1, 3, "ACRO")
+    rig.wait(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 1, WAIT_S, "ACRO")
     assert rig.command(176, 1, 6).result == DENIED  # RTL: not available yet
     assert rig.command(176, 1, 0).result == ACCEPTED
 
@@ -265,7 +287,9 @@ def test_commands_one_ack_each_unsupported_retry_and_version(rig: Rig) -> None:
     for cmd, conf in sent:
         p = [148.0] if cmd == 512 else [0.0, 0.0, 0.0, 0.1]
         rig.gcs.mav.command_long_send(SYSID, 1, cmd, conf, *p, *([0.0] * (7 - len(p))))
-    msgs = rig.collect(1.0)
+    msgs = rig.collect(10.0, stop=Nth("COMMAND_ACK", len(sent)))  # the version comes first
+    msgs += rig.collect(0.3)  # anything more (a second ACK, a second version) would show here
+    wait_until(lambda: len(fake.relayed) > n0, "the push relayed to the sim", 10.0)
     acks = [m for m in msgs if m.get_type() == "COMMAND_ACK"]
     by_cmd = {c: [a.result for a in acks if a.command == c] for c, _ in sent}
     assert by_cmd[42424] == [UNSUPPORTED]
@@ -281,7 +305,7 @@ def test_commands_one_ack_each_unsupported_retry_and_version(rig: Rig) -> None:
         assert caps & getattr(mavlink, f"MAV_PROTOCOL_CAPABILITY_{bit}"), bit
     # COMMAND_INT gets its ACK too
     rig.gcs.mav.command_int_send(SYSID, 1, 0, 520, 0, 0, 0, 0, 0, 0, 0, 0, 0)
-    rig.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == 520, 2, "ACK 520")
+    rig.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == 520, 10, "ACK 520")
     rtts = []
     for _ in range(30):
         t0 = time.perf_counter()
@@ -292,7 +316,7 @@ def test_commands_one_ack_each_unsupported_retry_and_version(rig: Rig) -> None:
 
 
 def test_default_telemetry_and_prearm_bit(rig: Rig) -> None:
-    msgs = rig.collect(1.6, rc=RC_IDLE)
+    msgs = rig.collect_vehicle(2.1, rc=RC_IDLE)  # the 1 Hz messages twice
     kinds = {m.get_type() for m in msgs}
     for k in ("HEARTBEAT", "SYS_STATUS", "ATTITUDE", "ATTITUDE_TARGET", "GLOBAL_POSITION_INT",
               "LOCAL_POSITION_NED", "VFR_HUD", "SERVO_OUTPUT_RAW", "RC_CHANNELS",
@@ -309,7 +333,8 @@ def test_default_telemetry_and_prearm_bit(rig: Rig) -> None:
     assert ss.onboard_control_sensors_present & mavlink.MAV_SYS_STATUS_PREARM_CHECK
     assert 15000 < ss.voltage_battery < 17500
     rig.gcs.mav.command_long_send(SYSID, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0)
-    got = {m.get_type(): m for m in rig.collect(0.5)}
+    ack = rig.collect(10.0, stop=lambda m: m.get_type() == "COMMAND_ACK" and m.command == 512)
+    got = {m.get_type(): m for m in ack}  # HOME_POSITION goes out before its ACK
     assert got["COMMAND_ACK"].result == ACCEPTED
     assert abs(got["HOME_POSITION"].latitude - 47e7) < 1e4
 
@@ -318,9 +343,9 @@ def test_two_ground_endpoints_replies_go_to_the_sender(rig: Rig) -> None:
     g2 = rig.gcs2
     while g2.recv_match(blocking=False) is not None:  # drain what queued up
         pass
-    assert g2.recv_match(type="HEARTBEAT", blocking=True, timeout=3) is not None
+    assert g2.recv_match(type="HEARTBEAT", blocking=True, timeout=WAIT_S) is not None
     g2.mav.command_long_send(SYSID, 1, 42425, 0, 0, 0, 0, 0, 0, 0, 0)
-    ack = g2.recv_match(type="COMMAND_ACK", blocking=True, timeout=2)
+    ack = g2.recv_match(type="COMMAND_ACK", blocking=True, timeout=10)
     assert ack is not None and ack.command == 42425 and ack.result == UNSUPPORTED
     assert ack.target_system == 254 and ack.target_component == 191
     msgs = rig.collect(0.5)
@@ -328,24 +353,30 @@ def test_two_ground_endpoints_replies_go_to_the_sender(rig: Rig) -> None:
 
 
 def test_request_data_stream_sets_a_group(rig: Rig) -> None:
+    """Rates counted on the vehicle's clock: after a barrier (a command's ACK, which comes after
+    the stream request was served on the same link), a window of vehicle time."""
     rig.gcs.mav.request_data_stream_send(SYSID, 1, mavlink.MAV_DATA_STREAM_EXTRA2, 1, 1)
-    rig.collect(0.2)
-    n = len(rig.collect(2.0, "VFR_HUD"))  # 4 Hz by default, now 1 Hz
-    assert 1 <= n <= 3, n
+    assert rig.command(42424).result == UNSUPPORTED  # barrier
+    n = len(rig.collect_vehicle(3.0, "VFR_HUD"))  # 4 Hz by default, now 1 Hz
+    assert 2 <= n <= 4, n
     rig.gcs.mav.request_data_stream_send(SYSID, 1, mavlink.MAV_DATA_STREAM_EXTRA2, 0, 0)
-    rig.collect(0.2)
-    assert not rig.collect(1.0, "VFR_HUD")
+    assert rig.command(42424).result == UNSUPPORTED
+    assert not rig.collect_vehicle(1.5, "VFR_HUD")
     assert rig.command(511, 74, 0).result == ACCEPTED  # back to the default
-    assert len(rig.collect(1.0, "VFR_HUD")) >= 2
+    assert 11 <= len(rig.collect_vehicle(3.0, "VFR_HUD")) <= 13
+
+
+def _spacing_ms(msgs: list) -> list[int]:
+    return [b.time_boot_ms - a.time_boot_ms for a, b in itertools.pairwise(msgs)]
 
 
 def test_set_message_interval_changes_a_rate(rig: Rig) -> None:
-    before = len(rig.collect(1.0, "ATTITUDE"))
-    assert before >= 12, before  # 20 Hz by default (vehicle clock ≈ wall at 1×)
+    """Stamped messages: the interval is read off ``time_boot_ms`` itself."""
+    before = rig.collect(WAIT_S, "ATTITUDE", stop=Nth("ATTITUDE", 8))
+    assert set(_spacing_ms(before)) == {50}  # 20 Hz by default
     assert rig.command(511, 30, 500_000).result == ACCEPTED  # 2 Hz
-    rig.collect(0.1)
-    after = len(rig.collect(1.5, "ATTITUDE"))
-    assert 1 <= after <= 5, after
+    after = rig.collect(WAIT_S, "ATTITUDE", stop=Nth("ATTITUDE", 4))
+    assert set(_spacing_ms(after)[1:]) == {500}, _spacing_ms(after)  # the first may be shorter
     assert rig.command(511, 30, 0).result == ACCEPTED  # back to the default
     assert rig.command(511, 9999, 1000).result == DENIED
 
@@ -356,7 +387,7 @@ def test_full_param_download(rig: Rig) -> None:
     t0 = time.perf_counter()
     rig.gcs.mav.param_request_list_send(SYSID, 1)
     seen: dict[int, str] = {}
-    end = time.monotonic() + 3
+    end = time.monotonic() + 20
     while len(seen) < n and time.monotonic() < end:
         m = rig.recv(0.1)
         if m is not None and m.get_type() == "PARAM_VALUE":
@@ -367,14 +398,14 @@ def test_full_param_download(rig: Rig) -> None:
     assert sorted(seen) == list(range(n))
     assert [seen[i] for i in range(n)] == list(make_registry().names())
     rig.gcs.mav.param_request_read_send(SYSID, 1, b"ANGLE_MAX", -1)
-    m = rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "ANGLE_MAX", 2)
+    m = rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "ANGLE_MAX", 10)
     rig.gcs.mav.param_request_read_send(SYSID, 1, b"", m.param_index)
-    rig.wait(lambda x: x.get_type() == "PARAM_VALUE" and x.param_index == m.param_index, 2)
+    rig.wait(lambda x: x.get_type() == "PARAM_VALUE" and x.param_index == m.param_index, 10)
 
 
 def _param_set(rig: Rig, name: str, value: float):
     rig.gcs.mav.param_set_send(SYSID, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
-    return rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name, 2, name)
+    return rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name, 10, name)
 
 
 def test_param_set_accepted_refused_and_persisted(rig: Rig, state_dir: Path) -> None:
@@ -403,9 +434,9 @@ def test_rc_override_throttle_climbs_in_alt_hold(rig: Rig) -> None:
     assert rig.command(176, 1, 2).result == ACCEPTED
     rig.collect(0.3, rc=RC_IDLE)
     assert rig.command(400, 1).result == ACCEPTED
-    rig.collect(1.2, rc=RC_IDLE)  # ARMING_DELAY_S
+    rig.collect_vehicle(1.2, rc=RC_IDLE)  # ARMING_DELAY_S
     z0 = fake.truth().z_m
-    rig.collect(2.5, rc=[1500, 1500, 1900, 1500, 1000, 0, 0, 0])
+    rig.collect_vehicle(2.5, rc=[1500, 1500, 1900, 1500, 1000, 0, 0, 0])
     climbed = z0 - fake.truth().z_m
     assert climbed > 1.0, climbed
     rig.command(400, 0, 21196)
@@ -417,16 +448,15 @@ def test_sim_stopped_statustext_and_heartbeats_continue(rig: Rig) -> None:
     assert fake is not None
     fake.pause()
     try:
-        rig.wait(lambda m: m.get_type() == "STATUSTEXT" and "Sim link lost" in m.text, 3, "lost")
-        msgs = rig.collect(2.2)
-        assert sum(m.get_type() == "HEARTBEAT" for m in msgs) >= 2
+        rig.wait(lambda m: m.get_type() == "STATUSTEXT" and "Sim link lost" in m.text, 10, "lost")
+        msgs = rig.collect(WAIT_S, stop=Nth("HEARTBEAT", 2))  # 1 Hz of wall time now
         ss = [m for m in msgs if m.get_type() == "SYS_STATUS"]
         assert ss and not ss[-1].onboard_control_sensors_health & 1  # gyro health cleared
         assert rig.command(42424).result == UNSUPPORTED  # still served
         assert rig.command(CMD_SIM_PUSH).result == DENIED  # no sim attached
     finally:
         fake.resume()
-    rig.wait(lambda m: m.get_type() == "STATUSTEXT" and "Sim link back" in m.text, 3, "back")
+    rig.wait(lambda m: m.get_type() == "STATUSTEXT" and "Sim link back" in m.text, 10, "back")
 
 
 def test_garbage_at_both_ports_still_serving(rig: Rig) -> None:
@@ -467,12 +497,12 @@ def test_garbage_at_both_ports_still_serving(rig: Rig) -> None:
                 s.sendto(data, t)
     steps0 = fake.steps
     msgs = rig.collect(0.5)
-    assert not any(m.get_type() == "COMMAND_ACK" and m.command == 400 for m in msgs)
     assert rig.proc.poll() is None
     rig.heartbeat()
     assert rig.command(42424).result == UNSUPPORTED
-    rig.collect(0.5)
-    assert fake.steps > steps0 + 50  # the sim is still answered
+    msgs += rig.collect(0.2)
+    assert not any(m.get_type() == "COMMAND_ACK" and m.command == 400 for m in msgs)
+    wait_until(lambda: fake.steps > steps0 + 50, "the sim still answered", 20.0)
     hb = rig.heartbeat()
     assert not hb.base_mode & 128  # nothing armed it
 
@@ -485,7 +515,7 @@ def test_param_survives_restart_and_bad_lines_reported(rig: Rig, state_dir: Path
     try:
         r2.rc(RC_IDLE)
         r2.gcs.mav.param_request_read_send(SYSID, 1, b"ANGLE_MAX", -1)
-        m = r2.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "ANGLE_MAX", 3)
+        m = r2.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "ANGLE_MAX", 10)
         assert m.param_value == 35.0
         r2.collect(0.2)
         assert any(t.startswith("Params:") for t in r2.texts), r2.texts

@@ -8,6 +8,7 @@ Every wait is bounded; the service is killed by PID in teardown.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import select
@@ -34,10 +35,11 @@ from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
 from protocol.modes import MODE_TABLE, FlightMode
 from tests.sitl._fake_sim import FakeSim
-from tests.sitl.conftest import rig_fixture
+from tests.sitl.conftest import Nth, VehicleWindow, rig_fixture
 
 ROOT = Path(__file__).resolve().parents[2]
 SYSID = 1
+WAIT_S = 15.0  # bound of a wait for something the vehicle sends every second or less often
 NAN = math.nan
 IMPLEMENTED = [m for m in MODE_TABLE if m.implemented]
 CH5_ALT_HOLD = 1300  # FLTMODE2 (ALT_HOLD) band
@@ -197,7 +199,7 @@ class Rig:
         self.fake: FakeSim | None = None
         try:
             self.fake = FakeSim(self.sim_port).start()
-            self.wait(lambda m: m.get_type() == "HEARTBEAT", 15)
+            self.wait(lambda m: m.get_type() == "HEARTBEAT", 30)
         except BaseException:
             self.close()
             raise
@@ -235,6 +237,11 @@ class Rig:
     def collect(self, seconds: float, rc: list[int] | None = None) -> list[Any]:
         return self.pump(seconds, rc)
 
+    def collect_vehicle(self, seconds: float, rc: list[int] | None = None) -> list[Any]:
+        """What the vehicle sends in ``seconds`` of its own clock (see
+        :class:`tests.sitl.conftest.VehicleWindow`), however slowly the machine runs it."""
+        return self.pump(WAIT_S + 4 * seconds, rc, VehicleWindow(seconds).done)
+
     def wait(self, pred: Callable[[Any], bool], timeout: float) -> Any:
         return self.pump(timeout, None, pred)[-1]
 
@@ -244,14 +251,14 @@ class Rig:
     def exchange(self, cmd: int, *params: float, rc: list[int] | None = None) -> list[Any]:
         """Send a command; everything received up to and including its ACK (bounded)."""
         self.gcs.mav.command_long_send(SYSID, 1, cmd, 0, *params, *([0.0] * (7 - len(params))))
-        return self.pump(3.0, rc, lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd)
+        return self.pump(10.0, rc, lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd)
 
     def command(self, cmd: int, *params: float, rc: list[int] | None = None) -> int:
         return self.exchange(cmd, *params, rc=rc)[-1].result
 
     def param(self, name: str) -> float:
         self.gcs.mav.param_request_read_send(SYSID, 1, name.encode(), -1)
-        pv = self.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name, 3)
+        pv = self.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name, 10)
         return pv.param_value
 
 
@@ -274,16 +281,17 @@ def _modes(msgs: list[Any]) -> list[tuple[int, int, int]]:
 
 # ---------------------------------------------------------------------------- over sockets
 def test_current_mode_streamed_and_sent_at_every_mode_change(rig: Rig) -> None:
-    assert _modes(rig.collect(2.3))[-1:] == [(0, 0, 0)]  # the 0.5 Hz stream: STABILIZE
+    streamed = rig.wait(lambda m: m.get_type() == "CURRENT_MODE", WAIT_S)  # the 0.5 Hz stream
+    assert _modes([streamed]) == [(0, 0, 0)]  # STABILIZE
     assert rig.command(511, 436, -1) == ACCEPTED  # stream off: what follows is on change only
     try:
-        assert _modes(rig.exchange(176, 1, 2) + rig.collect(1.0)) == [(4, 2, 2)]  # ALT_HOLD
+        assert _modes(rig.exchange(176, 1, 2) + rig.collect_vehicle(1.0)) == [(4, 2, 2)]
         rig.gcs.mav.set_mode_send(SYSID, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)  # ACRO
-        assert _modes(rig.collect(1.0)) == [(0, 1, 1)]
+        assert _modes(rig.collect_vehicle(1.0)) == [(0, 1, 1)]
         # by the RC mode switch (ch5 → FLTMODE2 = ALT_HOLD, then FLTMODE1 = STABILIZE)
-        assert _modes(rig.collect(1.0, rc=rc(1000, CH5_ALT_HOLD))) == [(4, 2, 2)]
-        assert _modes(rig.collect(1.0, rc=rc(1000, CH5_STABILIZE))) == [(0, 0, 0)]
-        assert not _modes(rig.collect(2.2))  # no change, stream off: silence
+        assert _modes(rig.collect_vehicle(1.0, rc=rc(1000, CH5_ALT_HOLD))) == [(4, 2, 2)]
+        assert _modes(rig.collect_vehicle(1.0, rc=rc(1000, CH5_STABILIZE))) == [(0, 0, 0)]
+        assert not _modes(rig.collect_vehicle(2.2))  # no change, stream off: silence
     finally:
         assert rig.command(511, 436, 0) == ACCEPTED
     got = rig.exchange(512, 436)
@@ -317,8 +325,8 @@ def test_available_modes_monitor_streamable_and_requestable(rig: Rig) -> None:
     assert got[-1].result == ACCEPTED and _kinds(got, "AVAILABLE_MODES_MONITOR")[-1].seq == 1
     assert rig.command(511, 437, 200_000) == ACCEPTED  # 5 Hz
     try:
-        mon = _kinds(rig.collect(1.2), "AVAILABLE_MODES_MONITOR")
-        assert len(mon) >= 3 and {m.seq for m in mon} == {1}
+        mon = _kinds(rig.collect_vehicle(1.2), "AVAILABLE_MODES_MONITOR")  # 6 on its clock
+        assert 5 <= len(mon) <= 7 and {m.seq for m in mon} == {1}
     finally:
         assert rig.command(511, 437, 0) == ACCEPTED
     iv = _kinds(rig.exchange(510, 437), "MESSAGE_INTERVAL")
@@ -326,7 +334,7 @@ def test_available_modes_monitor_streamable_and_requestable(rig: Rig) -> None:
 
 
 def test_position_target_local_ned_off_by_default_requestable_streamable(rig: Rig) -> None:
-    assert not _kinds(rig.collect(1.0), "POSITION_TARGET_LOCAL_NED")
+    assert not _kinds(rig.collect_vehicle(1.0), "POSITION_TARGET_LOCAL_NED")
     iv = _kinds(rig.exchange(510, 85), "MESSAGE_INTERVAL")
     assert iv and iv[-1].interval_us == -1
     got = rig.exchange(512, 85)
@@ -336,16 +344,17 @@ def test_position_target_local_ned_off_by_default_requestable_streamable(rig: Ri
     assert pt.time_boot_ms > 0 and abs(pt.z) < 1.0 and pt.vz == 0.0  # on the ground
     assert rig.command(511, 85, 100_000) == ACCEPTED  # 10 Hz
     try:
-        n = len(_kinds(rig.collect(1.0), "POSITION_TARGET_LOCAL_NED"))
-        assert 6 <= n <= 14, n
+        pts = _kinds(rig.pump(WAIT_S, stop=Nth("POSITION_TARGET_LOCAL_NED", 6)),
+                     "POSITION_TARGET_LOCAL_NED")  # fmt: skip
+        gaps = {b.time_boot_ms - a.time_boot_ms for a, b in itertools.pairwise(pts[1:])}
+        assert gaps == {100}, gaps  # on the vehicle's clock (the first may come sooner)
     finally:
         assert rig.command(511, 85, 0) == ACCEPTED  # the default: off
-    rig.collect(0.1)
-    assert not _kinds(rig.collect(0.6), "POSITION_TARGET_LOCAL_NED")
+    assert not _kinds(rig.collect_vehicle(0.6), "POSITION_TARGET_LOCAL_NED")
 
 
 def _yaw_deg(rig: Rig, seconds: float, sticks: list[int]) -> float:
-    att = _kinds(rig.collect(seconds, rc=sticks), "ATTITUDE")
+    att = _kinds(rig.collect_vehicle(seconds, rc=sticks), "ATTITUDE")
     assert att, "no ATTITUDE"
     return math.degrees(att[-1].yaw)
 
@@ -356,19 +365,19 @@ def _wrap(a: float) -> float:
 
 def test_condition_yaw_and_live_hover_throttle_in_flight(rig: Rig, state_dir: Path) -> None:
     rig.gcs.mav.param_set_send(SYSID, 1, b"MOT_THST_HOVER", 0.6, mavlink.MAV_PARAM_TYPE_REAL32)
-    pv = rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "MOT_THST_HOVER", 3)
+    pv = rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "MOT_THST_HOVER", 10)
     assert pv.param_value == pytest.approx(0.6, abs=1e-6)  # the learner re-seeded
     assert rig.command(115, 30, 0, 1, 1) == DENIED  # disarmed
     idle, hold = rc(1000), rc(1500)
-    rig.collect(0.5, rc=idle)  # ch5 → ALT_HOLD
-    end = time.monotonic() + 8
+    rig.collect_vehicle(0.5, rc=idle)  # ch5 → ALT_HOLD
+    end = time.monotonic() + 30
     while rig.command(400, 1, rc=idle) != ACCEPTED:
         assert time.monotonic() < end, "could not arm"
         rig.collect(0.3, rc=idle)
     try:
-        rig.collect(1.2, rc=idle)  # ARMING_DELAY_S
-        rig.collect(2.0, rc=rc(1850))  # climb
-        rig.collect(2.0, rc=hold)  # hold height
+        rig.collect_vehicle(1.2, rc=idle)  # ARMING_DELAY_S
+        rig.collect_vehicle(2.0, rc=rc(1850))  # climb
+        rig.collect_vehicle(2.0, rc=hold)  # hold height
         pt = _kinds(rig.exchange(512, 85, rc=hold), "POSITION_TARGET_LOCAL_NED")[-1]
         assert pt.z < -1.0 and math.isfinite(pt.vz), pt  # NED: height target above home
         y0 = _yaw_deg(rig, 0.2, hold)
@@ -395,9 +404,9 @@ def test_condition_yaw_and_live_hover_throttle_in_flight(rig: Rig, state_dir: Pa
     by_name = rig.param("MOT_THST_HOVER")
     idx = make_registry().index("MOT_THST_HOVER")
     rig.gcs.mav.param_request_read_send(SYSID, 1, b"", idx)
-    by_index = rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_index == idx, 3)
+    by_index = rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_index == idx, 10)
     rig.gcs.mav.param_request_list_send(SYSID, 1)
-    listed = rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_index == idx, 5)
+    listed = rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_index == idx, 20)
     assert by_name == by_index.param_value == listed.param_value
     assert abs(by_name - 0.6) > 1e-3
     parm = state_dir / f"params-{SYSID}.parm"  # saved by the loop soon after the set

@@ -5,6 +5,8 @@
   ``quadpilot sitl`` runs them), from the sim's exit summary.
 * ``rtf_paced_1x``, ``late_steps_paced_1x_pct``, ``max_lag_paced_1x_ms``: the same pair at
   ``--speedup 1`` (lockstep, real time): how well the wall clock is kept (:func:`paced_figures`).
+* ``armable_after_start_s``: from starting both processes to an accepted arm command (sticks
+  at idle first, as a GCS sends them).
 * ``param_download_ms``: a full PARAM_REQUEST_LIST download by a pymavlink client.
 * ``command_ack_rtt_ms``: COMMAND_LONG → COMMAND_ACK round trip (REQUEST_MESSAGE of
   AUTOPILOT_VERSION), median.
@@ -26,6 +28,7 @@ from collections.abc import Iterator
 from protocol.link import open_link
 
 MAV_CMD_REQUEST_MESSAGE = 512
+MAV_CMD_COMPONENT_ARM_DISARM = 400
 AUTOPILOT_VERSION_ID = 148
 
 
@@ -109,18 +112,38 @@ def _connect(port: int, timeout_s: float = 20.0):  # type: ignore[no-untyped-def
 
 
 def ground_figures(repeats: int) -> dict[str, float]:
-    """Param download time and COMMAND_ACK round trip against a vehicle in real time."""
+    """Time from start to armable, param download time and COMMAND_ACK round trip against a
+    vehicle in real time."""
+    t0 = time.perf_counter()
     with _processes(400.0, "1", None) as (_ap, _sim, gcs_port):
         link = _connect(gcs_port)
         try:
+            armable_s = _arm(link, 60.0) - t0
             downloads = [_download_ms(link) for _ in range(repeats)]
             rtts = [_ack_rtt_ms(link) for _ in range(20 * repeats)]
         finally:
             link.close()
     return {
+        "armable_after_start_s": round(armable_s, 3),
         "param_download_ms": round(statistics.median(downloads), 3),
         "command_ack_rtt_ms": round(statistics.median(rtts), 3),
     }
+
+
+def _arm(link, timeout_s: float) -> float:  # type: ignore[no-untyped-def]
+    """Arm as a GCS does (sticks at idle, then the command, again until accepted); then
+    disarm. The ``perf_counter`` time it was accepted."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        link.mav.rc_channels_override_send(1, 1, 1500, 1500, 1000, 1500, 0, 0, 0, 0)
+        link.mav.command_long_send(1, 1, MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        ack = link.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.1)
+        if ack is not None and ack.command == MAV_CMD_COMPONENT_ARM_DISARM and ack.result == 0:
+            t = time.perf_counter()
+            link.mav.command_long_send(1, 1, MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0,
+                                       0, 0, 0)  # fmt: skip
+            return t
+    raise RuntimeError("the vehicle never armed")
 
 
 def _download_ms(link) -> float:  # type: ignore[no-untyped-def]

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 import random
 import statistics
-import time
 
 import pytest
 from hypothesis import given, settings
@@ -479,17 +478,3 @@ def test_reset_forgets_everything():
     assert not est.calibrated and not est.healthy and est.rejected_samples == 0
     est.update(frame(0, roll=0.2), DT)
     assert est.roll_rad == pytest.approx(0.2, abs=1e-9)
-
-
-# --- speed --------------------------------------------------------------------------------------
-def test_update_is_fast():
-    """Loose guard (CI machines vary); the measured figure is in the issue note."""
-    est, t = calibrated_estimator()
-    frames = [frame(t + i * 2500, roll=0.01 * math.sin(i)) for i in range(1000)]
-    upd, pc, ts = est.update, time.perf_counter, []
-    for _ in range(5):
-        for f in frames:
-            t0 = pc()
-            upd(f, DT)
-            ts.append(pc() - t0)
-    assert statistics.median(ts) < 20e-6

@@ -12,6 +12,7 @@ from typing import Any
 from textual.pilot import Pilot
 
 POLL_S = 0.05
+MIN_WAIT_S = 15.0  # the least a wait_for waits before it fails
 
 
 def run(body: Callable[[], Awaitable[None]]) -> None:
@@ -21,7 +22,10 @@ def run(body: Callable[[], Awaitable[None]]) -> None:
 async def wait_for(
     pilot: Pilot[Any], cond: Callable[[], object], timeout_s: float = 5.0, what: str = ""
 ) -> None:
-    """Let the app run until ``cond()`` is true; fail after ``timeout_s`` saying ``what``."""
+    """Let the app run until ``cond()`` is true; fail after ``timeout_s`` (at least
+    ``MIN_WAIT_S``: a loaded machine is slow, and a wait that succeeds costs nothing more)
+    saying ``what``."""
+    timeout_s = max(timeout_s, MIN_WAIT_S)
     deadline = time.monotonic() + timeout_s
     while not cond():
         if time.monotonic() > deadline:

@@ -5,7 +5,8 @@ A :class:`TestVehicle` runs on its own pymavlink connection in a background thre
 to the ground station the way ArduPilot SITL does (``udpout:127.0.0.1:PORT``). Like a real
 autopilot it sends nothing but its 1 Hz HEARTBEAT until asked: streams start on
 SET_MESSAGE_INTERVAL (ardupilot, px4) or REQUEST_DATA_STREAM (all; generic refuses the former).
-It refuses to arm for ``arm_after_s`` after start ("PreArm: Gyros not calibrated"), answers the
+It refuses to arm for ``arm_after_s`` after start, or until :meth:`TestVehicle.make_ready`
+when that is None ("PreArm: Gyros not calibrated"), answers the
 parameter protocol (ardupilot, px4) and records everything it receives for the tests.
 """
 
@@ -114,7 +115,7 @@ class TestVehicle:
         gcs_port: int,
         sysid: int = 1,
         compid: int = 1,
-        arm_after_s: float = 2.0,
+        arm_after_s: float | None = 2.0,
         host: str = "127.0.0.1",
         answer_intervals: bool = True,
     ) -> None:
@@ -144,7 +145,8 @@ class TestVehicle:
         self.counts: Counter[str] = Counter()
         self.last: dict[str, Any] = {}
         self.commands: list[tuple[int, tuple[float, ...]]] = []  # (command, params 1–7)
-        self.stick_times: deque[float] = deque(maxlen=5000)  # RC override / manual control
+        self.first_at: dict[str, float] = {}  # kind (COMMAND_LONG: "COMMAND_LONG 511") → arrival
+        self._made_ready = False
         self.rc_history: deque[tuple[int, ...]] = deque(maxlen=5000)  # channels 1–8
         self.mc_history: deque[tuple[int, int, int, int]] = deque(maxlen=5000)  # x, y, z, r
         self.ignored = 0  # messages addressed to another system
@@ -194,11 +196,10 @@ class TestVehicle:
         with self.lock:
             return [p for c, p in self.commands if c == command]
 
-    def stick_rate_hz(self, window_s: float = 1.0) -> float:
-        """Stick messages (RC_CHANNELS_OVERRIDE or MANUAL_CONTROL) per second lately."""
-        now = time.monotonic()
+    def stick_count(self) -> int:
+        """Stick messages (RC_CHANNELS_OVERRIDE or MANUAL_CONTROL) received so far."""
         with self.lock:
-            return sum(1 for t in self.stick_times if now - t <= window_s) / window_s
+            return self.counts["RC_CHANNELS_OVERRIDE"] + self.counts["MANUAL_CONTROL"]
 
     def param_value(self, name: str) -> float:
         with self.lock:
@@ -258,7 +259,14 @@ class TestVehicle:
         status = mav.MAV_STATE_ACTIVE if self.armed else mav.MAV_STATE_STANDBY
         m.heartbeat_send(mav.MAV_TYPE_QUADROTOR, self.autopilot, base, self.custom_mode, status)
 
+    def make_ready(self) -> None:
+        """Calibrated from now on (for a vehicle started with ``arm_after_s=None``)."""
+        with self.lock:
+            self._made_ready = True
+
     def _ready(self) -> bool:
+        if self.arm_after_s is None:
+            return self._made_ready
         return self.uptime_s() >= self.arm_after_s
 
     def _send_streams(self, now: float) -> None:
@@ -314,6 +322,8 @@ class TestVehicle:
         with self.lock:
             self.counts[kind] += 1
             self.last[kind] = msg
+            key = f"{kind} {msg.command}" if kind == "COMMAND_LONG" else kind
+            self.first_at.setdefault(key, time.monotonic())
         if kind == "COMMAND_LONG":
             self._on_command(msg)
         elif kind == "REQUEST_DATA_STREAM":
@@ -321,11 +331,9 @@ class TestVehicle:
         elif kind == "RC_CHANNELS_OVERRIDE":
             chans = tuple(getattr(msg, f"chan{i}_raw") for i in range(1, 9))
             with self.lock:
-                self.stick_times.append(time.monotonic())
                 self.rc_history.append(chans)
         elif kind == "MANUAL_CONTROL":
             with self.lock:
-                self.stick_times.append(time.monotonic())
                 self.mc_history.append((msg.x, msg.y, msg.z, msg.r))
         elif kind == "PARAM_REQUEST_LIST":
             for i in range(len(self.param_names)):

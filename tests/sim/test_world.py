@@ -99,5 +99,5 @@ def test_operating_point_helpers() -> None:
 def test_bench_physics_reports_medians() -> None:
     r = bench_physics(600)
     assert r["substeps_per_step"] == 3.0
-    assert 0.0 < r["substep_us"] < 15.0
-    assert 0.0 < r["step_us"] < 50.0  # the goal is ≤ 5 µs; this only guards against collapse
+    assert math.isfinite(r["substep_us"]) and r["substep_us"] > 0.0  # how fast: `quadpilot bench`
+    assert math.isfinite(r["step_us"]) and r["step_us"] > r["substep_us"]

@@ -97,12 +97,14 @@ def test_lockstep_gps_battery_push_and_wind(procs, autopilot, tmp_path):
     assert int(summary["resends"]) >= 2 and summary["commands"] == "2"
     assert summary["denied"] == "1"
 
-    # lockstep: exactly one period (2500 us) per answer, each sample answered once
+    # lockstep: exactly one period (2500 us) per answer; a sample goes out again only as a
+    # counted resend (before the first answer, or after 0.5 s of silence on a stalled machine)
     times = ap.sensor_times
-    assert times[:3] == [0, 0, 0]
+    assert times.count(0) >= 3
     distinct = sorted(set(times))
     assert distinct == [k * 2500 for k in range(801)]
-    assert times[2:] == distinct  # after the first answer: no resend, no skipped sample
+    assert [t for t, _ in itertools.groupby(times)] == distinct  # in order, none skipped
+    assert len(times) == len(distinct) + int(summary["resends"])
 
     gps = ap.received["HIL_GPS"]
     assert [g.time_usec for g in gps] == [k * 100_000 for k in range(21)]

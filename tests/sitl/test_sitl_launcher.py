@@ -66,24 +66,24 @@ def sitl(tmp_path):
 
 
 def test_starts_both_armable_within_3_s_and_stops_everything(sitl):
+    """Armable within 3 s of the vehicle's clock (which starts with the sim's first sample);
+    how long that takes on the wall clock is a figure of ``quadpilot bench``
+    (``armable_after_start_s``), not of this test."""
     proc, instance, kids = sitl
-    t_start = time.monotonic()
     link = open_link(f"udpin:127.0.0.1:{GCS_BASE + 10 * instance}", 255, 190)
     try:
-        hb = link.recv_match(type="HEARTBEAT", blocking=True, timeout=15)
+        hb = link.recv_match(type="HEARTBEAT", blocking=True, timeout=30)
         assert hb is not None and hb.get_srcSystem() == 1 + instance
-        armed_after = None
-        deadline = time.monotonic() + 15
-        while time.monotonic() < deadline:
+        armed = False
+        deadline = time.monotonic() + 60
+        while not armed and time.monotonic() < deadline:
             link.mav.rc_channels_override_send(1 + instance, 1, 1500, 1500, 1000, 1500, 0, 0, 0, 0)
             link.mav.command_long_send(1 + instance, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
             ack = link.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.3)
-            if ack is not None and ack.command == 400 and ack.result == 0:
-                armed_after = time.monotonic() - t_start
-                break
-        assert armed_after is not None, "never armable"
-        # Generous for loaded CI machines; measured ≈1 s here (ArduCopter SITL needs ~25 s).
-        assert armed_after < 10.0
+            armed = ack is not None and ack.command == 400 and ack.result == 0
+        assert armed, "never armable"
+        att = link.recv_match(type="ATTITUDE", blocking=True, timeout=10)  # sent after the ACK
+        assert att is not None and att.time_boot_ms < 3000, att  # ArduCopter SITL: ~23 s
     finally:
         link.close()
     proc.send_signal(signal.SIGINT)

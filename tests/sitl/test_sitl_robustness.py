@@ -82,7 +82,7 @@ class Gcs:
                 out.append(m)
         return out
 
-    def command(self, cmd: int, *params: float, timeout: float = 2.0):
+    def command(self, cmd: int, *params: float, timeout: float = 10.0):
         p = [*params, *([0.0] * (7 - len(params)))]
         self.mav.command_long_send(SYSID, 1, cmd, 0, *p)
         return self.wait(
@@ -194,7 +194,7 @@ def test_garbage_at_both_ports_vehicle_still_flies_and_serves(procs: Procs, tmp_
             lambda m: m.get_type() == "SYS_STATUS" and m.onboard_control_sensors_health & GYRO,
             STARTUP_S, "SYS_STATUS with the sim attached",
         )  # fmt: skip
-        t0_ms = gcs.wait(lambda m: m.get_type() == "ATTITUDE", 3, "ATTITUDE").time_boot_ms
+        t0_ms = gcs.wait(lambda m: m.get_type() == "ATTITUDE", 10, "ATTITUDE").time_boot_ms
 
         # frames that would arm the vehicle (force code) if they were taken
         mav = ML.MAVLink(None, 255, 190)
@@ -206,33 +206,28 @@ def test_garbage_at_both_ports_vehicle_still_flies_and_serves(procs: Procs, tmp_
         assert v1[0] == 0xFE and valid[0] == wrong[0] == 0xFD
         rng = random.Random(20261213)
         targets = [("127.0.0.1", ground_q), ("127.0.0.1", sim_port)]
-        sent = 0
-        deadline = time.monotonic() + 15.0
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.1", 0))
-            for i in range(N_GARBAGE):
-                if time.monotonic() > deadline:
-                    break
+            for i in range(N_GARBAGE):  # bounded in count; how fast it goes out is no matter
                 data = _garbage(rng, i, valid, v1, wrong)
                 for t in targets:
                     with contextlib.suppress(OSError):  # ICMP refusals, full buffers
                         s.sendto(data, t)
-                sent += 1
-        assert sent == N_GARBAGE, f"only {sent} sent in time"
         _alive(ap, sim)
 
         # nothing armed it, and it recovers: heartbeats, sim attached, clock advancing
-        msgs = gcs.collect(1.5)
+        msgs = [gcs.wait(lambda m: m.get_type() == "HEARTBEAT", 15, "a heartbeat after it")]
+        msgs += gcs.collect(0.5)
         assert not any(m.get_type() == "COMMAND_ACK" and m.command == 400 for m in msgs)
         hbs = [m for m in msgs if m.get_type() == "HEARTBEAT"]
         assert hbs and not any(m.base_mode & ARMED for m in hbs)
         ss = gcs.wait(
             lambda m: m.get_type() == "SYS_STATUS" and m.onboard_control_sensors_health & GYRO,
-            5, "SYS_STATUS with the sim attached after the garbage",
+            15, "SYS_STATUS with the sim attached after the garbage",
         )  # fmt: skip
-        t1_ms = gcs.wait(lambda m: m.get_type() == "ATTITUDE", 3, "ATTITUDE").time_boot_ms
+        t1_ms = gcs.wait(lambda m: m.get_type() == "ATTITUDE", 10, "ATTITUDE").time_boot_ms
         t2_ms = gcs.wait(
-            lambda m: m.get_type() == "ATTITUDE" and m.time_boot_ms > t1_ms + 200, 3,
+            lambda m: m.get_type() == "ATTITUDE" and m.time_boot_ms > t1_ms + 200, 10,
             "ATTITUDE 0.2 s later",
         ).time_boot_ms  # fmt: skip
         assert t0_ms < t1_ms < t2_ms
@@ -240,14 +235,14 @@ def test_garbage_at_both_ports_vehicle_still_flies_and_serves(procs: Procs, tmp_
 
         # parameters served on both ground endpoints
         gcs.mav.param_request_read_send(SYSID, 1, b"ANGLE_MAX", -1)
-        pv = gcs.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "ANGLE_MAX", 2,
+        pv = gcs.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "ANGLE_MAX", 10,
                       "PARAM_VALUE on the udpout endpoint")  # fmt: skip
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as q:
             q.bind(("127.0.0.1", 0))
             qmav = ML.MAVLink(None, 250, 190)
             req = qmav.param_request_read_encode(SYSID, 1, b"ANGLE_MAX", -1)
             q.sendto(req.pack(qmav), ("127.0.0.1", ground_q))
-            end = time.monotonic() + 2.0
+            end = time.monotonic() + 10.0
             answer = None
             while answer is None and (left := end - time.monotonic()) > 0:
                 if not select.select([q], [], [], min(left, 0.1))[0]:
@@ -261,11 +256,11 @@ def test_garbage_at_both_ports_vehicle_still_flies_and_serves(procs: Procs, tmp_
 
         # arming works (pilot input with throttle low first; the estimator may still settle)
         gcs.collect(0.3, rc=RC_IDLE)
-        end = time.monotonic() + 8.0
+        end = time.monotonic() + 30.0
         while (ack := gcs.command(400, 1)).result != ACCEPTED and time.monotonic() < end:
             gcs.collect(0.2, rc=RC_IDLE)
         assert ack.result == ACCEPTED
-        gcs.wait(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & ARMED, 3, "armed")
+        gcs.wait(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & ARMED, 15, "armed")
         assert gcs.command(400, 0, 21196).result == ACCEPTED
         _alive(ap, sim)
 
@@ -284,10 +279,12 @@ def test_garbage_at_both_ports_vehicle_still_flies_and_serves(procs: Procs, tmp_
 
 # ---- 3. determinism over the real processes -------------------------------------------------
 def test_same_seed_same_truth_at_speedup_max_and_1_with_the_real_autopilot(
-    procs: Procs, tmp_path: Path
+    procs: Procs, tmp_path: Path, cpu_hog: list[Proc]
 ) -> None:
-    """Disarmed, the autopilot commands the same idle outputs every step, so a late answer at
-    1x (holding the last command) cannot change the flight: the truth must be identical."""
+    """The real autopilot, every core loaded by another process: the lockstep at 1x waits for
+    each answer, so the truth is the max run's (the vehicle is disarmed here: pilot input over
+    the ground link would arrive at wall-clock moments; tests/sitl/test_sim_server.py flies a
+    sample-dependent control law through the same lockstep)."""
     runs = {}
     for mode in ("max", "1"):  # start both pairs: their start-ups overlap
         port = free_udp_port()

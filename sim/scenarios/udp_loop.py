@@ -292,16 +292,21 @@ class UdpLoop(ClosedLoop):
         return self._trace
 
     def _fill_targets(self, wait: bool = True) -> None:
+        """Give the recorded rows their setpoints. ``wait``: all rows, waiting (bounded) for the
+        last step's, which the autopilot sends after its answer; otherwise all but the last
+        row, whose setpoints may still be in flight (those of every earlier step went out
+        before the answer that ended that row's step, so they are in by now)."""
         tr = self._trace
-        if self._filled == len(self._rows):
+        end = len(self._rows) if wait else len(self._rows) - 1
+        if self._filled >= end:
             return
         if wait and self._rows[-1] not in self._targets:
-            wait_until = time.monotonic() + 0.2  # the last step's setpoints may be in flight
+            wait_until = time.monotonic() + 5.0  # returns as soon as they are in
             while self._rows[-1] not in self._targets and time.monotonic() < wait_until:
                 socket_wait(self._gsock, 0.01)
                 self._pump_ground()
         nan4 = (math.nan,) * 4
-        for i in range(self._filled, len(self._rows)):
+        for i in range(self._filled, end):
             ms = self._rows[i]
             prev = (tr.roll_target_deg[-1], tr.pitch_target_deg[-1], tr.yaw_target_deg[-1],
                     tr.roll_rate_target_dps[-1]) if i else nan4  # fmt: skip
@@ -312,9 +317,9 @@ class UdpLoop(ClosedLoop):
             tr.roll_rate_target_dps.append(rate)
             prev_alt = tr.alt_target_m[-1] if i else math.nan
             tr.alt_target_m.append(self._alt_targets.pop(ms, prev_alt))
-        self._filled = len(self._rows)
-        if self._rows:  # setpoints of steps that are not in the trace (record_every > 1)
-            last = self._rows[-1]
+        self._filled = end
+        if end:  # setpoints of steps that are not in the trace (record_every > 1)
+            last = self._rows[end - 1]
             self._targets = {k: x for k, x in self._targets.items() if k > last}
             self._alt_targets = {k: x for k, x in self._alt_targets.items() if k > last}
 

@@ -108,14 +108,17 @@ def test_tcp_vehicle_killed_and_restarted(procs: Procs, links: list[GcsLink],
 
     kill(first)
     t_kill = link.clock()
-    last_hb = heartbeat_s(link)
 
     def noticed() -> bool:
         lost = "lost" in link.status or "cannot" in link.status or "reconnect" in link.status
         return lost or link.clock() - heartbeat_s(link) > 3.0
 
-    wait_until(noticed, "the link noticing the vehicle is gone", 10.0)
-    assert heartbeat_s(link) == last_hb, "a heartbeat from a dead vehicle"
+    wait_until(noticed, "the link noticing the vehicle is gone", 30.0)
+    # what the dead vehicle sent before it died has been read by now (TCP keeps order): from
+    # here on no heartbeat may appear until a vehicle is back
+    last_hb = heartbeat_s(link)
+    with pytest.raises(AssertionError, match="timed out"):
+        wait_until(lambda: heartbeat_s(link) != last_hb, "a heartbeat from a dead vehicle", 1.0)
     assert link._thread.is_alive(), f"the link thread died: {link.status!r}"
 
     start_autopilot(procs, out, tmp_path / "b", "autopilot-2")

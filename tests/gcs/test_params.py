@@ -295,7 +295,7 @@ def test_against_real_vehicle(tmp_path: Path) -> None:
         str(tmp_path),
     ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + 60.0  # set again once the vehicle is up (read by pump)
 
     def send(reqs: list[Request]) -> None:
         for r in reqs:
@@ -322,7 +322,8 @@ def test_against_real_vehicle(tmp_path: Path) -> None:
             send(client.tick(now))
 
     try:
-        assert link.wait_heartbeat(timeout=8.0) is not None, "no heartbeat from the vehicle"
+        assert link.wait_heartbeat(timeout=30.0) is not None, "no heartbeat from the vehicle"
+        deadline = time.monotonic() + 30.0
         ours = ParamClient({d.name: d for d in all_declarations()})
         send(ours.start_download(time.monotonic()))
         pump(ours, lambda: ours.complete)

@@ -7,7 +7,7 @@
 * ``gcs_refresh_hz_flooded`` — screen refreshes per second achieved during that flood (asked:
   10 Hz).
 * ``gcs_cpu_pct`` — CPU of the GCS (one core = 100 %) at the default rates of our vehicle
-  (74 messages/s, DESIGN.md §3), headless, over ``CPU_WINDOW_S``.
+  (74 messages/s, docs/architecture.md §3), headless, over ``CPU_WINDOW_S``.
 * ``gcs_plot_fps`` — tuning screen plot redraws per second, flooded.
 """
 
@@ -32,7 +32,7 @@ from pymavlink.dialects.v20 import all as m
 
 FLOOD_HZ = 600.0
 CPU_WINDOW_S = 5.0
-DEFAULT_MIX_HZ = {  # our vehicle's default telemetry (DESIGN.md §3), messages/s
+DEFAULT_MIX_HZ = {  # our vehicle's default telemetry (docs/architecture.md §3), messages/s
     "ATTITUDE": 20, "ATTITUDE_TARGET": 20, "SERVO_OUTPUT_RAW": 10, "GLOBAL_POSITION_INT": 5,
     "LOCAL_POSITION_NED": 5, "RC_CHANNELS": 5, "VFR_HUD": 4, "SYS_STATUS": 2, "HEARTBEAT": 1,
     "BATTERY_STATUS": 1, "EXTENDED_SYS_STATE": 1,

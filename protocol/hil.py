@@ -57,7 +57,7 @@ ACTUATOR_FLAG_LOCKSTEP = 1
 MODE_FLAG_SAFETY_ARMED = 128
 # The sim's battery travels in a BATTERY_STATUS message with this id.
 SIM_BATTERY_ID = 0
-# Disturbances the autopilot relays from the ground to the sim (DESIGN.md §3).
+# Disturbances the autopilot relays from the ground to the sim (docs/architecture.md §3).
 CMD_SIM_PUSH = 31010  # MAV_CMD_USER_1: p1..3 force N (NED), p4 duration s, p5..7 torque N·m (body)
 CMD_SIM_WIND = 31011  # MAV_CMD_USER_2: p1 speed m/s, p2 direction (deg, from), p3 gust m/s
 
@@ -113,6 +113,6 @@ ESC_PWM_SPAN_US = 800.0
 
 
 def motor_commands_from_pwm(pwm_us: tuple[float, ...]) -> list[float]:
-    """HIL_ACTUATOR_CONTROLS.controls[0..3] = (pwm − 1100)/800 ∈ [0, 1] (DESIGN.md §3), 16 long."""
+    """HIL_ACTUATOR_CONTROLS.controls[0..3] = (pwm − 1100)/800 ∈ [0, 1] (docs/architecture.md §3), 16 long."""
     controls = [(p - ESC_PWM_MIN_US) / ESC_PWM_SPAN_US for p in pwm_us]
     return controls + [0.0] * (16 - len(controls))

@@ -4,10 +4,10 @@ The sim and the autopilot are child processes; the GCS runs in this process (it 
 terminal) and watches them: if either dies it says so and quits; when it quits they are
 stopped. ``--no-gcs`` runs only the two children and supervises them.
 
-Each child is pinned to a core of its own by default (``--pin split``): DESIGN.md §1 pins both
-to one core, but measured here the lockstep runs 2.5× as fast split (400 Hz: 41.3× split vs
+Each child is pinned to a core of its own by default (``--pin split``; the original design
+pinned both to one core, see the README's "Departures"): measured here the lockstep runs 2.5× as fast split (400 Hz: 41.3× split vs
 16.7× on one core — the context switches between the two processes cost more than the
-cross-core round trip saves); ``--pin same`` does as the design says (and turns the lockstep
+cross-core round trip saves); ``--pin same`` puts both on one core (and turns the lockstep
 polling off, see :func:`protocol.link.lockstep_spin_s`). Children
 get the launcher's death as SIGTERM (Linux ``PR_SET_PDEATHSIG``) and are stopped by PID on
 exit, Ctrl-C, SIGTERM or when either of them dies: no orphans. Instance ``-I N`` offsets the sysid by

@@ -1,4 +1,4 @@
-"""What the sim sends every step (DESIGN.md §3): one datagram of two frames, ``HIL_SENSOR`` for
+"""What the sim sends every step (docs/architecture.md §2, §3): one datagram of two frames, ``HIL_SENSOR`` for
 sim time ``t`` (first: the autopilot steps on it), then ``HIL_STATE_QUATERNION`` — the ground
 truth of the *previous* sample (stamped with its own time; logs and tests only, the autopilot
 skips it unparsed; the last one goes out alone on :meth:`Publisher.flush`); then ``HIL_GPS``

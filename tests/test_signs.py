@@ -3,7 +3,7 @@
 Open loop: a hovering simulated F450 fed the mixer's outputs for a positive roll command rolls
 right (p > 0), positive pitch raises the nose (q > 0), positive yaw turns the nose right (r > 0),
 and negative commands turn it the other way — each without disturbing the other two axes.
-Closed loop: the pilot's sticks in STABILIZE move the true attitude the way DESIGN.md says.
+Closed loop: the pilot's sticks in STABILIZE move the true attitude the way docs/architecture.md §3 says.
 """
 
 from __future__ import annotations

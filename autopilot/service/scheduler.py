@@ -1,6 +1,6 @@
 """The telemetry scheduler: which message is due at a given time, on the vehicle clock.
 
-Pure: no sockets, no clocks. Each streamed message id has a default interval (DESIGN.md §3);
+Pure: no sockets, no clocks. Each streamed message id has a default interval (docs/architecture.md §3);
 ``SET_MESSAGE_INTERVAL`` changes one (µs; 0 = back to the default, −1 = off) and
 ``REQUEST_DATA_STREAM`` changes a group of them as ArduPilot maps its ``MAV_DATA_STREAM``s.
 A late tick never bursts: a message falls due at most once per call to :meth:`due`.

@@ -166,9 +166,9 @@ def _ack_rtt_ms(link) -> float:  # type: ignore[no-untyped-def]
     t0 = time.perf_counter()
     link.mav.command_long_send(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, AUTOPILOT_VERSION_ID,
                                0, 0, 0, 0, 0, 0)  # fmt: skip
-    deadline = time.monotonic() + 2.0
+    deadline = time.monotonic() + 10.0  # a bound for a stalled machine, not a goal
     while time.monotonic() < deadline:
-        m = link.recv_match(type="COMMAND_ACK", blocking=True, timeout=2.0)
+        m = link.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
         if m is not None and m.command == MAV_CMD_REQUEST_MESSAGE:
             return (time.perf_counter() - t0) * 1e3
     raise RuntimeError("no COMMAND_ACK")

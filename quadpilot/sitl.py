@@ -149,7 +149,10 @@ def run(args: argparse.Namespace) -> int:
     def stop(*_: object) -> None:
         raise KeyboardInterrupt
 
+    # Ctrl-C and SIGTERM stop everything, also when started with SIGINT ignored (a background
+    # job of a non-interactive shell inherits that, and Python then installs no handler)
     signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
     try:
         env = dict(os.environ)
         if pins["autopilot"] is not None and pins["autopilot"] == pins["sim"]:

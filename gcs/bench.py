@@ -9,6 +9,8 @@
 * ``gcs_cpu_pct`` — CPU of the GCS (one core = 100 %) at the default rates of our vehicle
   (74 messages/s, docs/architecture.md §3), headless, over ``CPU_WINDOW_S``.
 * ``gcs_plot_fps`` — tuning screen plot redraws per second, flooded.
+* ``gcs_stick_hz`` — stick messages (RC_CHANNELS_OVERRIDE) per second arriving at the vehicle
+  while the sticks are active, flooded (asked: 25 Hz).
 """
 
 from __future__ import annotations
@@ -96,6 +98,7 @@ class FloodVehicle:
         self.frames = _mix({k: max(1.0, v * scale) for k, v in DEFAULT_MIX_HZ.items()})
         self.rate_hz = rate_hz
         self.commands: list[tuple[float, int]] = []  # (perf_counter, command)
+        self.sticks: list[float] = []  # perf_counter of each stick message
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._parser = m.MAVLink(None)
@@ -126,8 +129,11 @@ class FloodVehicle:
                 data = b""
             if data:
                 for msg in self._parser.parse_buffer(data) or ():
-                    if msg.get_type() == "COMMAND_LONG":
+                    kind = msg.get_type()
+                    if kind == "COMMAND_LONG":
                         self.commands.append((time.perf_counter(), msg.command))
+                    elif kind in ("RC_CHANNELS_OVERRIDE", "MANUAL_CONTROL"):
+                        self.sticks.append(time.perf_counter())
                 continue
             time.sleep(min(0.001, max(0.0, nxt - time.perf_counter())))
 
@@ -150,7 +156,8 @@ async def _cpu(app, window_s: float) -> float:  # type: ignore[no-untyped-def]
 
 class ChildVehicle:
     """A :class:`FloodVehicle` in a process of its own (its CPU is not the GCS's), run for
-    ``duration_s``; :meth:`commands` are its (CLOCK_MONOTONIC time, command) arrivals."""
+    ``duration_s``; :meth:`heard` gives its (CLOCK_MONOTONIC time, command) arrivals and the
+    times stick messages arrived."""
 
     def __init__(self, port: int, rate_hz: float, duration_s: float) -> None:
         self.proc = subprocess.Popen(
@@ -158,10 +165,11 @@ class ChildVehicle:
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
         )  # fmt: skip
 
-    def commands(self) -> list[tuple[float, int]]:
+    def heard(self) -> tuple[list[tuple[float, int]], list[float]]:
         """Stop the flood now (closing its stdin) and read what it heard."""
         out, _ = self.proc.communicate(timeout=60)
-        return [tuple(x) for x in json.loads(out or "[]")]
+        got = json.loads(out or "{}")
+        return [tuple(x) for x in got.get("commands", [])], got.get("sticks", [])
 
     def kill(self) -> None:
         if self.proc.poll() is None:
@@ -169,8 +177,9 @@ class ChildVehicle:
             self.proc.wait(timeout=10)
 
 
-async def _flooded_child(app, presses: int) -> tuple[list[float], float, float]:  # type: ignore[no-untyped-def]
-    """Press A ``presses`` times (0.3 s apart) while flooded; (press times, refresh Hz, fps)."""
+async def _flooded_child(app, presses: int) -> tuple[list[float], float, float, tuple]:  # type: ignore[no-untyped-def]
+    """Sticks active, then press A ``presses`` times (0.3 s apart) while flooded; (press
+    times, refresh Hz, fps, the window the sticks were active in)."""
     from gcs.tuning_screen import TuningScreen
 
     pressed: list[float] = []
@@ -187,12 +196,14 @@ async def _flooded_child(app, presses: int) -> tuple[list[float], float, float]:
             inner(*args)
 
         screen.update_view = counted  # the app looks it up on every refresh
+        await pilot.press("s")  # sticks active (at idle throttle)
         t0, n0 = time.perf_counter(), calls["n"]
         for _ in range(presses):
             pressed.append(time.perf_counter())
             await pilot.press("A")
             await pilot.pause(0.3)
-        refresh_hz = (calls["n"] - n0) / (time.perf_counter() - t0)
+        t_end = time.perf_counter()
+        refresh_hz = (calls["n"] - n0) / (t_end - t0)
         app.push_screen(TuningScreen())
         await pilot.pause(0.5)
         screen = app.screen
@@ -200,7 +211,7 @@ async def _flooded_child(app, presses: int) -> tuple[list[float], float, float]:
         t1 = time.perf_counter()
         await pilot.pause(2.0)
         fps = (getattr(screen, "plot_frames", 0) - frames0) / (time.perf_counter() - t1)
-    return pressed, refresh_hz, fps
+    return pressed, refresh_hz, fps, (t0, t_end)
 
 
 def _latencies_ms(pressed: list[float], arrivals: list[tuple[float, int]]) -> list[float]:
@@ -217,6 +228,7 @@ GOALS = {
     "gcs_cpu_pct": ("<=", 20.0),
     "gcs_plot_fps": (">=", 20.0),
     "gcs_refresh_hz_flooded": (">=", 9.0),
+    "gcs_stick_hz": (">=", 24.0),
 }
 
 
@@ -233,13 +245,17 @@ def gcs_figures(quick: bool = False) -> dict[str, float]:
         app = build_app(f"udpin:127.0.0.1:{port}", Path(tmp))
         child = ChildVehicle(port, FLOOD_HZ, 90.0)  # ends when commands() closes its stdin
         try:
-            pressed, refresh_hz, fps = asyncio.run(_flooded_child(app, 3 if quick else 9))
-            lat = _latencies_ms(pressed, child.commands())
+            pressed, refresh_hz, fps, (t0, t1) = asyncio.run(
+                _flooded_child(app, 3 if quick else 9)
+            )
+            commands, sticks = child.heard()
+            lat = _latencies_ms(pressed, commands)
         finally:
             child.kill()
         figures["gcs_key_to_command_ms"] = statistics.median(lat) if lat else math.nan
         figures["gcs_refresh_hz_flooded"] = refresh_hz
         figures["gcs_plot_fps"] = fps
+        figures["gcs_stick_hz"] = sum(t0 <= t <= t1 for t in sticks) / (t1 - t0)
         port = _free_port()
         app = build_app(f"udpin:127.0.0.1:{port}", Path(tmp))
         child = ChildVehicle(port, sum(DEFAULT_MIX_HZ.values()), window_s + 4.0)
@@ -255,7 +271,7 @@ def _child_main(argv: list[str]) -> None:
     v = FloodVehicle(port, rate_hz).start()
     select.select([sys.stdin], [], [], duration_s)  # until the parent closes stdin, at most this
     v.stop()
-    print(json.dumps(v.commands))
+    print(json.dumps({"commands": v.commands, "sticks": v.sticks}))
 
 
 if __name__ == "__main__":

@@ -136,6 +136,10 @@ def run(args: argparse.Namespace) -> int:
     if args.instance < 0 or args.instance > 200:
         print("quadpilot sitl: --instance must be 0..200", file=sys.stderr)
         return 2
+    if args.free_run and str(args.speedup).strip().lower() == "max":
+        print("quadpilot sitl: --free-run needs --speedup N (it paces to the wall clock), "
+              "not max", file=sys.stderr)  # fmt: skip
+        return 2
     ep = Endpoints(args.instance)
     cores = sorted(os.sched_getaffinity(0))
     pins: dict[str, int | None] = {"autopilot": None, "sim": None}

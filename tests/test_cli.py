@@ -211,3 +211,28 @@ def test_no_subcommand_is_an_error() -> None:
     r = qp()
     assert r.returncode == 2
     assert "usage:" in r.stderr
+
+
+# --- sitl -------------------------------------------------------------------------------------
+
+
+def test_sitl_free_run_needs_a_speedup_factor() -> None:
+    r = qp("sitl", "--no-gcs", "--speedup", "max", "--free-run")
+    assert r.returncode == 2 and "--free-run needs --speedup N" in r.stderr
+
+
+def test_sitl_passes_the_pacing_to_the_sim() -> None:
+    import argparse
+
+    from quadpilot.cli import build_parser
+    from quadpilot.sitl import Endpoints, commands
+
+    def sim_flags(*argv: str) -> list[str]:
+        args = build_parser().parse_args(["sitl", "--no-gcs", *argv])
+        assert isinstance(args, argparse.Namespace)
+        return commands(args, Endpoints(0))["sim"]
+
+    lockstep = sim_flags("--speedup", "1")
+    assert "--free-run" not in lockstep and lockstep[lockstep.index("--speedup") + 1] == "1"
+    free = sim_flags("--speedup", "2", "--free-run")
+    assert "--free-run" in free and free[free.index("--speedup") + 1] == "2"

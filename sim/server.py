@@ -1,4 +1,5 @@
-"""``quadpilot sim``: the simulator process, the time master of the sim link (docs/architecture.md §1–§3).
+"""``quadpilot sim``: the simulator process, the time master of the sim link
+(docs/architecture.md §1–§3).
 
 Lockstep over MAVLink 2 / UDP (default ``udpout:127.0.0.1:4560``, the autopilot binds it):
 
@@ -11,8 +12,9 @@ Lockstep over MAVLink 2 / UDP (default ``udpout:127.0.0.1:4560``, the autopilot 
 
 Every run is lockstep unless ``free_run`` is asked for: the physics never steps without the
 answer to its sample, so the same seed gives the same flight, byte for byte, at any speed and
-however busy the machine is (docs/architecture.md §2). Before the first answer the current sample is
-resent every 0.1 s of wall time (the autopilot may start later), mid-run after 0.5 s of silence.
+however busy the machine is (docs/architecture.md §2). Before the first answer the current
+sample is resent every 0.1 s of wall time (the autopilot may start later), mid-run after 0.5 s
+of silence.
 
 * ``--speedup max``: as fast as the answers come.
 * ``--speedup N``: paced to the wall clock too. Step ``k`` is published at ``k·period/N`` after

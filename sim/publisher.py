@@ -1,8 +1,10 @@
-"""What the sim sends every step (docs/architecture.md §2, §3): one datagram of two frames, ``HIL_SENSOR`` for
+"""What the sim sends every step (docs/architecture.md §2, §3): one datagram of two frames,
+``HIL_SENSOR`` for
 sim time ``t`` (first: the autopilot steps on it), then ``HIL_STATE_QUATERNION`` — the ground
 truth of the *previous* sample (stamped with its own time; logs and tests only, the autopilot
 skips it unparsed; the last one goes out alone on :meth:`Publisher.flush`); then ``HIL_GPS``
-and ``BATTERY_STATUS`` every 0.1 s of sim time, a datagram each; and the truth CSV
+and ``BATTERY_STATUS`` every 0.1 s of sim time, a datagram each; ``HIL_RC_INPUTS_RAW`` from the
+pilot's transmitter (:mod:`sim.transmitter`) at its rate while it is on; and the truth CSV
 (``--record``). The truth is computed after the sample is sent, while the autopilot steps, and
 rides with the next sample: one datagram a step instead of two, and the truth off the lockstep's
 critical path (measured in the module docstring of :mod:`sim.server`).
@@ -21,6 +23,7 @@ from typing import Any, TextIO
 
 from protocol import hil
 from protocol.fastframe import Framer, mavlink
+from sim.transmitter import Transmitter
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, alt m AMSL: a flat field
 GPS_PERIOD_US = 100_000  # HIL_GPS and BATTERY_STATUS: 10 Hz of sim time
@@ -28,6 +31,7 @@ EARTH_RADIUS_M = 6_378_137.0
 GRAVITY_MPS2 = 9.80665
 MG_PER_MPS2 = 1000.0 / GRAVITY_MPS2
 UINT16_MAX = 65535
+RC_UNUSED = (UINT16_MAX,) * 4  # HIL_RC_INPUTS_RAW channels 9..12
 RECORD_HEADER = "time_us,x_m,y_m,z_m,qw,qx,qy,qz,p_rps,q_rps,r_rps,rpm1,rpm2,rpm3,rpm4"
 
 
@@ -46,6 +50,7 @@ class Publisher:
         mav: Any,
         home: tuple[float, float, float] = DEFAULT_HOME,
         record: TextIO | None = None,
+        transmitter: Transmitter | None = None,
     ) -> None:
         from sim import dynamics as dyn
 
@@ -60,6 +65,8 @@ class Publisher:
         self._state = Framer(mav, mavlink.MAVLink_hil_state_quaternion_message)
         self._coslat0 = math.cos(math.radians(home[0]))
         self._next_gps_us = 0
+        self.transmitter = transmitter  # None: no radio at all (``--rc none``)
+        self._next_rc_us = 0
         self._ix = (dyn.S_POS, dyn.S_VEL, dyn.S_QUAT, dyn.S_RATE, dyn.S_RPM, dyn.S_GUST)
         self._i_used_ah = dyn.S_USED_AH
         self.wind = sim.environment.wind_ned_mps
@@ -133,6 +140,12 @@ class Publisher:
         if t >= self._next_gps_us:
             self._next_gps_us += GPS_PERIOD_US
             self._send_gps_battery(t, lat_e7, lon_e7, alt_mm, vn, ve, vd, f)
+        tx = self.transmitter
+        if tx is not None and t >= self._next_rc_us:
+            self._next_rc_us = t + tx.period_us
+            if tx.on:
+                rc = self.mav.hil_rc_inputs_raw_encode(t, *tx.channels_us, *RC_UNUSED, tx.rssi)
+                self.transport.send(rc.pack(self.mav))
         if self.record is not None:
             self.record.write(
                 f"{t},{x!r},{y!r},{z!r},{qw!r},{qx!r},{qy!r},{qz!r},{p!r},{q!r},{r!r},"

@@ -26,7 +26,8 @@ of silence.
   answer not in by the deadline is a late step that flies on the last command. Only here can
   the machine's load change a flight.
 
-Disturbances on demand: ``COMMAND_LONG`` 31010 (push) and 31011 (wind), see
+Disturbances on demand: ``COMMAND_LONG`` 31010 (push), 31011 (wind) and 31012 (the pilot's
+transmitter: sticks, mode switch, radio off), see
 :data:`protocol.hil.CMD_SIM_PUSH`, arrive on the sim link (the autopilot relays them from the
 ground) and are applied before the next step and answered with ``COMMAND_ACK`` (``ACCEPTED``, or
 ``DENIED`` for NaN/out-of-range parameters). Everything else received is ignored and counted.
@@ -59,6 +60,7 @@ from typing import Any, TextIO
 from protocol import hil
 from protocol.fastframe import ActuatorDecoder
 from sim.publisher import DEFAULT_HOME, Publisher
+from sim.transmitter import Transmitter
 
 SIM_COMPONENT_ID = 51
 FIRST_RESEND_S = 0.1  # before the first answer: resend the sample every 0.1 s of wall time
@@ -88,7 +90,7 @@ class SimServer:
     to frame and parse. ``speedup`` None = as fast as the loop goes; N > 0 paces to the wall
     clock, still in lockstep unless ``free_run`` (then a late answer is not waited for: the
     last command is held). ``record`` is a text file for the truth CSV (or None). ``clock`` is
-    the wall clock.
+    the wall clock. ``transmitter``: the pilot's radio (None: the vehicle has no receiver).
     What goes out every step is :attr:`out` (a :class:`sim.publisher.Publisher`).
     """
 
@@ -104,6 +106,7 @@ class SimServer:
         home: tuple[float, float, float] = DEFAULT_HOME,
         record: TextIO | None = None,
         clock: Callable[[], float] = time.perf_counter,
+        transmitter: Transmitter | None = None,
     ) -> None:
         self.sim = sim
         self.transport = transport
@@ -118,7 +121,7 @@ class SimServer:
         self.stats = ServerStats()
         self.stop_requested = False
         self.last_cmd = [0.0, 0.0, 0.0, 0.0]
-        self.out = Publisher(sim, transport, mav, home, record)
+        self.out = Publisher(sim, transport, mav, home, record, transmitter)
         self._actuator = ActuatorDecoder()
 
     # -- messages in -----------------------------------------------------------------------
@@ -138,7 +141,7 @@ class SimServer:
             if kind == "HIL_ACTUATOR_CONTROLS":
                 c = m.controls
                 answered |= self._actuator_in(m.time_usec, m.flags, c[0], c[1], c[2], c[3], t_us)
-            elif kind == "COMMAND_LONG" and m.command in (hil.CMD_SIM_PUSH, hil.CMD_SIM_WIND):
+            elif kind == "COMMAND_LONG" and m.command in hil.SIM_COMMANDS:
                 self._command(m)
             else:
                 self.stats.ignored += 1
@@ -166,6 +169,13 @@ class SimServer:
                 if not all(math.isfinite(v) for v in p) or p[3] < 0.0:
                     raise ValueError("push needs finite params 1..7 and a duration >= 0")
                 self.sim.push(p[0:3], p[4:7], p[3])
+            elif m.command == hil.CMD_SIM_RC:
+                tx = self.out.transmitter
+                if tx is None:
+                    raise ValueError("no transmitter (--rc none)")
+                if not (p[5] != p[5] or p[5] in (0.0, 1.0)):
+                    raise ValueError("p6 is 1 (radio off) or 0 (on)")
+                tx.set(list(p[:5]), off=p[5] == 1.0)
             else:
                 if not all(math.isfinite(v) for v in p[:3]):
                     raise ValueError("wind needs finite params 1..3")

@@ -15,6 +15,7 @@ from typing import Any
 from protocol import hil
 from sim.publisher import DEFAULT_HOME
 from sim.server import SIM_COMPONENT_ID, SimServer
+from sim.transmitter import Transmitter
 from sim.transport import transport_for
 
 DEFAULT_URL = "udpout:127.0.0.1:4560"
@@ -98,6 +99,16 @@ def _triple(text: str) -> tuple[float, float, float]:
     return a, b, c
 
 
+def _rc_rate(text: str) -> float:
+    msg = f"RC rate must be 1..500 Hz, got {text!r}"
+    return _check(_positive(text), lambda v: 1.0 <= v <= 500.0, msg)
+
+
+def _mode_slot(text: str) -> int:
+    v = _integer(text)
+    return _check(v, lambda v: 1 <= v <= 6, f"FLTMODE slot must be 1..6, got {v}")
+
+
 def _home(text: str) -> tuple[float, float, float]:
     lat, lon, alt = _triple(text)
     if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
@@ -154,6 +165,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "only mode where the machine's load can change a flight)",
     )
     p.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--rc",
+        choices=("neutral", "none"),
+        default="neutral",
+        help="the pilot's transmitter: 'neutral' (default) sends HIL_RC_INPUTS_RAW with the "
+        "sticks centred, throttle low and ch5 at --rc-mode-slot, so any client can arm the "
+        "vehicle; 'none' is no radio at all (RC-loss tests)",
+    )
+    p.add_argument(
+        "--rc-hz",
+        type=_rc_rate,
+        default=50.0,
+        metavar="HZ",
+        help="transmitter frames per second of sim time (default 50)",
+    )
+    p.add_argument(
+        "--rc-mode-slot",
+        type=_mode_slot,
+        default=1,
+        metavar="N",
+        help="the mode switch (ch5) position: FLTMODE slot 1..6 (default 1)",
+    )
     p.add_argument(
         "--wind",
         type=_non_negative,
@@ -220,8 +253,9 @@ DESCRIPTION = (
     "The simulator process: 6-DOF physics in lockstep with an autopilot over MAVLink "
     "(HIL_SENSOR + HIL_GPS 10 Hz + HIL_STATE_QUATERNION out, HIL_ACTUATOR_CONTROLS in). "
     f"Accepts COMMAND_LONG {hil.CMD_SIM_PUSH} (push: p1..3 force N NED, p4 duration s, p5..7 "
-    f"torque N·m body) and {hil.CMD_SIM_WIND} (wind: p1 speed m/s, p2 from deg, p3 gust m/s) on "
-    "the link. Prints a one-line summary on exit (also on Ctrl-C / SIGTERM)."
+    f"torque N·m body), {hil.CMD_SIM_WIND} (wind: p1 speed m/s, p2 from deg, p3 gust m/s) and "
+    f"{hil.CMD_SIM_RC} (the transmitter: p1..p5 ch1..ch5 µs, 0 = unchanged; p6 1 = radio off, "
+    "0 = on) on the link. Prints a one-line summary on exit (also on Ctrl-C / SIGTERM)."
 )
 
 
@@ -279,9 +313,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"sim: cannot write {args.record}: {exc}", file=sys.stderr)
             transport.close()
             return 1
+    tx = None if args.rc == "none" else Transmitter(args.rc_hz, args.rc_mode_slot)
     server = SimServer(
         sim, transport, link.mav, speedup=args.speedup, free_run=args.free_run,
-        duration_s=args.duration,
+        duration_s=args.duration, transmitter=tx,
         home=tuple(args.home), record=record,
     )  # fmt: skip
 

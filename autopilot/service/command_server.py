@@ -16,7 +16,7 @@ send back to the requester (extra replies first, the ACK last). Results:
   ACCEPTED when armed in a heading-holding mode (STABILIZE, ALT_HOLD), else DENIED.
 * ``NAV_TAKEOFF`` (22) / ``NAV_LAND`` (21): DENIED in every mode implemented so far
   (STABILIZE, ACRO, ALT_HOLD are pilot-flown; they belong to GUIDED/LAND).
-* sim push/wind (31010/31011): relayed to the sim, ACCEPTED when a sim is attached, else DENIED.
+* sim push/wind/transmitter (31010/31011/31012): relayed to the sim, ACCEPTED when a sim is attached, else DENIED.
 * anything else: UNSUPPORTED.
 
 A retry (``confirmation`` > 0) of the command last acted on for that sender is ACKed with the
@@ -38,7 +38,7 @@ import protocol.link  # noqa: F401
 from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
 from autopilot.vehicle import Vehicle
-from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
+from protocol.hil import SIM_COMMANDS
 from protocol.modes import FlightMode
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
@@ -153,7 +153,7 @@ class CommandServer:
             return ACCEPTED, [self._message(sch.AUTOPILOT_VERSION)]
         if command in (CMD_TAKEOFF, CMD_LAND):
             return DENIED, []  # no mode that flies itself yet (GUIDED, LAND)
-        if command in (CMD_SIM_PUSH, CMD_SIM_WIND):
+        if command in SIM_COMMANDS:
             if not self.sim_attached():
                 return DENIED, []
             self.relay(command, [_num(x) for x in p])

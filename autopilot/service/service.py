@@ -174,6 +174,10 @@ class Service:
                 self.battery_a = ca / 100.0 if ca >= 0 else math.nan
                 self.simstate.battery_current_a = self.battery_a
                 self.simstate.battery_remaining_pct = msg.battery_remaining  # type: ignore[attr-defined]
+        elif t == "HIL_RC_INPUTS_RAW":  # the vehicle's receiver (in SITL: the sim's transmitter)
+            m = msg
+            chans = [m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan4_raw, m.chan5_raw]  # type: ignore[attr-defined]
+            self.pilot.receiver(chans, m.rssi, max(self.last_t_us, 0))  # type: ignore[attr-defined]
         elif t == "HIL_GPS":
             self.simstate.gps = msg
             if self.simstate.home is None and msg.fix_type >= 3:  # type: ignore[attr-defined]
@@ -219,6 +223,7 @@ class Service:
         if t_us < self.last_t_us:  # the sim restarted (Scheduler.due resyncs on a step back)
             self.pilot.restamp(t_us)
         self.last_t_us = t_us
+        self.pilot.update(t_us)  # an override may have lapsed: the receiver again
         out = self.vehicle.step(frame, self.pilot.input, t_us)
         self.steps += 1
         self._last_answer = answer = self._frame_actuator(

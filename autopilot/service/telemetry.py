@@ -116,7 +116,7 @@ def sys_status(v: Vehicle, pilot: PilotMapper, sim: SimState) -> object:
             health |= _BATT
         if v.prearm_ok():
             health |= _PREARM
-    if pilot.input.present:
+    if pilot.live(v.t_us, v.failsafe.rc_timeout_us):
         health |= _RC
     volt = v._battery_v
     cur = sim.battery_current_a
@@ -227,8 +227,12 @@ def servo_output_raw(v: Vehicle) -> object:
 
 
 def rc_channels(v: Vehicle, pilot: PilotMapper) -> object:
-    ch = pilot.rc_pwm() + [65535] * 13
-    rssi = 255 if pilot.input.present else 0
+    """Channels 1..5 as the core gets them (overrides merged over the receiver; sticks 0 once
+    the input is older than FS_RC_TIMEOUT); RSSI is the receiver's while it is heard, 255 with
+    only overrides, 0 with no input."""
+    live = pilot.live(v.t_us, v.failsafe.rc_timeout_us)
+    ch = pilot.rc_pwm(live) + [65535] * 13
+    rssi = pilot.rx_rssi if pilot.receiver_live(v.t_us) else 255 if live else 0
     return mavlink.MAVLink_rc_channels_message(v.t_us // 1000, 5, *ch, rssi)
 
 

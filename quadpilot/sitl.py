@@ -82,6 +82,7 @@ def commands(args: argparse.Namespace, ep: Endpoints) -> dict[str, list[str]]:
     ]  # fmt: skip
     if args.free_run:
         sim.append("--free-run")
+    sim += ["--rc", args.rc, "--rc-mode-slot", str(args.rc_mode_slot)]
     if args.wind:
         sim += ["--wind", f"{args.wind:g}", "--wind-from", f"{args.wind_from:g}"]
     if args.gust:
@@ -119,6 +120,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="real-time bench with --speedup N: the sim does not wait for a late "
                    "answer, it flies on the last command (load can change the flight)")  # fmt: skip
     p.add_argument("--rate-hz", type=float, default=400.0, help="control rate (400)")
+    p.add_argument("--rc", choices=("neutral", "none"), default="neutral",
+                   help="the sim's transmitter, the vehicle's radio: 'neutral' (sticks centred, "
+                   "throttle low; any client can arm) or 'none' (no radio)")  # fmt: skip
+    p.add_argument("--rc-mode-slot", type=int, choices=range(1, 7), default=1, metavar="1..6",
+                   help="the transmitter's mode switch: FLTMODE slot (1)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="sim random seed (0)")
     p.add_argument("--battery-mah", type=float, default=2200.0, help="pack capacity (2200)")
     p.add_argument("--wind", type=float, default=0.0, help="steady wind speed, m/s")

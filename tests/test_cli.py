@@ -236,3 +236,6 @@ def test_sitl_passes_the_pacing_to_the_sim() -> None:
     assert "--free-run" not in lockstep and lockstep[lockstep.index("--speedup") + 1] == "1"
     free = sim_flags("--speedup", "2", "--free-run")
     assert "--free-run" in free and free[free.index("--speedup") + 1] == "2"
+    assert lockstep[lockstep.index("--rc") + 1] == "neutral"
+    radio = sim_flags("--rc", "none", "--rc-mode-slot", "3")
+    assert radio[radio.index("--rc") + 1] == "none" and radio[radio.index("--rc-mode-slot") + 1] == "3"

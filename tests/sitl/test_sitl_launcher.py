@@ -76,8 +76,7 @@ def test_starts_both_armable_within_3_s_and_stops_everything(sitl):
         assert hb is not None and hb.get_srcSystem() == 1 + instance
         armed = False
         deadline = time.monotonic() + 60
-        while not armed and time.monotonic() < deadline:
-            link.mav.rc_channels_override_send(1 + instance, 1, 1500, 1500, 1000, 1500, 0, 0, 0, 0)
+        while not armed and time.monotonic() < deadline:  # no sticks: the sim's radio
             link.mav.command_long_send(1 + instance, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
             ack = link.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.3)
             armed = ack is not None and ack.command == 400 and ack.result == 0
@@ -170,8 +169,7 @@ def test_mavproxy_drives_the_vehicle(sitl, tmp_path):
             con.send(f"mode {mode}")
             con.expect(r"DO_SET_MODE: ACCEPTED", 10)
             con.expect(rf"{mode}>|Mode {mode}", 10)
-        con.send("rc 3 1000")  # throttle low: pilot input present from the next RC packet
-        for _ in range(10):  # the first try may beat the RC override to the vehicle
+        for _ in range(10):  # no sticks sent: the sim's transmitter is the vehicle's radio
             con.send("arm throttle")
             if "ACCEPTED" in con.expect(r"COMPONENT_ARM_DISARM: (ACCEPTED|FAILED)", 15):
                 break

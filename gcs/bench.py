@@ -7,7 +7,7 @@
 * ``gcs_refresh_hz_flooded`` — screen refreshes per second achieved during that flood (asked:
   10 Hz).
 * ``gcs_cpu_pct`` — CPU of the GCS (one core = 100 %) at the default rates of our vehicle
-  (74 messages/s, docs/architecture.md §3), headless, over ``CPU_WINDOW_S``.
+  (76 messages/s, docs/architecture.md §3), headless, over ``CPU_WINDOW_S``.
 * ``gcs_plot_fps`` — tuning screen plot redraws per second, flooded.
 * ``gcs_stick_hz`` — stick messages (RC_CHANNELS_OVERRIDE) per second arriving at the vehicle
   while the sticks are active, flooded (asked: 25 Hz).
@@ -37,7 +37,7 @@ CPU_WINDOW_S = 5.0
 DEFAULT_MIX_HZ = {  # our vehicle's default telemetry (docs/architecture.md §3), messages/s
     "ATTITUDE": 20, "ATTITUDE_TARGET": 20, "SERVO_OUTPUT_RAW": 10, "GLOBAL_POSITION_INT": 5,
     "LOCAL_POSITION_NED": 5, "RC_CHANNELS": 5, "VFR_HUD": 4, "SYS_STATUS": 2, "HEARTBEAT": 1,
-    "BATTERY_STATUS": 1, "EXTENDED_SYS_STATE": 1,
+    "BATTERY_STATUS": 1, "EXTENDED_SYS_STATE": 1, "GPS_RAW_INT": 2,
 }  # fmt: skip
 
 
@@ -61,6 +61,9 @@ def _messages() -> dict[str, m.MAVLink_message]:
             0, 0, 1, 32767, [16000] + [65535] * 9, 500, -1, -1, 90
         ),
         "EXTENDED_SYS_STATE": m.MAVLink_extended_sys_state_message(0, 1),
+        "GPS_RAW_INT": m.MAVLink_gps_raw_int_message(
+            1, 3, 473977420, 85455940, 488000, 100, 100, 0, 65535, 10
+        ),
     }
 
 

@@ -74,11 +74,15 @@ def cmd_scenario(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from gcs.bench import GOALS as GCS_GOALS
     from gcs.bench import gcs_figures
+    from quadpilot.bench_launcher import GOALS as LAUNCHER_GOALS
+    from quadpilot.bench_launcher import launcher_figures
     from sim.bench import GOALS, format_bench, run_bench
 
     figures = run_bench(repeats=args.repeats, quick=args.quick)
+    figures.update(launcher_figures(quick=args.quick))
     figures.update(gcs_figures(quick=args.quick))
     GOALS.update(GCS_GOALS)
+    GOALS.update(LAUNCHER_GOALS)
     print(json.dumps(figures, indent=2) if args.json else format_bench(figures))
     return 0
 

@@ -18,6 +18,7 @@ from collections.abc import Callable
 # Message ids (common dialect), so this module needs no pymavlink.
 HEARTBEAT = 0
 SYS_STATUS = 1
+SYSTEM_TIME = 2
 GPS_RAW_INT = 24
 ATTITUDE = 30
 LOCAL_POSITION_NED = 32
@@ -47,6 +48,8 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     RC_CHANNELS: 5.0,
     BATTERY_STATUS: 1.0,
     EXTENDED_SYS_STATE: 1.0,
+    GPS_RAW_INT: 2.0,
+    SYSTEM_TIME: 0.0,  # off unless asked for (SET_MESSAGE_INTERVAL)
     HOME_POSITION: 0.2,
     CURRENT_MODE: 0.5,
     AVAILABLE_MODES_MONITOR: 0.2,
@@ -56,7 +59,7 @@ DEFAULT_RATES_HZ: dict[int, float] = {
 # MAV_DATA_STREAM → message ids, after ArduCopter's GCS_MAVLink stream tables.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
     1: (),  # RAW_SENSORS: RAW_IMU, SCALED_PRESSURE… (not produced)
-    2: (SYS_STATUS, EXTENDED_SYS_STATE),  # EXTENDED_STATUS
+    2: (SYS_STATUS, EXTENDED_SYS_STATE, GPS_RAW_INT),  # EXTENDED_STATUS
     3: (SERVO_OUTPUT_RAW, RC_CHANNELS),  # RC_CHANNELS
     4: (),  # RAW_CONTROLLER
     6: (GLOBAL_POSITION_INT, LOCAL_POSITION_NED),  # POSITION

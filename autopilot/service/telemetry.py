@@ -182,6 +182,23 @@ def _gps_velocity(sim: SimState) -> tuple[float, float]:
     return (g.vn / 100.0, g.ve / 100.0) if g is not None else (0.0, 0.0)  # type: ignore[attr-defined]
 
 
+def gps_raw_int(v: Vehicle, sim: SimState) -> object:
+    """The GPS as received (the sim's HIL_GPS); fix type 0 (no GPS) before the first one."""
+    g = sim.gps
+    if g is None:
+        return mavlink.MAVLink_gps_raw_int_message(v.t_us, 0, 0, 0, 0, 65535, 65535, 65535,
+                                                   65535, 255)  # fmt: skip
+    return mavlink.MAVLink_gps_raw_int_message(
+        g.time_usec, g.fix_type, g.lat, g.lon, g.alt, g.eph, g.epv, g.vel, g.cog,  # type: ignore[attr-defined]
+        g.satellites_visible,  # type: ignore[attr-defined]
+    )  # fmt: skip
+
+
+def system_time(v: Vehicle) -> object:
+    """The vehicle clock; UNIX time 0 = unknown (the sim's GPS carries none)."""
+    return mavlink.MAVLink_system_time_message(0, v.t_us // 1000)
+
+
 def global_position_int(v: Vehicle, sim: SimState) -> object:
     g = sim.gps
     lat = g.lat if g is not None else 0  # type: ignore[attr-defined]
@@ -353,6 +370,10 @@ def build(msgid: int, v: Vehicle, pilot: PilotMapper, sim: SimState, sysid: int)
         return position_target_local_ned(v)
     if msgid == s.AUTOPILOT_VERSION:
         return autopilot_version(sysid)
+    if msgid == s.GPS_RAW_INT:
+        return gps_raw_int(v, sim)
+    if msgid == s.SYSTEM_TIME:
+        return system_time(v)
     return None
 
 

@@ -320,10 +320,12 @@ def test_default_telemetry_and_prearm_bit(rig: Rig) -> None:
     kinds = {m.get_type() for m in msgs}
     for k in ("HEARTBEAT", "SYS_STATUS", "ATTITUDE", "ATTITUDE_TARGET", "GLOBAL_POSITION_INT",
               "LOCAL_POSITION_NED", "VFR_HUD", "SERVO_OUTPUT_RAW", "RC_CHANNELS",
-              "BATTERY_STATUS", "EXTENDED_SYS_STATE"):  # fmt: skip
+              "BATTERY_STATUS", "EXTENDED_SYS_STATE", "GPS_RAW_INT"):  # fmt: skip
         assert k in kinds, k
     last = {m.get_type(): m for m in msgs}
     assert abs(last["GLOBAL_POSITION_INT"].lat - 47e7) < 1e4  # from the sim's HIL_GPS
+    gps = last["GPS_RAW_INT"]
+    assert gps.fix_type == 3 and gps.satellites_visible == 10 and abs(gps.lat - 47e7) < 1e4
     assert last["SERVO_OUTPUT_RAW"].servo1_raw == 1100  # disarmed
     assert last["RC_CHANNELS"].chan3_raw == 1000 and last["RC_CHANNELS"].chan1_raw == 1500
     assert 15.0 < last["BATTERY_STATUS"].voltages[0] / 1000 < 17.5
@@ -379,6 +381,11 @@ def test_set_message_interval_changes_a_rate(rig: Rig) -> None:
     assert set(_spacing_ms(after)[1:]) == {500}, _spacing_ms(after)  # the first may be shorter
     assert rig.command(511, 30, 0).result == ACCEPTED  # back to the default
     assert rig.command(511, 9999, 1000).result == DENIED
+    # SYSTEM_TIME: off by default, streamed when asked (10 Hz here), on the vehicle clock
+    assert rig.command(511, 2, 100_000).result == ACCEPTED
+    st = rig.collect(WAIT_S, "SYSTEM_TIME", stop=Nth("SYSTEM_TIME", 4))
+    assert set(_spacing_ms(st)[1:]) == {100} and st[0].time_unix_usec == 0
+    assert rig.command(511, 2, -1).result == ACCEPTED
 
 
 def test_full_param_download(rig: Rig) -> None:

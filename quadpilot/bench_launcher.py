@@ -1,0 +1,121 @@
+"""The SITL speed users get, for ``quadpilot bench``: ``quadpilot sitl --no-gcs --speedup max``
+as launched (its default telemetry to both ground ports, a core each), measured from outside
+as a GCS sees it: the vehicle's ATTITUDE ``time_boot_ms`` against the wall clock.
+
+* ``rtf_sitl_400hz`` — vehicle seconds per wall second over ``window_s``, after a warm-up.
+
+The GCS side reads raw datagrams (one MAVLink 2 frame each, as the autopilot sends them) and
+decodes only ATTITUDE's first field, so the measuring costs as little as it can; the script
+port has no listener, as when no script is connected.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import random
+import select
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+
+from quadpilot.sitl import API_PORT, GCS_PORT, SIM_PORT
+
+ATTITUDE_ID = 30
+_U32 = struct.Struct("<I")
+
+
+def _ports_free(instance: int) -> bool:
+    for base in (SIM_PORT, GCS_PORT, API_PORT):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind(("127.0.0.1", base + 10 * instance))
+            except OSError:
+                return False
+    return True
+
+
+def _free_instance() -> int:
+    rng = random.Random(os.getpid())
+    for _ in range(100):
+        n = rng.randint(20, 200)
+        if _ports_free(n):
+            return n
+    raise RuntimeError("no free SITL instance ports on loopback")
+
+
+def _attitude_ms(data: bytes) -> int | None:
+    """``time_boot_ms`` of a datagram that is one MAVLink 2 ATTITUDE frame, else None."""
+    if len(data) >= 14 and data[0] == 0xFD and data[7] == ATTITUDE_ID and not data[8] | data[9]:
+        return _U32.unpack_from(data, 10)[0]
+    return None
+
+
+def launcher_rtf(rate_hz: float = 400.0, window_s: float = 5.0, warmup_s: float = 1.0) -> float:
+    """Start the launcher, wait for the vehicle, then measure over ``window_s`` of wall time."""
+    instance = _free_instance()
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", GCS_PORT + 10 * instance))  # where the autopilot sends (udpout)
+    gcs.setblocking(False)
+    with tempfile.TemporaryDirectory() as state:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "quadpilot.cli", "sitl", "--no-gcs", "-I", str(instance),
+             "--speedup", "max", "--rate-hz", f"{rate_hz:g}", "--state-dir", state],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        try:
+            first = _read_until(gcs, time.monotonic() + 60.0, None)
+            if first is None:
+                raise RuntimeError("no ATTITUDE from the launched vehicle")
+            _read_until(gcs, time.monotonic() + warmup_s, None)
+            start = _read_until(gcs, time.monotonic() + 5.0, None, first_only=True)
+            t0 = time.perf_counter()
+            end = _read_until(gcs, time.monotonic() + window_s, None)
+            t1 = time.perf_counter()
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
+            gcs.close()
+    if start is None or end is None or end <= start:
+        raise RuntimeError("the vehicle clock did not advance")
+    return (end - start) / 1e3 / (t1 - t0)
+
+
+def _read_until(
+    sock: socket.socket, deadline: float, last: int | None, first_only: bool = False
+) -> int | None:
+    """Drain ``sock`` until ``deadline`` (monotonic); the newest ATTITUDE time seen (or the
+    first one, with ``first_only``)."""
+    while (left := deadline - time.monotonic()) > 0:
+        if not select.select([sock], [], [], min(left, 0.1))[0]:
+            continue
+        while True:
+            try:
+                data = sock.recv(2048)
+            except (BlockingIOError, InterruptedError):
+                break
+            with contextlib.suppress(Exception):
+                t = _attitude_ms(data)
+                if t is not None:
+                    last = t
+                    if first_only:
+                        return last
+    return last
+
+
+GOALS = {"rtf_sitl_400hz": (">=", 40.0)}
+
+
+def launcher_figures(quick: bool = False) -> dict[str, float]:
+    """Median of 3 windows of 5 s (``quick``: one of 2 s)."""
+    import statistics
+
+    runs = [launcher_rtf(400.0, 2.0 if quick else 5.0) for _ in range(1 if quick else 3)]
+    return {"rtf_sitl_400hz": round(statistics.median(runs), 3)}

@@ -48,6 +48,8 @@ class VehicleCommands:
     events: list[Event]
     t_us: int
     mode: int
+    modes: dict[int, m.Mode]
+    mode_obj: m.Mode
     armed: bool
     motor_state: int
     stick_throttle: float
@@ -154,13 +156,20 @@ class VehicleCommands:
     def set_mode(self, mode: int) -> tuple[bool, str]:
         """Change flight mode; refused (with the reason) when the mode is not available."""
         mode = int(mode)
-        if not m.is_implemented(mode):
+        if mode not in self.modes:
             text = f"Mode change to {mode_name(mode)} refused: not available"
             self._event(SEVERITY_WARNING, text)
             return False, text
         if mode == self.mode:
             return True, ""
+        new = self.modes[mode]
+        reason = new.requires()
+        if reason:
+            text = f"Mode change to {mode_name(mode)} refused: {reason}"
+            self._event(SEVERITY_WARNING, text)
+            return False, text
         self.mode = mode
+        self.mode_obj = new
         self._reset_controllers()
         self.yaw_target_deg = self.est.yaw_rad * RAD2DEG
         self.alt_target_m = self.est.alt_m

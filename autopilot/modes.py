@@ -6,10 +6,16 @@
 * ALT_HOLD (2): as STABILIZE for attitude; the throttle stick → climb rate with a dead band
   around mid-stick; the altitude is captured on entry.
 * RC channel 5 selects ``FLTMODE1..6`` in six PWM bands (ArduCopter's band edges).
+
+Each mode is an object (:class:`Mode`): from the sticks it fills the :class:`ModeTargets` that
+``Vehicle.step`` hands to the attitude cascade and the throttle stage.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
+from autopilot.arming import STICK_LOW
 from autopilot.params import ParamDecl
 from protocol.modes import IMPLEMENTED_MODES, FlightMode
 
@@ -69,3 +75,136 @@ def climb_rate_from_stick(stick: float, dead_band: float, up_mps: float, down_mp
     if stick < lo:
         return (stick - lo) / lo * down_mps if lo > 0.0 else 0.0
     return 0.0
+
+
+# ---------------------------------------------------------------------------- modes as objects
+class ModeTargets:
+    """What a mode asks of the stages below it for one step (one object per vehicle, reused).
+
+    ``rates`` True: body-rate targets (ACRO) instead of angle targets. ``manual_throttle``
+    True: the throttle stick drives the motors through the hover-centred curve (with angle
+    boost where ``angle_boost``); False: height hold at the climb rate ``climb_mps``.
+    ``wants_up``: the pilot asks to leave the ground (the land detector lets go)."""
+
+    def __init__(self) -> None:
+        self.rates = False
+        self.roll_deg = 0.0
+        self.pitch_deg = 0.0
+        self.yaw_rate_dps = 0.0
+        self.roll_rate_dps = 0.0
+        self.pitch_rate_dps = 0.0
+        self.manual_throttle = True
+        self.angle_boost = False
+        self.climb_mps = 0.0
+        self.wants_up = False
+
+
+class Mode:
+    """A flight mode: from the pilot's sticks (and its own state) the targets for the next
+    stage. :meth:`requires` says why it cannot be entered now ("" when it can)."""
+
+    def __init__(self, number: int, manual_throttle: bool) -> None:
+        self.number = number
+        self.manual_throttle = manual_throttle  # the throttle stick is the throttle (disarm ok)
+        self.amax_deg = 30.0
+        self.yaw_dps = 90.0
+
+    def configure(self, v: Mapping[str, float]) -> None:
+        self.amax_deg = v["ANGLE_MAX"]
+        self.yaw_dps = v["PILOT_Y_RATE"]
+
+    def requires(self) -> str:
+        return ""
+
+    def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
+        """Angle targets from the sticks (± ANGLE_MAX), heading rate from the yaw stick."""
+        t.rates = False
+        t.roll_deg = roll * self.amax_deg
+        t.pitch_deg = pitch * self.amax_deg
+        t.yaw_rate_dps = yaw * self.yaw_dps
+
+
+class Stabilize(Mode):
+    """Angles from the sticks, manual throttle with angle boost (the paper's stabilize)."""
+
+    def __init__(self) -> None:
+        super().__init__(STABILIZE, True)
+
+    def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
+        Mode.targets(self, t, roll, pitch, yaw, thr)
+        t.manual_throttle = True
+        t.angle_boost = True
+        t.climb_mps = 0.0
+        t.wants_up = thr > STICK_LOW
+
+
+class Acro(Mode):
+    """Body rates from the sticks (± ACRO_RP_RATE, ACRO_Y_RATE), manual throttle."""
+
+    def __init__(self) -> None:
+        super().__init__(ACRO, True)
+        self.rp_dps = 180.0
+        self.y_dps = 90.0
+
+    def configure(self, v: Mapping[str, float]) -> None:
+        Mode.configure(self, v)
+        self.rp_dps = v["ACRO_RP_RATE"]
+        self.y_dps = v["ACRO_Y_RATE"]
+
+    def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
+        t.rates = True
+        t.roll_rate_dps = roll * self.rp_dps
+        t.pitch_rate_dps = pitch * self.rp_dps
+        t.yaw_rate_dps = yaw * self.y_dps
+        t.manual_throttle = True
+        t.angle_boost = False
+        t.climb_mps = 0.0
+        t.wants_up = thr > STICK_LOW
+
+
+class AltHold(Mode):
+    """Angles as STABILIZE; the throttle stick is a climb rate with a dead band (Hold-Z)."""
+
+    def __init__(self) -> None:
+        super().__init__(ALT_HOLD, False)
+        self.dead_band = 0.1
+        self.up_mps = 2.5
+        self.down_mps = 1.5
+
+    def configure(self, v: Mapping[str, float]) -> None:
+        Mode.configure(self, v)
+        self.dead_band = v["PILOT_THR_DZ"]
+        self.up_mps = v["PILOT_SPEED_UP"]
+        self.down_mps = v["PILOT_SPEED_DN"]
+
+    def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
+        Mode.targets(self, t, roll, pitch, yaw, thr)
+        t.manual_throttle = False
+        t.angle_boost = False
+        t.climb_mps = climb_rate_from_stick(thr, self.dead_band, self.up_mps, self.down_mps)
+        t.wants_up = t.climb_mps > 0.0
+
+
+class FailsafeDescent(Mode):
+    """Not a selectable mode: what RC loss and a critical battery fly instead of the pilot's
+    mode — level, heading held, down at FS_DESC_SPEED, then disarm on the ground."""
+
+    def __init__(self) -> None:
+        super().__init__(-1, False)
+        self.desc_mps = 0.8
+
+    def configure(self, v: Mapping[str, float]) -> None:
+        self.desc_mps = v["FS_DESC_SPEED"]
+
+    def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
+        t.rates = False
+        t.roll_deg = t.pitch_deg = t.yaw_rate_dps = 0.0
+        t.manual_throttle = False
+        t.angle_boost = False
+        t.climb_mps = -self.desc_mps
+        t.wants_up = False
+
+
+def make_modes() -> dict[int, Mode]:
+    """One object per selectable mode, by ArduCopter number."""
+    return {STABILIZE: Stabilize(), ACRO: Acro(), ALT_HOLD: AltHold()}

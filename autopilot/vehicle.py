@@ -1,6 +1,7 @@
 """``Vehicle.step(sensors, pilot, t_us) -> outputs``: the whole flight core in one pure call.
 
-Per step: estimate → failsafes → pilot input and mode → arming → targets → cascade attitude
+Per step: estimate → failsafes → pilot input and arming → the mode (a
+:class:`~autopilot.modes.Mode`, or the failsafe descent) fills the targets → cascade attitude
 control → throttle (manual or height hold) → mixer → land detector. Everything runs on the clock
 passed in (``t_us``, the sim's ``time_usec`` in SITL); nothing here reads a clock, a socket or a
 thread. Commands (arm, disarm, mode) are methods; what the operator must be told is queued as
@@ -61,6 +62,10 @@ class Vehicle(VehicleCommands):
         self.outputs = Outputs()
         self.events: list[Event] = []
         self.mode = m.STABILIZE
+        self.modes = m.make_modes()
+        self.mode_obj: m.Mode = self.modes[m.STABILIZE]
+        self._descent = m.FailsafeDescent()
+        self._targets = m.ModeTargets()
         self.armed = False
         self.motor_state = MOTORS_STOPPED
         self.t_us = 0
@@ -99,13 +104,10 @@ class Vehicle(VehicleCommands):
             self.alt.set_hover_throttle(hover)
         self.mixer.configure(v)
         self.failsafe.configure(v)
+        for mode in self.modes.values():
+            mode.configure(v)
+        self._descent.configure(v)
         self.combo.hold_s = v["ARMING_STICK_S"]
-        self._angle_max_deg = v["ANGLE_MAX"]
-        self._acro_rp_dps = v["ACRO_RP_RATE"]
-        self._acro_y_dps = v["ACRO_Y_RATE"]
-        self._pilot_y_dps = v["PILOT_Y_RATE"]
-        self._speed_up = v["PILOT_SPEED_UP"]
-        self._speed_dn = v["PILOT_SPEED_DN"]
         self._thr_dz = v["PILOT_THR_DZ"]
         self._accel_z = v["PILOT_ACCEL_Z"]
         self._fltmodes = tuple(int(v[f"FLTMODE{i}"]) for i in range(1, 7))
@@ -150,7 +152,7 @@ class Vehicle(VehicleCommands):
             if which > 0 and not self.armed:
                 self.arm()
             elif which < 0 and self.armed:
-                if land.landed or self.mode in (m.STABILIZE, m.ACRO):
+                if land.landed or self.mode_obj.manual_throttle:
                     self.disarm(force=True, reason="stick combo")
                 else:
                     self._event(SEVERITY_WARNING, "Disarm: refused, vehicle is flying")
@@ -169,27 +171,14 @@ class Vehicle(VehicleCommands):
         if fs & _FS_SENSORS:
             return self._sensor_failsafe(out)
 
-        # Pilot → targets for this mode.
-        mode = self.mode
+        # The mode (or the failsafe descent) turns the sticks into targets.
         failsafe_descent = fs & _FS_DESCENT
-        if failsafe_descent:
-            roll_t = pitch_t = yaw_rate_ff = 0.0
-            climb_ff = -self.failsafe.desc_speed_mps
-            wants_up = manual_thr = False
-        else:
-            amax = self._angle_max_deg
-            roll_t = self.stick_roll * amax
-            pitch_t = self.stick_pitch * amax
-            yaw_rate_ff = self.stick_yaw * self._pilot_y_dps
-            manual_thr = mode != m.ALT_HOLD
-            if manual_thr:
-                climb_ff = 0.0
-                wants_up = thr_stick > STICK_LOW
-            else:
-                climb_ff = m.climb_rate_from_stick(
-                    thr_stick, self._thr_dz, self._speed_up, self._speed_dn
-                )
-                wants_up = climb_ff > 0.0
+        tg = self._targets
+        source = self._descent if failsafe_descent else self.mode_obj
+        source.targets(tg, self.stick_roll, self.stick_pitch, self.stick_yaw, thr_stick)
+        wants_up = tg.wants_up
+        manual_thr = tg.manual_throttle
+        climb_ff = tg.climb_mps
 
         # Landed with the throttle low: idle on the ground, controllers held in reset.
         if land.landed:
@@ -202,14 +191,17 @@ class Vehicle(VehicleCommands):
         # Attitude: angle P → rate PID (ACRO: sticks → rates directly).
         att = self.att
         yaw_deg = est.yaw_rad * RAD2DEG
-        if mode == m.ACRO and not failsafe_descent:
-            att.rate_target_roll_dps = self.stick_roll * self._acro_rp_dps
-            att.rate_target_pitch_dps = self.stick_pitch * self._acro_rp_dps
-            att.rate_target_yaw_dps = self.stick_yaw * self._acro_y_dps
+        if tg.rates:
+            att.rate_target_roll_dps = tg.roll_rate_dps
+            att.rate_target_pitch_dps = tg.pitch_rate_dps
+            att.rate_target_yaw_dps = tg.yaw_rate_dps
             self.roll_target_deg = est.roll_rad * RAD2DEG
             self.pitch_target_deg = est.pitch_rad * RAD2DEG
             self.yaw_target_deg = yaw_deg
         else:
+            yaw_rate_ff = tg.yaw_rate_dps
+            roll_t = tg.roll_deg
+            pitch_t = tg.pitch_deg
             yt = self.yaw_target_deg + yaw_rate_ff * dt
             yerr = yt - yaw_deg  # both in [-180, 180]: one wrap is enough
             if yerr > 180.0:
@@ -250,7 +242,7 @@ class Vehicle(VehicleCommands):
         lo = mixer.pwm_min_us
         if manual_thr:
             thr = m.manual_throttle(thr_stick, alt.hover_throttle)
-            if mode == m.STABILIZE and tilt_cos > 0.5:
+            if tg.angle_boost and tilt_cos > 0.5:
                 thr /= tilt_cos  # angle boost
             throttle_us = lo + thr * (mixer.pwm_max_us - lo)
             self.alt_target_m = est.alt_m

@@ -105,8 +105,13 @@ class VehicleCommands:
         v = self._battery_v
         if self._batt_arm_v > 0.0 and not v >= self._batt_arm_v:
             fail(PreArm.BATTERY, f"{v:.1f} V < {self._batt_arm_v:.1f} V")
-        if not m.is_implemented(self.mode):
+        mode = self.modes.get(self.mode)
+        if mode is None:
             fail(PreArm.MODE, mode_name(self.mode))
+        else:
+            why = mode.requires()  # the mode itself says what it lacks
+            if why:
+                fail(PreArm.MODE, f"{mode_name(self.mode)}: {why}")
         return fails
 
     def prearm_ok(self) -> bool:

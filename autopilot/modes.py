@@ -17,7 +17,7 @@ from collections.abc import Mapping
 
 from autopilot.arming import STICK_LOW
 from autopilot.params import ParamDecl
-from protocol.modes import IMPLEMENTED_MODES, FlightMode
+from protocol.modes import FlightMode
 
 STABILIZE = int(FlightMode.STABILIZE)
 ACRO = int(FlightMode.ACRO)
@@ -53,10 +53,6 @@ def mode_slot_from_pwm(pwm_us: int) -> int:
         if pwm_us <= edge:
             return slot
     return 6
-
-
-def is_implemented(mode: int) -> bool:
-    return mode in IMPLEMENTED_MODES
 
 
 def manual_throttle(stick: float, hover: float) -> float:

@@ -70,6 +70,8 @@ ok, text = v.set_mode(m.ALT_HOLD)
 assert not ok and text == "Mode change to ALT_HOLD refused: no position estimate", text
 assert v.mode == m.STABILIZE and v.mode_obj is v.modes[m.STABILIZE]
 assert any(e.text == text for e in v.pop_events())
+v.modes[m.STABILIZE] = NeedsGps(m.STABILIZE, True)  # the mode flown now lacks it: no arming
+assert any("STABILIZE: no position estimate" in f.message for f in v.prearm_failures())
 print("refused")
 """
 
@@ -88,3 +90,9 @@ def test_mode_parameters_take_effect_on_a_set() -> None:
     t = m.ModeTargets()
     v.mode_obj.targets(t, 1.0, 0.0, 0.0, 0.0)
     assert t.roll_deg == 45.0
+
+
+def test_the_mode_objects_are_the_modes_the_table_calls_implemented() -> None:
+    from protocol.modes import IMPLEMENTED_MODES
+
+    assert set(m.make_modes()) == set(IMPLEMENTED_MODES)

@@ -13,7 +13,6 @@ import contextlib
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -24,7 +23,15 @@ import pytest
 
 from gcs.link import RECONNECT_S, GcsLink, mavlink
 from tests.gcs.vehicles import TestVehicle
-from tests.sitl.conftest import ROOT, Proc, Procs, alive, free_udp_port, wait_until
+from tests.sitl.conftest import (
+    ROOT,
+    Proc,
+    Procs,
+    alive,
+    free_tcp_port,
+    free_udp_port,
+    wait_until,
+)
 
 STABILIZE, ALT_HOLD = 0, 2  # ArduCopter custom modes (ours speaks that dialect)
 
@@ -42,12 +49,6 @@ def links() -> Iterator[list[GcsLink]]:
         for link in started:
             with contextlib.suppress(RuntimeError):
                 link.stop()
-
-
-def free_tcp_port(host: str = "127.0.0.1") -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
 
 
 def pause(seconds: float) -> None:

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from protocol.link import open_link
-from tests.sitl.conftest import SITL_BASES, alive, sitl_ports_free
+from tests.sitl.conftest import SITL_BASES, alive, free_tcp_port, sitl_ports_free
 
 SIM_BASE, GCS_BASE, API_BASE = SITL_BASES
 
@@ -192,3 +192,49 @@ def test_mavproxy_drives_the_vehicle(sitl, tmp_path):
             mp.kill()
         mp.wait(timeout=10)
         con.thread.join(timeout=10)
+
+
+async def _first(stream):  # type: ignore[no-untyped-def]
+    """The first item of an async stream (MAVSDK's telemetry)."""
+    async for item in stream:
+        return item
+    return None
+
+
+def test_mavsdk_arms_without_sticks_and_reads_the_mode(sitl):
+    """MAVSDK-Python (the gRPC API with its bundled mavsdk_server), unmodified, on the scripts
+    port: arms with no stick input (the sim's transmitter is the vehicle's radio), reads the
+    flight mode and the landed state, disarms. Its mavsdk_server is killed by PID at the end."""
+    mavsdk = pytest.importorskip("mavsdk_grpc", reason="mavsdk-grpc not installed (.ci/run does)")
+    import asyncio
+
+    _proc, instance, _kids = sitl
+    drone = mavsdk.System(port=free_tcp_port())
+
+    async def script() -> dict[str, object]:
+        await drone.connect(system_address=f"udpin://127.0.0.1:{API_BASE + 10 * instance}")
+        async for state in drone.core.connection_state():
+            if state.is_connected:
+                break
+        armed_after = None
+        for attempt in range(60):  # the estimator calibrates first (~0.5 s of vehicle time)
+            try:
+                await drone.action.arm()
+                armed_after = attempt
+                break
+            except mavsdk.action.ActionError:
+                await asyncio.sleep(0.5)  # a retry interval, bounded in count
+        mode = await _first(drone.telemetry.flight_mode())
+        in_air = await _first(drone.telemetry.in_air())
+        await drone.action.disarm()
+        return {"armed_after": armed_after, "mode": str(mode), "in_air": in_air}
+
+    try:
+        got = asyncio.run(asyncio.wait_for(script(), 90))
+    finally:
+        server = drone._server_process  # started by connect(); stopped here whatever happened
+        if server is not None and server.poll() is None:
+            server.kill()
+            server.wait(timeout=10)
+    assert got["armed_after"] is not None, "MAVSDK could not arm"
+    assert got["mode"] == "STABILIZED" and got["in_air"] is False

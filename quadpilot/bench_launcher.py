@@ -12,8 +12,6 @@ port has no listener, as when no script is connected.
 from __future__ import annotations
 
 import contextlib
-import os
-import random
 import select
 import socket
 import struct
@@ -22,29 +20,10 @@ import sys
 import tempfile
 import time
 
-from quadpilot.sitl import API_PORT, GCS_PORT, SIM_PORT
+from quadpilot.sitl import GCS_PORT, free_instance
 
 ATTITUDE_ID = 30
 _U32 = struct.Struct("<I")
-
-
-def _ports_free(instance: int) -> bool:
-    for base in (SIM_PORT, GCS_PORT, API_PORT):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", base + 10 * instance))
-            except OSError:
-                return False
-    return True
-
-
-def _free_instance() -> int:
-    rng = random.Random(os.getpid())
-    for _ in range(100):
-        n = rng.randint(20, 200)
-        if _ports_free(n):
-            return n
-    raise RuntimeError("no free SITL instance ports on loopback")
 
 
 def _attitude_ms(data: bytes) -> int | None:
@@ -56,7 +35,7 @@ def _attitude_ms(data: bytes) -> int | None:
 
 def launcher_rtf(rate_hz: float = 400.0, window_s: float = 5.0, warmup_s: float = 1.0) -> float:
     """Start the launcher, wait for the vehicle, then measure over ``window_s`` of wall time."""
-    instance = _free_instance()
+    instance = free_instance()
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.bind(("127.0.0.1", GCS_PORT + 10 * instance))  # where the autopilot sends (udpout)
     gcs.setblocking(False)

@@ -20,7 +20,9 @@ import argparse
 import contextlib
 import ctypes
 import os
+import random
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -55,6 +57,28 @@ class Endpoints:
     @property
     def api_port(self) -> int:
         return API_PORT + 10 * self.instance
+
+
+def ports_free(instance: int, host: str = "127.0.0.1") -> bool:
+    """Every UDP port of SITL instance ``instance`` can be bound on ``host`` right now."""
+    ep = Endpoints(instance)
+    for port in (ep.sim_port, ep.gcs_port, ep.api_port):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind((host, port))
+            except OSError:
+                return False
+    return True
+
+
+def free_instance(lo: int = 20, hi: int = 200, seed: int | None = None) -> int:
+    """An instance number in ``lo..hi`` whose ports are free now (tests, benchmarks)."""
+    rng = random.Random(os.getpid() if seed is None else seed)
+    for _ in range(100):
+        n = rng.randint(lo, hi)
+        if ports_free(n):
+            return n
+    raise RuntimeError(f"no SITL instance {lo}..{hi} with free loopback ports")
 
 
 def child_setup(core: int | None) -> None:

@@ -31,6 +31,7 @@ import pytest
 
 from protocol.hil import ACTUATOR_FLAG_LOCKSTEP, MODE_FLAG_SAFETY_ARMED
 from protocol.link import open_link
+from quadpilot.sitl import API_PORT, GCS_PORT, SIM_PORT, ports_free
 
 ROOT = Path(__file__).resolve().parents[2]
 HOVER = 0.45  # motor command near hover for the F450 with a full pack (open loop)
@@ -50,18 +51,8 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
         return int(s.getsockname()[1])
 
 
-SITL_BASES = (4560, 14550, 14540)  # `quadpilot sitl -I N`: sim, GCS, API ports + 10·N
-
-
-def sitl_ports_free(instance: int) -> bool:
-    """Every UDP port of SITL instance ``instance`` can be bound on 127.0.0.1 right now."""
-    for base in SITL_BASES:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", base + 10 * instance))
-            except OSError:
-                return False
-    return True
+SITL_BASES = (SIM_PORT, GCS_PORT, API_PORT)  # `quadpilot sitl -I N`: sim, GCS, API ports + 10·N
+sitl_ports_free = ports_free  # every port of an instance can be bound right now
 
 
 def wait_until(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -14,18 +13,17 @@ from pathlib import Path
 import pytest
 
 from protocol.link import open_link
-from tests.sitl.conftest import SITL_BASES, alive, free_tcp_port, sitl_ports_free
+from quadpilot.sitl import free_instance
+from tests.sitl.conftest import SITL_BASES, alive, free_tcp_port
 
 SIM_BASE, GCS_BASE, API_BASE = SITL_BASES
 
 
 def _free_instance() -> int:
-    rng = random.Random(os.getpid())
-    for _ in range(50):
-        n = rng.randint(20, 200)
-        if sitl_ports_free(n):
-            return n
-    pytest.skip("no free SITL instance ports on loopback")
+    try:
+        return free_instance(seed=os.getpid())
+    except RuntimeError:
+        pytest.skip("no free SITL instance ports on loopback")
 
 
 def _children(pid: int) -> list[int]:

@@ -11,7 +11,6 @@ port has no listener, as when no script is connected.
 
 from __future__ import annotations
 
-import contextlib
 import select
 import socket
 import struct
@@ -20,7 +19,7 @@ import sys
 import tempfile
 import time
 
-from quadpilot.sitl import GCS_PORT, free_instance
+from quadpilot.sitl import GCS_PORT, free_instance, stop_all
 
 ATTITUDE_ID = 30
 _U32 = struct.Struct("<I")
@@ -46,32 +45,25 @@ def launcher_rtf(rate_hz: float = 400.0, window_s: float = 5.0, warmup_s: float 
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         )  # fmt: skip
         try:
-            first = _read_until(gcs, time.monotonic() + 60.0, None)
-            if first is None:
+            if _read_until(gcs, time.monotonic() + 60.0, first_only=True) is None:
                 raise RuntimeError("no ATTITUDE from the launched vehicle")
-            _read_until(gcs, time.monotonic() + warmup_s, None)
-            start = _read_until(gcs, time.monotonic() + 5.0, None, first_only=True)
+            _read_until(gcs, time.monotonic() + warmup_s)
+            start = _read_until(gcs, time.monotonic() + 5.0, first_only=True)
             t0 = time.perf_counter()
-            end = _read_until(gcs, time.monotonic() + window_s, None)
+            end = _read_until(gcs, time.monotonic() + window_s)
             t1 = time.perf_counter()
         finally:
-            proc.terminate()
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=10)
+            stop_all({"sitl": proc})
             gcs.close()
     if start is None or end is None or end <= start:
         raise RuntimeError("the vehicle clock did not advance")
     return (end - start) / 1e3 / (t1 - t0)
 
 
-def _read_until(
-    sock: socket.socket, deadline: float, last: int | None, first_only: bool = False
-) -> int | None:
+def _read_until(sock: socket.socket, deadline: float, first_only: bool = False) -> int | None:
     """Drain ``sock`` until ``deadline`` (monotonic); the newest ATTITUDE time seen (or the
     first one, with ``first_only``)."""
+    last = None
     while (left := deadline - time.monotonic()) > 0:
         if not select.select([sock], [], [], min(left, 0.1))[0]:
             continue
@@ -80,12 +72,11 @@ def _read_until(
                 data = sock.recv(2048)
             except (BlockingIOError, InterruptedError):
                 break
-            with contextlib.suppress(Exception):
-                t = _attitude_ms(data)
-                if t is not None:
-                    last = t
-                    if first_only:
-                        return last
+            t = _attitude_ms(data)
+            if t is not None:
+                last = t
+                if first_only:
+                    return last
     return last
 
 

@@ -290,7 +290,7 @@ def _running(pid: int) -> bool:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except OSError:
         return False
-    return fields[0] in "RS" and int(fields[11]) > 5  # utime > 5 clock ticks
+    return fields[0] in ("R", "S") and int(fields[11]) > 5  # utime > 5 clock ticks
 
 
 @pytest.fixture

@@ -24,7 +24,10 @@ COMPILED = [
     "autopilot/failsafe.py",
     "autopilot/mixer.py",
     "autopilot/modes.py",
+    "autopilot/nav_modes.py",
     "autopilot/pid.py",
+    "autopilot/position_control.py",
+    "autopilot/position_estimator.py",
     "autopilot/types.py",
     "autopilot/vehicle.py",
 ]

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 from autopilot import modes as m
+from autopilot import nav_modes as nm
 from autopilot.altitude import AltitudeController
 from autopilot.arming import (
     MOTORS_ARM_DELAY,
@@ -22,10 +23,18 @@ from autopilot.attitude import AttitudeController
 from autopilot.estimator import Estimator
 from autopilot.failsafe import FailsafeMonitor
 from autopilot.mixer import Mixer
+from autopilot.nav_modes import Guided, Nav
+from autopilot.position_control import PositionController
+from autopilot.position_estimator import PositionEstimator
 from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Event
 from protocol.modes import mode_name
 
 RAD2DEG = 180.0 / math.pi
+GUIDED = nm.GUIDED
+MAX_ALT_M = 1000.0  # GUIDED targets: at most this far above/below home
+MAX_RANGE_M = 10_000.0  # and this far from it
+MAX_SPEED_MPS = 20.0
+NO_POSITION = nm.NO_POSITION
 
 
 def _wrap_deg(a: float) -> float:
@@ -40,6 +49,9 @@ class VehicleCommands:
     sets every attribute declared here)."""
 
     est: Estimator
+    pos: PositionEstimator
+    psc: PositionController
+    nav: Nav
     att: AttitudeController
     alt: AltitudeController
     mixer: Mixer
@@ -106,7 +118,7 @@ class VehicleCommands:
         if self._batt_arm_v > 0.0 and not v >= self._batt_arm_v:
             fail(PreArm.BATTERY, f"{v:.1f} V < {self._batt_arm_v:.1f} V")
         mode = self.modes.get(self.mode)
-        if mode is None:
+        if mode is None or not mode.armable:
             fail(PreArm.MODE, mode_name(self.mode))
         else:
             why = mode.requires()  # the mode itself says what it lacks
@@ -139,6 +151,10 @@ class VehicleCommands:
         self._reset_controllers()
         self.yaw_target_deg = self.est.yaw_rad * RAD2DEG
         self.alt_target_m = self.est.alt_m
+        self.nav.armed = True
+        if self.pos.pos_ok:
+            self.nav.set_home_here()  # home is where the vehicle arms (ArduCopter)
+        self.mode_obj.enter()
         self._event(SEVERITY_INFO, "Arming motors" + (" (forced)" if force else ""))
         return ArmResult(True, (), "armed")
 
@@ -152,6 +168,7 @@ class VehicleCommands:
             self._event(SEVERITY_WARNING, text)
             return ArmResult(False, (), text)
         self.armed = False
+        self.nav.armed = False
         self.motor_state = MOTORS_STOPPED
         self.failsafe.reset()
         self._fs_reported = 0
@@ -167,19 +184,129 @@ class VehicleCommands:
             return False, text
         if mode == self.mode:
             return True, ""
-        new = self.modes[mode]
-        reason = new.requires()
+        reason = self.modes[mode].requires()
         if reason:
             text = f"Mode change to {mode_name(mode)} refused: {reason}"
             self._event(SEVERITY_WARNING, text)
             return False, text
+        self._switch_mode(mode, False)
+        return True, f"mode {mode_name(mode)}"
+
+    def _switch_mode(self, mode: int, fallback: bool) -> bool:
+        """Fly ``mode`` from the next step (its checks already passed, or a fallback)."""
+        if mode == self.mode or mode not in self.modes:
+            return False
+        new = self.modes[mode]
+        self.mode_obj.exit()
         self.mode = mode
         self.mode_obj = new
         self._reset_controllers()
-        self.yaw_target_deg = self.est.yaw_rad * RAD2DEG
-        self.alt_target_m = self.est.alt_m
-        self._event(SEVERITY_INFO, f"Mode {mode_name(mode)}")
-        return True, f"mode {mode_name(mode)}"
+        est = self.est
+        self.yaw_target_deg = est.yaw_rad * RAD2DEG
+        self.alt_target_m = est.alt_m
+        new.enter()
+        self.psc.seed_integrator(est.roll_rad * RAD2DEG, est.pitch_rad * RAD2DEG, est.yaw_rad)
+        if not fallback:
+            self._event(SEVERITY_INFO, f"Mode {mode_name(mode)}")
+        return True
+
+    # ------------------------------------------------------------------ GUIDED
+    def _guided(self, what: str, flying: bool) -> tuple[object | None, str]:
+        """The GUIDED mode object when ``what`` can be done now, else (None, the reason)."""
+        if self.mode != GUIDED:
+            return None, f"{what}: refused, mode {mode_name(self.mode)} is not GUIDED"
+        if not self.armed:
+            return None, f"{what}: refused, not armed"
+        if flying and self.land.landed:
+            return None, f"{what}: refused, on the ground (take off first)"
+        if not self.pos.pos_ok:
+            return None, f"{what}: refused, {NO_POSITION}"
+        return self.modes[GUIDED], ""
+
+    def _refuse(self, text: str) -> tuple[bool, str]:
+        self._event(SEVERITY_WARNING, text)
+        return False, text
+
+    def statustext_refusal(self, text: str) -> None:
+        """Tell the operator why a request was refused (a warning STATUSTEXT)."""
+        self._event(SEVERITY_WARNING, text)
+
+    def guided_takeoff(self, alt_above_home_m: float) -> tuple[bool, str]:
+        """MAV_CMD_NAV_TAKEOFF: climb to this height above home (GUIDED, armed, landed)."""
+        g, why = self._guided("Takeoff", False)
+        if g is None:
+            return self._refuse(why)
+        if not self.land.landed:
+            return self._refuse("Takeoff: refused, already flying")
+        if not (math.isfinite(alt_above_home_m) and 0.5 <= alt_above_home_m <= MAX_ALT_M):
+            return self._refuse(
+                f"Takeoff: refused, altitude {alt_above_home_m:g} m not in 0.5..{MAX_ALT_M:g}"
+            )
+        assert isinstance(g, Guided)
+        g.takeoff(self.nav.home_alt_m + alt_above_home_m)
+        self._event(SEVERITY_INFO, f"Takeoff to {alt_above_home_m:.1f} m")
+        return True, ""
+
+    def guided_goto(self, n_m: float, e_m: float, alt_m: float) -> tuple[bool, str]:
+        """Fly a straight leg to a local point (NED metres from the EKF origin; ``alt_m`` in the
+        estimator's altitude frame) at WPNAV_SPEED."""
+        g, why = self._guided("Go to", True)
+        if g is None:
+            return self._refuse(why)
+        bad = self._bad_target(n_m, e_m, alt_m)
+        if bad:
+            return self._refuse(f"Go to: refused, {bad}")
+        assert isinstance(g, Guided)
+        g.goto(n_m, e_m, alt_m)
+        return True, ""
+
+    def guided_velocity(self, vn: float, ve: float, vd: float) -> tuple[bool, str]:
+        """Fly this NED velocity (m/s) for 3 s (repeat to keep it)."""
+        g, why = self._guided("Velocity", True)
+        if g is None:
+            return self._refuse(why)
+        lim = MAX_SPEED_MPS
+        if not all(math.isfinite(x) and abs(x) <= lim for x in (vn, ve, vd)):
+            return self._refuse(f"Velocity: refused, needs finite values within ±{lim:g} m/s")
+        assert isinstance(g, Guided)
+        g.velocity(vn, ve, vd)
+        return True, ""
+
+    def guided_pos_vel(
+        self, n_m: float, e_m: float, alt_m: float, vn: float, ve: float
+    ) -> tuple[bool, str]:
+        """Be at this point, moving at this velocity (a trajectory the caller streams)."""
+        g, why = self._guided("Position target", True)
+        if g is None:
+            return self._refuse(why)
+        bad = self._bad_target(n_m, e_m, alt_m)
+        if not bad and not all(math.isfinite(x) and abs(x) <= MAX_SPEED_MPS for x in (vn, ve)):
+            bad = f"velocity needs finite values within ±{MAX_SPEED_MPS:g} m/s"
+        if bad:
+            return self._refuse(f"Position target: refused, {bad}")
+        assert isinstance(g, Guided)
+        g.pos_vel(n_m, e_m, alt_m, vn, ve)
+        return True, ""
+
+    def set_speed(self, speed_mps: float) -> tuple[bool, str]:
+        """MAV_CMD_DO_CHANGE_SPEED: the horizontal speed of GUIDED/RTL legs from now on."""
+        if not (math.isfinite(speed_mps) and 0.2 <= speed_mps <= MAX_SPEED_MPS):
+            return self._refuse(
+                f"Change speed: refused, {speed_mps:g} m/s not in 0.2..{MAX_SPEED_MPS:g}"
+            )
+        self.nav.speed_override_mps = speed_mps
+        self._event(SEVERITY_INFO, f"Speed {speed_mps:.1f} m/s")
+        return True, ""
+
+    def _bad_target(self, n_m: float, e_m: float, alt_m: float) -> str:
+        if not all(math.isfinite(x) for x in (n_m, e_m, alt_m)):
+            return "target not finite"
+        dn, de = n_m - self.nav.home_n_m, e_m - self.nav.home_e_m
+        if dn * dn + de * de > MAX_RANGE_M * MAX_RANGE_M:
+            return f"target more than {MAX_RANGE_M / 1000:g} km from home"
+        if not -MAX_ALT_M <= alt_m - self.nav.home_alt_m <= MAX_ALT_M:
+            return f"altitude {alt_m - self.nav.home_alt_m:g} m above home out of range"
+        return ""
 
     def set_heading_target(self, heading_deg: float) -> None:
         """Hold this heading in STABILIZE/ALT_HOLD (as MAV_CMD_CONDITION_YAW does)."""
@@ -189,6 +316,7 @@ class VehicleCommands:
     # ------------------------------------------------------------------ helpers
     def _reset_controllers(self) -> None:
         self._climb_cmd_mps = 0.0
+        self.psc.reset()
         self.att.reset()
         self.alt.reset()
         self.mixer.clear_limits()

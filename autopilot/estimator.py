@@ -386,6 +386,13 @@ class Estimator:
             self._baro_n = 0
             self.calibrated = True
 
+    def ned_horizontal_accel(self, ax: float, ay: float, az: float) -> tuple[float, float]:
+        """North and east acceleration (m/s²) of a body specific force: the estimated attitude's
+        body→NED rotation (gravity has no horizontal part)."""
+        ux, uy, uz, vx, vy, vz = self._ux, self._uy, self._uz, self._vx, self._vy, self._vz
+        east = (vy * uz - vz * uy) * ax + (vz * ux - vx * uz) * ay + (vx * uy - vy * ux) * az
+        return ux * ax + uy * ay + uz * az, east
+
     def _fuse_mag(self, mx: float, my: float, mz: float) -> None:
         """Turn the estimate about NED down toward the magnetometer heading."""
         dtm = self._mag_dt_s

@@ -80,9 +80,25 @@ class ModeTargets:
     ``rates`` True: body-rate targets (ACRO) instead of angle targets. ``manual_throttle``
     True: the throttle stick drives the motors through the hover-centred curve (with angle
     boost where ``angle_boost``); False: height hold at the climb rate ``climb_mps``.
-    ``wants_up``: the pilot asks to leave the ground (the land detector lets go)."""
+    ``wants_up``: the pilot asks to leave the ground (the land detector lets go).
+
+    ``position`` True: the position controller turns the horizontal targets into the lean
+    angles — a position (``pos_n_m``, ``pos_e_m``, local NED from the EKF origin) when
+    ``use_pos``, approached at most at ``speed_mps``, plus the velocity ``vel_*_mps`` and
+    acceleration ``acc_*_mps2`` feed-forwards. ``disarm_on_land``: touching down ends the
+    flight (LAND, RTL)."""
 
     def __init__(self) -> None:
+        self.position = False
+        self.use_pos = False
+        self.pos_n_m = 0.0
+        self.pos_e_m = 0.0
+        self.vel_n_mps = 0.0
+        self.vel_e_mps = 0.0
+        self.acc_n_mps2 = 0.0
+        self.acc_e_mps2 = 0.0
+        self.speed_mps = 0.0
+        self.disarm_on_land = False
         self.rates = False
         self.roll_deg = 0.0
         self.pitch_deg = 0.0
@@ -99,6 +115,9 @@ class Mode:
     """A flight mode: from the pilot's sticks (and its own state) the targets for the next
     stage. :meth:`requires` says why it cannot be entered now ("" when it can)."""
 
+    armable = True  # may the vehicle be armed in this mode (LAND, RTL, BRAKE: no)
+    needs_position = False  # flies on the position estimate (falls back to LAND without it)
+
     def __init__(self, number: int, manual_throttle: bool) -> None:
         self.number = number
         self.manual_throttle = manual_throttle  # the throttle stick is the throttle (disarm ok)
@@ -110,10 +129,19 @@ class Mode:
         self.yaw_dps = v["PILOT_Y_RATE"]
 
     def requires(self) -> str:
+        """Why the mode cannot be entered now ("" when it can)."""
         return ""
+
+    def enter(self) -> None:
+        """Called when the vehicle switches to this mode (its state starts here)."""
+
+    def exit(self) -> None:
+        """Called when the vehicle leaves this mode."""
 
     def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
         """Angle targets from the sticks (± ANGLE_MAX), heading rate from the yaw stick."""
+        t.position = False
+        t.disarm_on_land = False
         t.rates = False
         t.roll_deg = roll * self.amax_deg
         t.pitch_deg = pitch * self.amax_deg
@@ -148,6 +176,8 @@ class Acro(Mode):
         self.y_dps = v["ACRO_Y_RATE"]
 
     def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
+        t.position = False
+        t.disarm_on_land = False
         t.rates = True
         t.roll_rate_dps = roll * self.rp_dps
         t.pitch_rate_dps = pitch * self.rp_dps
@@ -193,6 +223,8 @@ class FailsafeDescent(Mode):
         self.desc_mps = v["FS_DESC_SPEED"]
 
     def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
+        t.position = False
+        t.disarm_on_land = False
         t.rates = False
         t.roll_deg = t.pitch_deg = t.yaw_rate_dps = 0.0
         t.manual_throttle = False
@@ -202,5 +234,6 @@ class FailsafeDescent(Mode):
 
 
 def make_modes() -> dict[int, Mode]:
-    """One object per selectable mode, by ArduCopter number."""
+    """The pilot-flown modes, by ArduCopter number (:func:`autopilot.nav_modes.make_all_modes`
+    adds the ones that fly on the position estimate)."""
     return {STABILIZE: Stabilize(), ACRO: Acro(), ALT_HOLD: AltHold()}

@@ -271,10 +271,16 @@ def all_declarations() -> tuple[ParamDecl, ...]:
         failsafe,
         mixer,
         modes,
+        nav_modes,
+        position_control,
+        position_estimator,
     )
 
     decls: list[ParamDecl] = []
-    for module in (attitude, altitude, mixer, estimator, drag_observer, arming, modes, failsafe):
+    for module in (
+        attitude, altitude, mixer, estimator, drag_observer, position_estimator, arming, modes,
+        position_control, nav_modes, failsafe,
+    ):  # fmt: skip
         decls.extend(module.PARAMS)
     return tuple(decls)
 

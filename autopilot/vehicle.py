@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from autopilot import modes as m
+from autopilot import nav_modes as nm
 from autopilot.altitude import AltitudeController
 from autopilot.arming import (
     MOTORS_ARM_DELAY,
@@ -29,6 +30,8 @@ from autopilot.estimator import Estimator
 from autopilot.failsafe import Failsafe, FailsafeMonitor, failsafe_messages
 from autopilot.mixer import Mixer
 from autopilot.params import ParamRegistry, make_registry
+from autopilot.position_control import PositionController
+from autopilot.position_estimator import PositionEstimator
 from autopilot.types import (
     SEVERITY_INFO,
     SEVERITY_WARNING,
@@ -36,7 +39,8 @@ from autopilot.types import (
     Outputs,
     PilotInput,
 )
-from protocol.hil import SensorFrame
+from protocol.hil import GpsFix, SensorFrame
+from protocol.modes import mode_name
 
 RAD2DEG = 180.0 / math.pi
 NOMINAL_DT_S = 0.0025
@@ -45,6 +49,7 @@ YAW_LEAD_MAX_DEG = 45.0  # heading target never runs further than this ahead of 
 
 _FS_DESCENT = int(Failsafe.RC | Failsafe.BATTERY_CRITICAL)  # level and descend, then disarm
 _FS_SENSORS = int(Failsafe.SENSORS)
+_FS_RC = int(Failsafe.RC)
 
 
 class Vehicle(VehicleCommands):
@@ -53,6 +58,9 @@ class Vehicle(VehicleCommands):
     def __init__(self, params: ParamRegistry | None = None, preset: str = "tuned") -> None:
         self.params = params if params is not None else make_registry(preset)
         self.est = Estimator()
+        self.pos = PositionEstimator()
+        self.psc = PositionController()
+        self.nav = nm.Nav(self.est, self.pos, self.psc)
         self.att = AttitudeController()
         self.alt = AltitudeController()
         self.mixer = Mixer()
@@ -62,7 +70,7 @@ class Vehicle(VehicleCommands):
         self.outputs = Outputs()
         self.events: list[Event] = []
         self.mode = m.STABILIZE
-        self.modes = m.make_modes()
+        self.modes = nm.make_all_modes(self.nav)
         self.mode_obj: m.Mode = self.modes[m.STABILIZE]
         self._descent = m.FailsafeDescent()
         self._targets = m.ModeTargets()
@@ -97,6 +105,9 @@ class Vehicle(VehicleCommands):
         does no lookups and a set takes effect on the next step."""
         v = self.params
         self.est.configure(v)
+        self.pos.configure(v)
+        self.psc.configure(v)
+        self.nav.configure(v)
         self.att.configure(v)
         hover = self.alt.hover_throttle if self.armed else None
         self.alt.configure(v)
@@ -134,6 +145,15 @@ class Vehicle(VehicleCommands):
         mixer = self.mixer
         est.flying = self.motor_state == MOTORS_FLYING and not land.landed
         est.update(s, dt)
+        pos = self.pos
+        if pos.has_origin:
+            an, ae = est.ned_horizontal_accel(s.accel_x_mps2, s.accel_y_mps2, s.accel_z_mps2)
+            pos.predict(an, ae, dt, t_us)
+        nav = self.nav
+        nav.dt_s = dt
+        nav.t_us = t_us
+        nav.landed = land.landed
+        nav.touching_down = mixer.limit_thr_low
         bv = s.battery_voltage_v
         if bv == bv:
             self._battery_v = bv
@@ -170,9 +190,13 @@ class Vehicle(VehicleCommands):
             self.motor_state = MOTORS_GROUND_IDLE
         if fs & _FS_SENSORS:
             return self._sensor_failsafe(out)
+        if self.mode_obj.needs_position and not pos.pos_ok:
+            self._fall_back(nm.LAND, "position estimate lost")
 
         # The mode (or the failsafe descent) turns the sticks into targets.
         failsafe_descent = fs & _FS_DESCENT
+        if failsafe_descent and (self.mode_obj.needs_position or self.mode == nm.LAND):
+            failsafe_descent = self._position_failsafe(fs)
         tg = self._targets
         source = self._descent if failsafe_descent else self.mode_obj
         source.targets(tg, self.stick_roll, self.stick_pitch, self.stick_yaw, thr_stick)
@@ -183,10 +207,28 @@ class Vehicle(VehicleCommands):
         # Landed with the throttle low: idle on the ground, controllers held in reset.
         if land.landed:
             if not wants_up:
-                return self._ground_idle(out, t_us, bool(failsafe_descent))
+                why = "failsafe, landed" if failsafe_descent else "landed" if tg.disarm_on_land else ""
+                return self._ground_idle(out, t_us, why)
             land.reset(False)  # take-off
+            nav.landed = False
         self._landed_idle_since_us = -1
         self.motor_state = MOTORS_FLYING
+
+        # Position modes: position P → velocity PID → acceleration → lean angles.
+        if tg.position:
+            psc = self.psc
+            vn_cmd = tg.vel_n_mps
+            ve_cmd = tg.vel_e_mps
+            if tg.use_pos:
+                dvn, dve = psc.velocity_demand(
+                    pos.pn_m, pos.pe_m, tg.pos_n_m, tg.pos_e_m, tg.speed_mps
+                )
+                vn_cmd += dvn
+                ve_cmd += dve
+            tg.roll_deg, tg.pitch_deg = psc.lean_angles(
+                vn_cmd, ve_cmd, pos.vn_mps, pos.ve_mps, tg.acc_n_mps2, tg.acc_e_mps2,
+                est.yaw_rad, dt,
+            )  # fmt: skip
 
         # Attitude: angle P → rate PID (ACRO: sticks → rates directly).
         att = self.att
@@ -285,15 +327,48 @@ class Vehicle(VehicleCommands):
             land.update(False, 0.0, 0.0, t_us)
         return out
 
-    def _ground_idle(self, out: Outputs, t_us: int, failsafe_descent: bool) -> Outputs:
-        """Armed, landed, throttle low: motors at MOT_SPIN_ARM, controllers held in reset."""
+    # ------------------------------------------------------------------ position
+    def feed_gps(self, fix: GpsFix) -> bool:
+        """One GPS fix (as it arrived, ``fix.time_us`` on the vehicle clock); False if refused.
+        The first usable fix sets the EKF origin; once the estimate has settled, home is set
+        there (while disarmed; arming sets it again)."""
+        ok = self.pos.fuse(fix)
+        if ok and not self.armed and not self.nav.home_set and self.pos.settled:
+            self.nav.set_home_here()
+            self._event(SEVERITY_INFO, "Home set (GPS)")
+        return ok
+
+    def _fall_back(self, mode: int, why: str) -> None:
+        """Leave the mode flown for ``mode`` (its requirements are gone), saying why."""
+        old = self.mode
+        if self._switch_mode(mode, True):
+            self._event(
+                SEVERITY_WARNING, f"{mode_name(old)}: {why}, switching to {mode_name(mode)}"
+            )
+
+    def _position_failsafe(self, fs: int) -> int:
+        """RC loss or a critical battery in a mode that flies itself: RTL (RC, when it can) or
+        LAND instead of the level descent; LAND and RTL carry on. Returns the descent bits
+        still to fly (0: the mode handles it)."""
+        mode = self.mode
+        if mode in (nm.LAND, nm.RTL):
+            return 0
+        if fs & _FS_RC and not self.modes[nm.RTL].requires():
+            self._fall_back(nm.RTL, "failsafe")
+        else:
+            self._fall_back(nm.LAND, "failsafe")
+        return 0
+
+    def _ground_idle(self, out: Outputs, t_us: int, disarm_now: str) -> Outputs:
+        """Armed, landed, throttle low: motors at MOT_SPIN_ARM, controllers held in reset;
+        disarmed at once (``disarm_now`` is the reason) after a failsafe descent or LAND."""
         self.motor_state = MOTORS_GROUND_IDLE
         self._reset_controllers()
         est = self.est
         self.yaw_target_deg = est.yaw_rad * RAD2DEG
         self.alt_target_m = est.alt_m
         out.motor_pwm_us = self.mixer.all_at(self.mixer.pwm_spin_arm_us)
-        self._auto_disarm(t_us, failsafe_descent)
+        self._auto_disarm(t_us, disarm_now)
         return out
 
     # ------------------------------------------------------------------ step parts
@@ -314,9 +389,9 @@ class Vehicle(VehicleCommands):
                 self._mode_slot = slot
                 self.set_mode(self._fltmodes[slot - 1])
 
-    def _auto_disarm(self, t_us: int, immediate: bool) -> None:
+    def _auto_disarm(self, t_us: int, immediate: str) -> None:
         if immediate:
-            self.disarm(reason="failsafe, landed")
+            self.disarm(reason=immediate)
             return
         if self._disarm_delay_us <= 0:
             return

@@ -8,6 +8,7 @@ into ``HIL_SENSOR`` (body FRD, accel m/s² specific force, gyro rad/s, ``abs_pre
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -119,3 +120,57 @@ def motor_commands_from_pwm(pwm_us: tuple[float, ...]) -> list[float]:
     """HIL_ACTUATOR_CONTROLS.controls[0..3] = (pwm − 1100)/800 ∈ [0, 1] (docs/architecture.md §3), 16 long."""
     controls = [(p - ESC_PWM_MIN_US) / ESC_PWM_SPAN_US for p in pwm_us]
     return controls + [0.0] * (16 - len(controls))
+
+
+# --- GPS -------------------------------------------------------------------------------------
+EARTH_RADIUS_M = 6_378_137.0  # flat earth around a reference point (both ends use this)
+GPS_FIX_NONE = 1  # HIL_GPS / GPS_RAW_INT fix_type: 0-1 no fix, 2 2D, 3 3D
+GPS_FIX_3D = 3
+
+
+@dataclass(slots=True)
+class GpsFix:
+    """One GPS solution as the receiver reports it at ``time_us`` (its arrival, sim clock).
+
+    Position WGS84 degrees and metres AMSL, velocity NED m/s, ``hdop``/``vdop`` unitless,
+    ``fix_type`` as MAVLink's GPS_FIX_TYPE. What it describes is ``lag`` old (the receiver's
+    latency: the vehicle compensates with ``EST_GPS_DELAY``)."""
+
+    time_us: int = 0
+    fix_type: int = GPS_FIX_NONE
+    lat_deg: float = 0.0
+    lon_deg: float = 0.0
+    alt_m: float = 0.0
+    vn_mps: float = 0.0
+    ve_mps: float = 0.0
+    vd_mps: float = 0.0
+    hdop: float = 99.99
+    vdop: float = 99.99
+    satellites: int = 0
+
+
+def _clamp_i16(v: float) -> int:
+    return 0 if v != v else max(-32767, min(32767, round(v)))
+
+
+def gps_fix_to_hil_gps(mav: Any, g: GpsFix) -> Any:
+    """``HIL_GPS`` for a fix (lat/lon degE7, alt mm, eph/epv HDOP·100, velocities cm/s)."""
+    ground = math.hypot(g.vn_mps, g.ve_mps)
+    cog = (
+        round(math.degrees(math.atan2(g.ve_mps, g.vn_mps)) * 100.0) % 36000 if ground > 0.05 else 0
+    )
+    return mav.hil_gps_encode(
+        g.time_us, g.fix_type, round(g.lat_deg * 1e7), round(g.lon_deg * 1e7),
+        round(g.alt_m * 1000.0), min(round(g.hdop * 100), 65535), min(round(g.vdop * 100), 65535),
+        min(round(ground * 100.0), 65534), _clamp_i16(g.vn_mps * 100.0),
+        _clamp_i16(g.ve_mps * 100.0), _clamp_i16(g.vd_mps * 100.0), cog, g.satellites,
+    )  # fmt: skip
+
+
+def hil_gps_to_gps_fix(m: Any, time_us: int) -> GpsFix:
+    """The fix a received ``HIL_GPS`` carries, stamped ``time_us`` (its arrival)."""
+    return GpsFix(
+        time_us, int(m.fix_type), m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, m.vn * 0.01,
+        m.ve * 0.01, m.vd * 0.01, m.eph * 0.01 if m.eph != 65535 else 99.99,
+        m.epv * 0.01 if m.epv != 65535 else 99.99, int(m.satellites_visible),
+    )  # fmt: skip

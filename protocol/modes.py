@@ -22,6 +22,7 @@ class FlightMode(IntEnum):
     RTL = 6
     LAND = 9
     POSHOLD = 16
+    BRAKE = 17
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,11 +37,12 @@ MODE_TABLE: tuple[ModeInfo, ...] = (
     ModeInfo(FlightMode.ACRO, "body rate from sticks, pilot throttle (paper: rate/acro)", True),
     ModeInfo(FlightMode.ALT_HOLD, "angle from sticks, height hold (paper: Hold-Z)", True),
     ModeInfo(FlightMode.AUTO, "mission", False),
-    ModeInfo(FlightMode.GUIDED, "guided by a GCS or script", False),
-    ModeInfo(FlightMode.LOITER, "position hold", False),
-    ModeInfo(FlightMode.RTL, "return to launch", False),
-    ModeInfo(FlightMode.LAND, "land in place", False),
-    ModeInfo(FlightMode.POSHOLD, "position hold, pilot-friendly", False),
+    ModeInfo(FlightMode.GUIDED, "flown by a GCS or script: take-off, go to, velocity", True),
+    ModeInfo(FlightMode.LOITER, "position hold, sticks fly a velocity (GPS)", True),
+    ModeInfo(FlightMode.RTL, "climb to RTL_ALT, return home, land (GPS)", True),
+    ModeInfo(FlightMode.LAND, "descend, hold position when it can, disarm", True),
+    ModeInfo(FlightMode.POSHOLD, "sticks lean it, released it brakes and holds (GPS)", True),
+    ModeInfo(FlightMode.BRAKE, "stop now and hold (GPS)", True),
 )
 
 IMPLEMENTED_MODES: frozenset[int] = frozenset(int(m.mode) for m in MODE_TABLE if m.implemented)

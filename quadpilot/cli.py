@@ -37,6 +37,7 @@ def cmd_scenario(args: argparse.Namespace) -> int:
         battery_mah=args.battery_mah,
         control_rate_hz=args.rate_hz,
         noise=not args.no_noise,
+        gps_errors=not args.no_gps_errors,
         motor_lag=not args.no_motor_lag,
         transport=args.transport,
     )
@@ -151,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--rate-hz", type=float, default=400.0, help="control rate (400)")
     sc.add_argument("--no-noise", action="store_true", help="sensors without noise/bias/vibration")
     sc.add_argument("--no-motor-lag", action="store_true", help="ideal motors (no lag)")
+    sc.add_argument(
+        "--no-gps-errors", action="store_true", help="the GPS reports the truth (no noise/walk)"
+    )
     sc.add_argument(
         "--transport",
         default="inprocess",

@@ -111,6 +111,13 @@ def commands(args: argparse.Namespace, ep: Endpoints) -> dict[str, list[str]]:
         sim += ["--wind", f"{args.wind:g}", "--wind-from", f"{args.wind_from:g}"]
     if args.gust:
         sim += ["--gust", f"{args.gust:g}"]
+    if args.home:
+        sim += ["--home", args.home]
+    if args.no_gps_errors:
+        sim.append("--no-gps-errors")
+    for flag in ("gps_glitch", "gps_loss"):
+        if getattr(args, flag):
+            sim += ["--" + flag.replace("_", "-"), getattr(args, flag)]
     autopilot = [
         py, "-m", "autopilot.service",
         "--sim", f"udpin:127.0.0.1:{ep.sim_port}",
@@ -154,6 +161,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wind", type=float, default=0.0, help="steady wind speed, m/s")
     p.add_argument("--wind-from", type=float, default=0.0, help="wind direction (from), deg")
     p.add_argument("--gust", type=float, default=0.0, help="gust amplitude, m/s")
+    p.add_argument("--home", metavar="LAT,LON,ALT", help="the sim's home (see quadpilot sim)")
+    p.add_argument("--no-gps-errors", action="store_true", help="the GPS reports the truth")
+    p.add_argument("--gps-glitch", metavar="T,S,N,E", help="a GPS glitch (see quadpilot sim)")
+    p.add_argument("--gps-loss", metavar="T[,S]", help="GPS loss (see quadpilot sim)")
     p.add_argument("--out", action="append", default=[], metavar="URL",
                    help="an extra ground endpoint for the autopilot (repeatable)")  # fmt: skip
     p.add_argument("--state-dir", help="where the vehicle keeps its parameters")

@@ -1,6 +1,8 @@
 """``quadpilot bench``: speed figures as medians over repeated runs (not asserted by tests).
 
-* ``vehicle_step_us``: one ``Vehicle.step`` in flight (ALT_HOLD hover, all loops active).
+* ``vehicle_step_us``: one ``Vehicle.step`` in flight (ALT_HOLD hover, all loops active);
+  ``vehicle_step_loiter_us``: the same in LOITER (position estimate, position controller and the
+  attitude cascade; the GPS fixes of the flight fused where they came).
 * ``physics_step_us``: one RK4 physics substep; ``sim_step_400hz_us``: one control period of
   the simulator (substeps + sensors).
 * ``rtf_inprocess_400hz`` / ``rtf_inprocess_1khz``: simulated seconds per wall second of the
@@ -17,6 +19,7 @@ import statistics
 import time
 
 import autopilot
+from autopilot.nav_modes import GUIDED, LOITER
 from autopilot.types import PilotInput
 from sim import bench_sitl
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig
@@ -31,19 +34,36 @@ def _hovering_loop(rate_hz: float) -> ClosedLoop:
     return loop
 
 
-def _vehicle_step_us(n: int) -> float:
-    loop = _hovering_loop(400.0)
+def _loitering_loop() -> ClosedLoop:
+    loop = ClosedLoop(ScenarioConfig())
+    loop.record_every = 0
+    loop.run_until(loop.position_ready, 30.0, "a position")
+    loop.set_mode(GUIDED)
+    loop.arm()
+    loop.guided_takeoff(5.0)
+    loop.run_for(8.0)
+    loop.set_mode(LOITER)
+    loop.sticks(throttle=0.5)
+    loop.run_for(2.0)
+    return loop
+
+
+def _vehicle_step_us(n: int, loiter: bool = False) -> float:
+    loop = _loitering_loop() if loiter else _hovering_loop(400.0)
     frames = []
     for _ in range(n):
+        frames.append((loop.frame, loop.sim.time_us, loop.sim.gps_fix))
         loop.step()
-        frames.append((loop.frame, loop.sim.time_us))
     vehicle = loop.vehicle
     pilot = PilotInput(throttle=0.5, present=True)
     step = vehicle.step
+    feed = vehicle.feed_gps
     t0 = time.perf_counter()
-    for frame, t_us in frames:
+    for frame, t_us, fix in frames:
         pilot.time_us = t_us
         step(frame, pilot, t_us)
+        if fix is not None:
+            feed(fix)
     return (time.perf_counter() - t0) / n * 1e6
 
 
@@ -63,6 +83,7 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
     repeats = max(1, repeats if not quick else min(repeats, 3))
     samples: dict[str, list[float]] = {
         "vehicle_step_us": [],
+        "vehicle_step_loiter_us": [],
         "physics_step_us": [],
         "sim_step_400hz_us": [],
         "rtf_inprocess_400hz": [],
@@ -70,6 +91,7 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
     }
     for _ in range(repeats):
         samples["vehicle_step_us"].append(_vehicle_step_us(n))
+        samples["vehicle_step_loiter_us"].append(_vehicle_step_us(n, loiter=True))
         phys = bench_physics(n)
         samples["physics_step_us"].append(phys["substep_us"])
         samples["sim_step_400hz_us"].append(phys["step_us"])
@@ -91,6 +113,7 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
 
 GOALS = {
     "vehicle_step_us": ("<=", 8.0),
+    "vehicle_step_loiter_us": ("<=", 10.0),
     "physics_step_us": ("<=", 15.0),
     "rtf_inprocess_400hz": (">=", 150.0),
     "rtf_udp_400hz": (">=", 40.0),

@@ -11,8 +11,10 @@ critical path (measured in the module docstring of :mod:`sim.server`).
 
 ``HIL_STATE_QUATERNION`` accelerations are the true specific force in body FRD
 (``R^T·(Δv/Δt − g)`` over the last period) in mG, as an ideal accelerometer; airspeed is the
-ground speed minus wind and gust. ``HIL_GPS`` is the true position (flat earth around ``home``)
-— no GPS noise. The per-step messages are framed with :class:`protocol.fastframe.Framer`.
+ground speed minus wind and gust. ``HIL_GPS`` carries the fixes of the sim's receiver
+(:mod:`sim.gps`: noise, walk, latency, glitch and loss) as they arrive; the truth's lat/lon are
+flat earth around the same home. The per-step messages are framed with
+:class:`protocol.fastframe.Framer`.
 """
 
 from __future__ import annotations
@@ -25,9 +27,8 @@ from protocol import hil
 from protocol.fastframe import Framer, mavlink
 from sim.transmitter import Transmitter
 
-DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, alt m AMSL: a flat field
-GPS_PERIOD_US = 100_000  # HIL_GPS and BATTERY_STATUS: 10 Hz of sim time
-EARTH_RADIUS_M = 6_378_137.0
+BATTERY_PERIOD_US = 100_000  # BATTERY_STATUS: 10 Hz of sim time
+EARTH_RADIUS_M = hil.EARTH_RADIUS_M
 GRAVITY_MPS2 = 9.80665
 MG_PER_MPS2 = 1000.0 / GRAVITY_MPS2
 UINT16_MAX = 65535
@@ -48,7 +49,6 @@ class Publisher:
         sim: Any,
         transport: Any,
         mav: Any,
-        home: tuple[float, float, float] = DEFAULT_HOME,
         record: TextIO | None = None,
         transmitter: Transmitter | None = None,
     ) -> None:
@@ -59,12 +59,12 @@ class Publisher:
         self.mav = mav
         self.period_s = sim.control_period_s
         self._per_period = 1.0 / self.period_s
-        self.home = home
+        self.home = home = sim.gps.home
         self.record = record
         self._sensor = Framer(mav, mavlink.MAVLink_hil_sensor_message)
         self._state = Framer(mav, mavlink.MAVLink_hil_state_quaternion_message)
         self._coslat0 = math.cos(math.radians(home[0]))
-        self._next_gps_us = 0
+        self._next_battery_us = 0
         self.transmitter = transmitter  # None: no radio at all (``--rc none``)
         self._next_rc_us = 0
         self._ix = (dyn.S_POS, dyn.S_VEL, dyn.S_QUAT, dyn.S_RATE, dyn.S_RPM, dyn.S_GUST)
@@ -137,9 +137,12 @@ class Publisher:
                 _i16(bx), _i16(by), _i16(bz),
             )  # fmt: skip
         self._truth = truth  # sent with the next sample, or by flush()
-        if t >= self._next_gps_us:
-            self._next_gps_us += GPS_PERIOD_US
-            self._send_gps_battery(t, lat_e7, lon_e7, alt_mm, vn, ve, vd, f)
+        fix = self.sim.gps_fix
+        if fix is not None and fix.time_us == t:
+            self.transport.send(hil.gps_fix_to_hil_gps(self.mav, fix).pack(self.mav))
+        if t >= self._next_battery_us:
+            self._next_battery_us += BATTERY_PERIOD_US
+            self._send_battery(f)
         tx = self.transmitter
         if tx is not None and t >= self._next_rc_us:
             self._next_rc_us = t + tx.period_us
@@ -158,18 +161,8 @@ class Publisher:
             self.transport.send(self._truth)
             self._truth = b""
 
-    def _send_gps_battery(
-        self, t: int, lat_e7: int, lon_e7: int, alt_mm: int, vn: float, ve: float, vd: float,
-        f: hil.SensorFrame,
-    ) -> None:  # fmt: skip
+    def _send_battery(self, f: hil.SensorFrame) -> None:
         mav = self.mav
-        ground = math.hypot(vn, ve)
-        cog = round(math.degrees(math.atan2(ve, vn)) * 100.0) % 36000 if ground > 0.05 else 0
-        gps = mav.hil_gps_encode(
-            t, 3, lat_e7, lon_e7, alt_mm, 100, 100, min(round(ground * 100.0), UINT16_MAX - 1),
-            _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), cog, 10,
-        )  # fmt: skip
-        self.transport.send(gps.pack(mav))
         sim = self.sim
         used_mah = float(sim._s[self._i_used_ah]) * 1000.0
         cap = sim.battery_spec.capacity_mah

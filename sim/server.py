@@ -59,7 +59,7 @@ from typing import Any, TextIO
 
 from protocol import hil
 from protocol.fastframe import ActuatorDecoder
-from sim.publisher import DEFAULT_HOME, Publisher
+from sim.publisher import Publisher
 from sim.transmitter import Transmitter
 
 SIM_COMPONENT_ID = 51
@@ -103,7 +103,6 @@ class SimServer:
         speedup: float | None = None,
         free_run: bool = False,
         duration_s: float | None = None,
-        home: tuple[float, float, float] = DEFAULT_HOME,
         record: TextIO | None = None,
         clock: Callable[[], float] = time.perf_counter,
         transmitter: Transmitter | None = None,
@@ -121,7 +120,7 @@ class SimServer:
         self.stats = ServerStats()
         self.stop_requested = False
         self.last_cmd = [0.0, 0.0, 0.0, 0.0]
-        self.out = Publisher(sim, transport, mav, home, record, transmitter)
+        self.out = Publisher(sim, transport, mav, record, transmitter)
         self._actuator = ActuatorDecoder()
 
     # -- messages in -----------------------------------------------------------------------

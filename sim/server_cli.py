@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from protocol import hil
-from sim.publisher import DEFAULT_HOME
+from sim.gps import DEFAULT_HOME, GpsSpec
 from sim.server import SIM_COMPONENT_ID, SimServer
 from sim.transmitter import Transmitter
 from sim.transport import transport_for
@@ -114,6 +114,39 @@ def _home(text: str) -> tuple[float, float, float]:
     if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
         raise argparse.ArgumentTypeError(f"home LAT,LON out of range: {text!r}")
     return lat, lon, alt
+
+
+def _glitch(text: str) -> tuple[float, float, float, float]:
+    try:
+        t, dur, n, e = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"GPS glitch needs T,S,N,E numbers: {text!r}") from None
+    if not all(math.isfinite(x) for x in (t, dur, n, e)) or t < 0.0 or dur < 0.0:
+        raise argparse.ArgumentTypeError(f"GPS glitch needs finite T, S >= 0: {text!r}")
+    return t, dur, n, e
+
+
+def _loss(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        t = float(parts[0])
+        dur = float(parts[1]) if len(parts) == 2 else math.inf
+    except (ValueError, IndexError):
+        raise argparse.ArgumentTypeError(f"GPS loss needs T[,S] numbers: {text!r}") from None
+    if len(parts) > 2 or not math.isfinite(t) or t < 0.0 or not dur >= 0.0:
+        raise argparse.ArgumentTypeError(f"GPS loss needs T >= 0 and S >= 0: {text!r}")
+    return t, dur
+
+
+def gps_spec_from_args(args: argparse.Namespace) -> GpsSpec:
+    """The receiver the ``--gps-*`` flags describe."""
+    spec = GpsSpec(lag_ms=args.gps_lag_ms)
+    if args.gps_glitch is not None:
+        spec.glitch_at_s, spec.glitch_s, n, e = args.gps_glitch
+        spec.glitch_offset_ne_m = (n, e)
+    if args.gps_loss is not None:
+        spec.loss_at_s, spec.loss_s = args.gps_loss
+    return spec
 
 
 def _start_ned(text: str) -> tuple[float, float, float]:
@@ -234,6 +267,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--no-noise", action="store_true", help="sensors without noise, bias and vibration"
     )
     p.add_argument(
+        "--no-gps-errors",
+        action="store_true",
+        help="the GPS reports the truth (no noise or walk; its rate and latency stay)",
+    )
+    p.add_argument(
+        "--gps-lag-ms",
+        type=_non_negative,
+        default=GpsSpec.lag_ms,
+        metavar="MS",
+        help=f"GPS latency, ms (default {GpsSpec.lag_ms:g}; the vehicle's EST_GPS_DELAY)",
+    )
+    p.add_argument(
+        "--gps-glitch",
+        type=_glitch,
+        default=None,
+        metavar="T,S,N,E",
+        help="GPS glitch: from T s of sim time for S s the fix jumps N m north, E m east",
+    )
+    p.add_argument(
+        "--gps-loss",
+        type=_loss,
+        default=None,
+        metavar="T[,S]",
+        help="GPS loss (no fix) from T s of sim time, for S s (default: for good)",
+    )
+    p.add_argument(
         "--duration",
         type=_positive,
         default=None,
@@ -251,7 +310,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 DESCRIPTION = (
     "The simulator process: 6-DOF physics in lockstep with an autopilot over MAVLink "
-    "(HIL_SENSOR + HIL_GPS 10 Hz + HIL_STATE_QUATERNION out, HIL_ACTUATOR_CONTROLS in). "
+    "(HIL_SENSOR + HIL_GPS 10 Hz (noise, walk, 150 ms lag) + HIL_STATE_QUATERNION out, HIL_ACTUATOR_CONTROLS in). "
     f"Accepts COMMAND_LONG {hil.CMD_SIM_PUSH} (push: p1..3 force N NED, p4 duration s, p5..7 "
     f"torque N·m body), {hil.CMD_SIM_WIND} (wind: p1 speed m/s, p2 from deg, p3 gust m/s) and "
     f"{hil.CMD_SIM_RC} (the transmitter: p1..p5 ch1..ch5 µs, 0 = unchanged; p6 1 = radio off, "
@@ -294,6 +353,9 @@ def run(args: argparse.Namespace) -> int:
             wind_from_deg=args.wind_from,
             gust_mps=args.gust,
             initial_position_ned_m=tuple(args.start_ned),
+            gps=gps_spec_from_args(args),
+            gps_errors=not args.no_gps_errors,
+            home=tuple(args.home),
         )
         sim = Simulation(cfg)
     except ValueError as exc:
@@ -316,8 +378,7 @@ def run(args: argparse.Namespace) -> int:
     tx = None if args.rc == "none" else Transmitter(args.rc_hz, args.rc_mode_slot)
     server = SimServer(
         sim, transport, link.mav, speedup=args.speedup, free_run=args.free_run,
-        duration_s=args.duration, transmitter=tx,
-        home=tuple(args.home), record=record,
+        duration_s=args.duration, transmitter=tx, record=record,
     )  # fmt: skip
 
     def _stop(signum: int, _frame: object) -> None:

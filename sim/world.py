@@ -18,12 +18,12 @@ import math
 import statistics
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from protocol.attitude import quat_to_euler_rad
-from protocol.hil import FIELDS_ALL, SensorFrame
+from protocol.hil import FIELDS_ALL, GpsFix, SensorFrame
 from sim import battery as bat
 from sim import dynamics as dyn
 from sim import motors
@@ -31,12 +31,14 @@ from sim import sensors as sen
 from sim.airframe import Airframe, f450
 from sim.battery import BatterySpec
 from sim.environment import Environment, gust_coefficients
+from sim.gps import DEFAULT_HOME, GpsModel, GpsSpec
 from sim.motors import MotorParams
 from sim.sensors import NoiseStream, SensorBiases, SensorSpec, draw_biases
 
 _step = dyn.step_kernel
 _sample = dyn.sample_kernel
 _CALLS_PER_BLOCK = 4096  # kernel calls per block of normals
+_P, _V = dyn.S_POS, dyn.S_VEL
 
 
 @dataclass
@@ -55,6 +57,9 @@ class SimConfig:
     gust_mps: float = 0.0
     initial_position_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     initial_yaw_deg: float = 0.0
+    gps: GpsSpec = field(default_factory=GpsSpec)
+    gps_errors: bool = True  # False: the receiver reports the truth (``gps`` rate and lag kept)
+    home: tuple[float, float, float] = DEFAULT_HOME  # lat deg, lon deg, alt m AMSL of NED 0
 
 
 @dataclass(slots=True)
@@ -135,6 +140,8 @@ class Simulation:
         self._calls_left = _CALLS_PER_BLOCK
         self._push_on = False  # pushes pending or active
         self._push_now: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self.gps = GpsModel(cfg.gps if cfg.gps_errors else cfg.gps.perfect(), cfg.seed, cfg.home)
+        self.gps_fix: GpsFix | None = None  # the fix that arrived with the last step, if any
         self._calls_left -= 1
         self._last = _sample(self._buf)  # the sample at t = 0 (first call: JIT warm-up)
 
@@ -162,6 +169,15 @@ class Simulation:
         self._last = vals
         self._steps += 1
         self.time_us = t = round(self._steps * self._period_us)
+        gps = self.gps
+        if gps.due(t):
+            st = self._s
+            self.gps_fix = gps.update(
+                t, (float(st[_P]), float(st[_P + 1]), float(st[_P + 2])),
+                (float(st[_V]), float(st[_V + 1]), float(st[_V + 2])),
+            )  # fmt: skip
+        elif self.gps_fix is not None:
+            self.gps_fix = None
         return SensorFrame(t, *vals, FIELDS_ALL)
 
     def sensors(self) -> SensorFrame:

@@ -13,9 +13,15 @@ send back to the requester (extra replies first, the ACK last). Results:
   (1-based; 0 or NaN = every mode, one message each); an index out of range is DENIED.
 * ``CONDITION_YAW`` (115): p1 heading (deg), p2 rate (ignored), p3 direction (−1 ccw, 1 cw,
   0 by the angle's sign; relative only), p4 0 absolute / 1 relative to the heading target →
-  ACCEPTED when armed in a heading-holding mode (STABILIZE, ALT_HOLD), else DENIED.
-* ``NAV_TAKEOFF`` (22) / ``NAV_LAND`` (21): DENIED in every mode implemented so far
-  (STABILIZE, ACRO, ALT_HOLD are pilot-flown; they belong to GUIDED/LAND).
+  ACCEPTED when armed in a heading-holding mode (STABILIZE, ALT_HOLD, GUIDED), else DENIED.
+* ``NAV_TAKEOFF`` (22): p7 height above home (m) → ACCEPTED in GUIDED, armed and landed.
+  ``NAV_LAND`` (21) → LAND, ``NAV_RETURN_TO_LAUNCH`` (20) → RTL (as a mode change).
+* ``DO_CHANGE_SPEED`` (178): p2 ground speed m/s of GUIDED/RTL legs (−1 unchanged, −2 back to
+  ``WPNAV_SPEED``).
+* ``DO_REPOSITION`` (192): p1 speed m/s (−1 unchanged), p2 bit 0 = switch to GUIDED, p4 yaw
+  (NaN: keep), p5/p6 lat/lon (COMMAND_INT: degE7 with its frame; COMMAND_LONG: degrees), p7
+  altitude (global frames AMSL, relative frames above home; NaN: keep) → a GUIDED leg there.
+  DENIED outside GUIDED without the mode bit, for an unsupported frame or a bad target.
 * sim push/wind/transmitter (31010/31011/31012): relayed to the sim, ACCEPTED when a sim is attached, else DENIED.
 * anything else: UNSUPPORTED.
 
@@ -35,6 +41,7 @@ from collections.abc import Callable, Hashable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import protocol.link  # noqa: F401
+from autopilot.service import position_targets
 from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
 from autopilot.vehicle import Vehicle
@@ -54,8 +61,18 @@ CMD_REQUEST_MESSAGE = mavlink.MAV_CMD_REQUEST_MESSAGE
 CMD_CAPABILITIES = mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
 CMD_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
 CMD_LAND = mavlink.MAV_CMD_NAV_LAND
+CMD_RTL = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+CMD_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+CMD_REPOSITION = mavlink.MAV_CMD_DO_REPOSITION
 CMD_CONDITION_YAW = mavlink.MAV_CMD_CONDITION_YAW
-HEADING_HOLD_MODES = frozenset({int(FlightMode.STABILIZE), int(FlightMode.ALT_HOLD)})
+HEADING_HOLD_MODES = frozenset(
+    {int(FlightMode.STABILIZE), int(FlightMode.ALT_HOLD), int(FlightMode.GUIDED)}
+)
+GLOBAL_AMSL_FRAMES = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
+GLOBAL_RELATIVE_FRAMES = (
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+)
 FORCE_CODES = (21196.0, 2989.0)
 SET_MODE_MSG = 11  # ArduPilot ACKs the SET_MODE message with command = its message id
 
@@ -89,12 +106,15 @@ class CommandServer:
         scheduler.watch(sch.CURRENT_MODE, lambda: vehicle.mode)
 
     def handle(
-        self, sender: Hashable, command: int, params: list[float], confirmation: int = 0
-    ) -> tuple[int, list[object]]:
-        """(result, replies before the ACK) for one command from ``sender`` (sysid, compid)."""
+        self, sender: Hashable, command: int, params: list[float], confirmation: int = 0,
+        frame: int | None = None,
+    ) -> tuple[int, list[object]]:  # fmt: skip
+        """(result, replies before the ACK) for one command from ``sender`` (sysid, compid);
+        ``frame`` is COMMAND_INT's (its p5/p6 are then degE7), None for COMMAND_LONG."""
         prev = self.last.get(sender)
         if confirmation > 0 and prev is not None and prev[0] == command:
             return prev[1], []
+        self._frame = frame
         result, replies = self._dispatch(command, params)
         self.last[sender] = (command, result)
         self.handled += 1
@@ -151,8 +171,15 @@ class CommandServer:
             return self._condition_yaw(p), []
         if command == CMD_CAPABILITIES:
             return ACCEPTED, [self._message(sch.AUTOPILOT_VERSION)]
-        if command in (CMD_TAKEOFF, CMD_LAND):
-            return DENIED, []  # no mode that flies itself yet (GUIDED, LAND)
+        if command == CMD_TAKEOFF:
+            return (ACCEPTED if v.guided_takeoff(p[6])[0] else DENIED), []
+        if command in (CMD_LAND, CMD_RTL):
+            mode = FlightMode.LAND if command == CMD_LAND else FlightMode.RTL
+            return (ACCEPTED if v.set_mode(int(mode))[0] else DENIED), []
+        if command == CMD_CHANGE_SPEED:
+            return self._change_speed(p[1]), []
+        if command == CMD_REPOSITION:
+            return self._reposition(p), []
         if command in SIM_COMMANDS:
             if not self.sim_attached():
                 return DENIED, []
@@ -175,8 +202,67 @@ class CommandServer:
             return DENIED
         return ACCEPTED
 
+    def position_target(self, msg: object, is_global: bool) -> bool:
+        """SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT (no ACK: refusals are STATUSTEXT)."""
+        return position_targets.apply(self.vehicle, msg, is_global, self.global_target)
+
+    def _change_speed(self, speed: float) -> int:
+        v = self.vehicle
+        if speed == -1.0:
+            return ACCEPTED
+        if speed == -2.0:
+            v.nav.speed_override_mps = 0.0
+            return ACCEPTED
+        return ACCEPTED if v.set_speed(speed)[0] else DENIED
+
+    def _reposition(self, p: list[float]) -> int:
+        v = self.vehicle
+        if v.mode != int(FlightMode.GUIDED):
+            if not int(_num(p[1])) & mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
+                return DENIED
+            if not v.set_mode(int(FlightMode.GUIDED))[0]:
+                return DENIED
+        frame = self._frame
+        scale = 1e-7 if frame is not None else 1.0
+        if frame is None:
+            frame = mavlink.MAV_FRAME_GLOBAL
+        if frame not in GLOBAL_AMSL_FRAMES + GLOBAL_RELATIVE_FRAMES:
+            v.statustext_refusal(f"Reposition: refused, frame {frame} not supported")
+            return DENIED
+        target = self.global_target(p[4] * scale, p[5] * scale, p[6], frame)
+        if target is None:
+            return DENIED
+        if _num(p[0], -1.0) > 0.0 and not v.set_speed(p[0])[0]:
+            return DENIED
+        ok, _ = v.guided_goto(*target)
+        if ok and math.isfinite(p[3]):
+            v.set_heading_target(p[3])
+        return ACCEPTED if ok else DENIED
+
+    def global_target(
+        self, lat_deg: float, lon_deg: float, alt_m: float, frame: int
+    ) -> tuple[float, float, float] | None:
+        """A global target → (north, east, altitude) in the vehicle's frames; lat/lon 0 or
+        NaN keep the current position, NaN altitude keeps the current altitude."""
+        v = self.vehicle
+        pos, nav = v.pos, v.nav
+        if not pos.has_origin:
+            v.statustext_refusal("Reposition: refused, no position estimate (GPS)")
+            return None
+        if (lat_deg == 0.0 and lon_deg == 0.0) or not (math.isfinite(lat_deg + lon_deg)):
+            n, e = pos.pn_m, pos.pe_m
+        elif -90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0:
+            n, e = pos.local_ne(lat_deg, lon_deg)
+        else:
+            v.statustext_refusal(f"Reposition: refused, lat/lon {lat_deg:g}, {lon_deg:g}")
+            return None
+        if not math.isfinite(alt_m):
+            alt = v.est.alt_m
+        elif frame in GLOBAL_RELATIVE_FRAMES:
+            alt = nav.home_alt_m + alt_m
+        else:
+            alt = alt_m - pos.origin_alt_m
+        return n, e, alt
+
     def _message(self, msgid: int) -> object | None:
-        if msgid == sch.HOME_POSITION:
-            msg = self.build(msgid)
-            return msg if msg is not None else tm.home_position(tm.SimState())
         return self.build(msgid)

@@ -58,18 +58,23 @@ class GroundHandler:
             svc.pilot.rc_override(chans, max(svc.last_t_us, 0))
         elif t in ("COMMAND_LONG", "COMMAND_INT"):
             m = msg
+            frame = None
             if t == "COMMAND_LONG":
                 params = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]  # type: ignore[attr-defined]
                 conf = m.confirmation  # type: ignore[attr-defined]
             else:
                 params = [m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z]  # type: ignore[attr-defined]
                 conf = 0
+                frame = m.frame  # type: ignore[attr-defined]
             cs = svc.commands
-            result, replies = cs.handle((link, addr, *sender), m.command, params, conf)  # type: ignore[attr-defined]
+            result, replies = cs.handle((link, addr, *sender), m.command, params, conf, frame)  # type: ignore[attr-defined]
             svc.flush_events()  # the reasons (PreArm: …) before the result
             for r in replies:
                 reply(r, addr)
             reply(cs.ack(m.command, result, sender), addr)  # type: ignore[attr-defined]
+        elif t in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
+            svc.commands.position_target(msg, t == "SET_POSITION_TARGET_GLOBAL_INT")
+            svc.flush_events()
         elif t == "SET_MODE":
             cs = svc.commands
             result = cs.set_mode_message(msg.base_mode, msg.custom_mode)  # type: ignore[attr-defined]

@@ -37,6 +37,7 @@ from protocol.hil import (
     MODE_FLAG_SAFETY_ARMED,
     SIM_BATTERY_ID,
     SensorFrame,
+    hil_gps_to_gps_fix,
     hil_sensor_to_sensor_frame,
     motor_commands_from_pwm,
 )
@@ -178,10 +179,10 @@ class Service:
             m = msg
             chans = [m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan4_raw, m.chan5_raw]  # type: ignore[attr-defined]
             self.pilot.receiver(chans, m.rssi, max(self.last_t_us, 0))  # type: ignore[attr-defined]
-        elif t == "HIL_GPS":
-            self.simstate.gps = msg
-            if self.simstate.home is None and msg.fix_type >= 3:  # type: ignore[attr-defined]
-                self.simstate.home = (msg.lat, msg.lon, msg.alt)  # type: ignore[attr-defined]
+        elif t == "HIL_GPS":  # stamped on the vehicle clock: its arrival (a GPS may send UTC)
+            fix = hil_gps_to_gps_fix(msg, max(self.last_t_us, 0))
+            self.simstate.gps = fix
+            self.vehicle.feed_gps(fix)
 
     def fast_sensor(self, data: bytes, addr: object) -> bool:
         """The hot path: a datagram that starts with a HIL_SENSOR, decoded without pymavlink.

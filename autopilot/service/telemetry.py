@@ -17,6 +17,7 @@ from autopilot.failsafe import Failsafe
 from autopilot.service import scheduler as s
 from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
+from protocol.hil import GpsFix
 from protocol.modes import MODE_TABLE, FlightMode, ModeInfo
 
 RAD2DEG = 180.0 / math.pi
@@ -88,8 +89,7 @@ class SimState:
     attached: bool = False
     battery_current_a: float = math.nan
     battery_remaining_pct: int = -1
-    gps: object = None  # last HIL_GPS
-    home: tuple[int, int, int] | None = None  # lat, lon (1e7 deg), alt (mm)
+    gps: object = None  # the last GpsFix from HIL_GPS
     extra: dict = field(default_factory=dict)
 
 
@@ -110,7 +110,7 @@ def sys_status(v: Vehicle, pilot: PilotMapper, sim: SimState) -> object:
     health = 0
     if sim.attached:
         if v.est.healthy:
-            health |= _SENSORS | (_GPS if sim.gps is not None else 0)
+            health |= _SENSORS | (_GPS if v.pos.pos_ok else 0)
         health |= _CONTROL
         if v._battery_v == v._battery_v and not v.failsafe.active & 0b1100:
             health |= _BATT
@@ -177,20 +177,20 @@ def _throttle(v: Vehicle) -> float:
     return min(max(x, 0.0), 1.0)
 
 
-def _gps_velocity(sim: SimState) -> tuple[float, float]:
-    g = sim.gps
-    return (g.vn / 100.0, g.ve / 100.0) if g is not None else (0.0, 0.0)  # type: ignore[attr-defined]
-
-
 def gps_raw_int(v: Vehicle, sim: SimState) -> object:
     """The GPS as received (the sim's HIL_GPS); fix type 0 (no GPS) before the first one."""
     g = sim.gps
-    if g is None:
+    if not isinstance(g, GpsFix):
         return mavlink.MAVLink_gps_raw_int_message(v.t_us, 0, 0, 0, 0, 65535, 65535, 65535,
                                                    65535, 255)  # fmt: skip
+    ground = math.hypot(g.vn_mps, g.ve_mps)
+    cog = (
+        round(math.degrees(math.atan2(g.ve_mps, g.vn_mps)) * 100.0) % 36000 if ground > 0.05 else 0
+    )
     return mavlink.MAVLink_gps_raw_int_message(
-        g.time_usec, g.fix_type, g.lat, g.lon, g.alt, g.eph, g.epv, g.vel, g.cog,  # type: ignore[attr-defined]
-        g.satellites_visible,  # type: ignore[attr-defined]
+        g.time_us, g.fix_type, round(g.lat_deg * 1e7), round(g.lon_deg * 1e7),
+        round(g.alt_m * 1000), min(round(g.hdop * 100), 65535), min(round(g.vdop * 100), 65535),
+        min(round(ground * 100), 65534), cog, g.satellites,
     )  # fmt: skip
 
 
@@ -199,39 +199,62 @@ def system_time(v: Vehicle) -> object:
     return mavlink.MAVLink_system_time_message(0, v.t_us // 1000)
 
 
-def global_position_int(v: Vehicle, sim: SimState) -> object:
-    g = sim.gps
-    lat = g.lat if g is not None else 0  # type: ignore[attr-defined]
-    lon = g.lon if g is not None else 0  # type: ignore[attr-defined]
-    home_alt = sim.home[2] if sim.home else 0
-    rel = round(v.est.alt_m * 1000)
-    vn, ve = _gps_velocity(sim)
+def global_position_int(v: Vehicle) -> object:
+    """The position estimate (0, 0 before the EKF has an origin); ``relative_alt`` above home."""
+    pos, nav = v.pos, v.nav
+    if pos.has_origin:
+        lat, lon = pos.global_of(pos.pn_m, pos.pe_m)
+        lat_e7, lon_e7 = round(lat * 1e7), round(lon * 1e7)
+    else:
+        lat_e7 = lon_e7 = 0
+    alt_amsl = pos.origin_alt_m + v.est.alt_m
+    rel = v.est.alt_m - nav.home_alt_m
     hdg = round((v.est.yaw_rad * RAD2DEG) % 360.0 * 100) % 36000
     return mavlink.MAVLink_global_position_int_message(
-        v.t_us // 1000, lat, lon, home_alt + rel, rel,
-        round(vn * 100), round(ve * 100), round(-v.est.climb_mps * 100), hdg,
+        v.t_us // 1000, lat_e7, lon_e7, round(alt_amsl * 1000), round(rel * 1000),
+        _cm(pos.vn_mps), _cm(pos.ve_mps), _cm(-v.est.climb_mps), hdg,
     )  # fmt: skip
 
 
-def local_ned(sim: SimState) -> tuple[float, float]:
-    g, h = sim.gps, sim.home
-    if g is None or h is None:
-        return 0.0, 0.0
-    dlat = (g.lat - h[0]) * 1e-7 * DEG2RAD  # type: ignore[attr-defined]
-    dlon = (g.lon - h[1]) * 1e-7 * DEG2RAD  # type: ignore[attr-defined]
-    return dlat * EARTH_R_M, dlon * EARTH_R_M * math.cos(h[0] * 1e-7 * DEG2RAD)
+def _cm(x: float) -> int:
+    return max(-32767, min(32767, round(x * 100)))
 
 
-def local_position_ned(v: Vehicle, sim: SimState) -> object:
-    x, y = local_ned(sim)
-    vn, ve = _gps_velocity(sim)
+def local_position_ned(v: Vehicle) -> object:
+    """Position and velocity from the EKF origin (z: minus the baro altitude)."""
+    p = v.pos
     return mavlink.MAVLink_local_position_ned_message(
-        v.t_us // 1000, x, y, -v.est.alt_m, vn, ve, -v.est.climb_mps
+        v.t_us // 1000, p.pn_m, p.pe_m, -v.est.alt_m, p.vn_mps, p.ve_mps, -v.est.climb_mps
     )
 
 
-def vfr_hud(v: Vehicle, sim: SimState) -> object:
-    vn, ve = _gps_velocity(sim)
+def ekf_status_report(v: Vehicle) -> object:
+    """EKF_STATUS_REPORT (193) as ArduPilot fills it: what the estimate can be used for, and
+    the innovation test ratios (1 = at the gate)."""
+    e, p = v.est, v.pos
+    flags = 0
+    if e.healthy and e.calibrated:
+        flags |= (
+            mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_VERT | mavlink.EKF_POS_VERT_ABS
+            | mavlink.EKF_POS_VERT_AGL
+        )  # fmt: skip
+        if p.pos_ok:
+            flags |= (
+                mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_POS_HORIZ_REL | mavlink.EKF_POS_HORIZ_ABS
+                | mavlink.EKF_PRED_POS_HORIZ_REL | mavlink.EKF_PRED_POS_HORIZ_ABS
+            )  # fmt: skip
+        else:
+            flags |= mavlink.EKF_CONST_POS_MODE
+    else:
+        flags |= mavlink.EKF_UNINITIALIZED
+    if p._refused_since_us >= 0:
+        flags |= mavlink.EKF_GPS_GLITCHING
+    ratio = min(p.innov_pos_m / p._gate, 9.99) if p.pos_ok else 0.0
+    return mavlink.MAVLink_ekf_status_report_message(flags, 0.1 * ratio, ratio, 0.1, 0.1, 0.0)
+
+
+def vfr_hud(v: Vehicle) -> object:
+    vn, ve = v.pos.vn_mps, v.pos.ve_mps
     hdg = round(v.est.yaw_rad * RAD2DEG) % 360
     return mavlink.MAVLink_vfr_hud_message(
         0.0, math.hypot(vn, ve), hdg, round(_throttle(v) * 100), v.est.alt_m, v.est.climb_mps
@@ -278,11 +301,16 @@ def extended_sys_state(v: Vehicle) -> object:
     return mavlink.MAVLink_extended_sys_state_message(0, landed)
 
 
-def home_position(sim: SimState) -> object:
-    lat, lon, alt = sim.home or (0, 0, 0)
+def home_position(v: Vehicle) -> object | None:
+    """HOME_POSITION (where it armed, or the first good fix); None while it has none."""
+    nav, pos = v.nav, v.pos
+    if not nav.home_set:
+        return None
+    lat, lon = pos.global_of(nav.home_n_m, nav.home_e_m)
     return mavlink.MAVLink_home_position_message(
-        lat, lon, alt, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
-    )
+        round(lat * 1e7), round(lon * 1e7), round((pos.origin_alt_m + nav.home_alt_m) * 1000),
+        nav.home_n_m, nav.home_e_m, -nav.home_alt_m, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+    )  # fmt: skip
 
 
 def standard_mode(custom_mode: int) -> int:
@@ -349,11 +377,13 @@ def build(msgid: int, v: Vehicle, pilot: PilotMapper, sim: SimState, sysid: int)
     if msgid == s.SYS_STATUS:
         return sys_status(v, pilot, sim)
     if msgid == s.GLOBAL_POSITION_INT:
-        return global_position_int(v, sim)
+        return global_position_int(v)
     if msgid == s.LOCAL_POSITION_NED:
-        return local_position_ned(v, sim)
+        return local_position_ned(v)
     if msgid == s.VFR_HUD:
-        return vfr_hud(v, sim)
+        return vfr_hud(v)
+    if msgid == s.EKF_STATUS_REPORT:
+        return ekf_status_report(v)
     if msgid == s.RC_CHANNELS:
         return rc_channels(v, pilot)
     if msgid == s.BATTERY_STATUS:
@@ -361,7 +391,7 @@ def build(msgid: int, v: Vehicle, pilot: PilotMapper, sim: SimState, sysid: int)
     if msgid == s.EXTENDED_SYS_STATE:
         return extended_sys_state(v)
     if msgid == s.HOME_POSITION:
-        return home_position(sim) if sim.home is not None else None
+        return home_position(v)
     if msgid == s.CURRENT_MODE:
         return current_mode(v)
     if msgid == s.AVAILABLE_MODES_MONITOR:

@@ -34,6 +34,7 @@ class ScenarioConfig:
     control_rate_hz: float = 400.0
     noise: bool = True
     motor_lag: bool = True
+    gps_errors: bool = True  # the GPS's noise and walk (sim.gps); off: it reports the truth
     transport: str = "inprocess"  # or "udp": through a real autopilot process (udp_loop)
 
 
@@ -73,6 +74,8 @@ class Trace:
     q_dps: list[float] = field(default_factory=list)
     r_dps: list[float] = field(default_factory=list)
     alt_m: list[float] = field(default_factory=list)
+    north_m: list[float] = field(default_factory=list)
+    east_m: list[float] = field(default_factory=list)
     roll_target_deg: list[float] = field(default_factory=list)
     pitch_target_deg: list[float] = field(default_factory=list)
     yaw_target_deg: list[float] = field(default_factory=list)
@@ -99,6 +102,8 @@ def record_truth(tr: Trace, s: TruthState, pwm: tuple[float, ...]) -> None:
     tr.q_dps.append(math.degrees(s.q_rps))
     tr.r_dps.append(math.degrees(s.r_rps))
     tr.alt_m.append(-s.z_m)
+    tr.north_m.append(s.x_m)
+    tr.east_m.append(s.y_m)
     tr.motor_pwm_us.append(pwm)  # type: ignore[arg-type]
     tr.battery_v.append(s.battery_voltage_v)
 
@@ -134,6 +139,7 @@ class ClosedLoop:
         sc.control_rate_hz = cfg.control_rate_hz
         sc.noise = cfg.noise
         sc.motor_lag = cfg.motor_lag
+        sc.gps_errors = cfg.gps_errors
         self.sim = Simulation(sc)
         self.pilot = PilotInput(throttle=0.0, present=True)
         self.frame = self.sim.sensors()
@@ -151,6 +157,9 @@ class ClosedLoop:
         if self.pilot_alt_m is not None:
             self._pilot_throttle()
         out = self.vehicle.step(self.frame, self.pilot, t_us)
+        fix = self.sim.gps_fix  # arrived with this frame: fused after the step, as over UDP
+        if fix is not None:
+            self.vehicle.feed_gps(fix)
         pwm = out.motor_pwm_us
         self.frame = self.sim.step(
             (
@@ -284,6 +293,31 @@ class ClosedLoop:
     ) -> None:
         """A shove on the airframe (body frame), from the next step on."""
         self.sim.push(force_n, torque_nm, duration_s)
+
+    def guided_takeoff(self, alt_m: float) -> None:
+        """MAV_CMD_NAV_TAKEOFF in GUIDED: climb to ``alt_m`` above home."""
+        ok, text = self.vehicle.guided_takeoff(alt_m)
+        if not ok:
+            raise ScenarioError(text)
+
+    def goto(self, north_m: float, east_m: float, alt_m: float) -> None:
+        """GUIDED: fly to a local point (m from the EKF origin), ``alt_m`` above home."""
+        v = self.vehicle
+        ok, text = v.guided_goto(north_m, east_m, v.nav.home_alt_m + alt_m)
+        if not ok:
+            raise ScenarioError(text)
+
+    def position(self) -> tuple[float, float, float]:
+        """The vehicle's estimate: north, east (m from the EKF origin), altitude above home."""
+        v = self.vehicle
+        return v.pos.pn_m, v.pos.pe_m, v.est.alt_m - v.nav.home_alt_m
+
+    def position_ready(self) -> bool:
+        """A settled position estimate: the position modes can be entered and armed in."""
+        return self.vehicle.pos.settled
+
+    def mode(self) -> int:
+        return self.vehicle.mode
 
     def close(self) -> None:
         """Release what the loop holds (processes, sockets); nothing in process."""

@@ -52,7 +52,9 @@ def test_the_vehicle_runs_the_selected_mode() -> None:
     v = Vehicle()
     assert v.mode_obj.number == m.STABILIZE
     assert v.set_mode(m.ACRO)[0] and v.mode_obj is v.modes[m.ACRO]
-    assert not v.set_mode(9)[0]  # LAND: no such mode object yet
+    assert not v.set_mode(3)[0]  # AUTO: no such mode object yet
+    ok, text = v.set_mode(5)  # LOITER needs a position, and there has been no GPS
+    assert not ok and text == "Mode change to LOITER refused: no position estimate (GPS)"
     assert v.mode == m.ACRO and v.mode_obj is v.modes[m.ACRO]
 
 
@@ -95,4 +97,4 @@ def test_mode_parameters_take_effect_on_a_set() -> None:
 def test_the_mode_objects_are_the_modes_the_table_calls_implemented() -> None:
     from protocol.modes import IMPLEMENTED_MODES
 
-    assert set(m.make_modes()) == set(IMPLEMENTED_MODES)
+    assert set(Vehicle().modes) == set(IMPLEMENTED_MODES)

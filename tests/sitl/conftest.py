@@ -69,6 +69,58 @@ def wait_until(
     return time.monotonic() - t0
 
 
+def poll_until(cond: Callable[[], object], timeout_s: float) -> bool:
+    """Poll ``cond`` (a process table, a socket) until true or ``timeout_s``; its last value."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.05)  # bounded by the deadline
+    return bool(cond())
+
+
+def children(pid: int) -> list[int]:
+    """The PIDs of a process's children (from /proc)."""
+    kids: list[int] = []
+    for task in Path(f"/proc/{pid}/task").glob("*/children"):
+        kids += [int(x) for x in task.read_text().split()]
+    return kids
+
+
+@contextlib.contextmanager
+def launch_sitl(state_dir: Path, *extra: str):  # type: ignore[no-untyped-def]
+    """``quadpilot sitl --no-gcs`` on a free instance (with ``extra`` flags): yields (launcher
+    process, instance, child PIDs); every one of them is killed by PID at the end."""
+    from quadpilot.sitl import free_instance
+
+    try:
+        instance = free_instance(seed=os.getpid())
+    except RuntimeError:
+        pytest.skip("no free SITL instance ports on loopback")
+    cmd = [sys.executable, "-m", "quadpilot.cli", "sitl", "--no-gcs", "-I", str(instance),
+           "--state-dir", str(state_dir), *extra]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    kids: list[int] = []
+    try:
+        assert poll_until(lambda: len(children(proc.pid)) >= 2, 20.0), "children not started"
+        kids = children(proc.pid)
+        yield proc, instance, kids
+    finally:
+        if alive(proc.pid):  # children started so far, even when not both came up
+            kids = [*kids, *(k for k in children(proc.pid) if k not in kids)]
+        for pid in [proc.pid, *kids]:
+            if alive(pid):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+
+
+@pytest.fixture
+def sitl(tmp_path):  # type: ignore[no-untyped-def]
+    with launch_sitl(tmp_path) as launched:
+        yield launched
+
+
 @dataclass
 class VehicleWindow:
     """A window of ``seconds`` on the vehicle's clock, read off the ``time_boot_ms`` of the

@@ -275,7 +275,7 @@ def test_mode_changes_reflected_in_heartbeat(rig: Rig) -> None:
     ack = rig.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == 11, 10, "SET_MODE")
     assert ack.result == ACCEPTED
     rig.wait(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 1, WAIT_S, "ACRO")
-    assert rig.command(176, 1, 6).result == DENIED  # RTL: not available yet
+    assert rig.command(176, 1, 3).result == DENIED  # AUTO: not available yet
     assert rig.command(176, 1, 0).result == ACCEPTED
 
 
@@ -320,12 +320,13 @@ def test_default_telemetry_and_prearm_bit(rig: Rig) -> None:
     kinds = {m.get_type() for m in msgs}
     for k in ("HEARTBEAT", "SYS_STATUS", "ATTITUDE", "ATTITUDE_TARGET", "GLOBAL_POSITION_INT",
               "LOCAL_POSITION_NED", "VFR_HUD", "SERVO_OUTPUT_RAW", "RC_CHANNELS",
-              "BATTERY_STATUS", "EXTENDED_SYS_STATE", "GPS_RAW_INT"):  # fmt: skip
+              "BATTERY_STATUS", "EXTENDED_SYS_STATE", "GPS_RAW_INT", "EKF_STATUS_REPORT"):  # fmt: skip
         assert k in kinds, k
     last = {m.get_type(): m for m in msgs}
     assert abs(last["GLOBAL_POSITION_INT"].lat - 47e7) < 1e4  # from the sim's HIL_GPS
     gps = last["GPS_RAW_INT"]
     assert gps.fix_type == 3 and gps.satellites_visible == 10 and abs(gps.lat - 47e7) < 1e4
+    assert last["EKF_STATUS_REPORT"].flags & mavlink.EKF_POS_HORIZ_ABS  # fused: a position
     assert last["SERVO_OUTPUT_RAW"].servo1_raw == 1100  # disarmed
     assert last["RC_CHANNELS"].chan3_raw == 1000 and last["RC_CHANNELS"].chan1_raw == 1500
     assert 15.0 < last["BATTERY_STATUS"].voltages[0] / 1000 < 17.5

@@ -67,7 +67,7 @@ def test_standard_modes_and_available_modes_table() -> None:
     expect = {
         FlightMode.ALT_HOLD: 4, FlightMode.LOITER: 1, FlightMode.POSHOLD: 1, FlightMode.RTL: 5,
         FlightMode.AUTO: 6, FlightMode.LAND: 7, FlightMode.STABILIZE: 0, FlightMode.ACRO: 0,
-        FlightMode.GUIDED: 0,
+        FlightMode.GUIDED: 0, FlightMode.BRAKE: 0,
     }  # fmt: skip
     assert {m: tm.standard_mode(m) for m in FlightMode} == expect
     assert tm.standard_mode(99) == 0

@@ -107,11 +107,12 @@ def test_lockstep_gps_battery_push_and_wind(procs, autopilot, tmp_path):
     assert len(times) == len(distinct) + int(summary["resends"])
 
     gps = ap.received["HIL_GPS"]
-    assert [g.time_usec for g in gps] == [k * 100_000 for k in range(21)]
+    # measured every 0.1 s of sim time, delivered 150 ms later (the receiver's latency)
+    assert [g.time_usec for g in gps] == [250_000 + k * 100_000 for k in range(18)]
     g = gps[0]
-    assert (g.fix_type, g.satellites_visible, g.eph, g.epv) == (3, 10, 100, 100)
-    assert abs(g.lat - 473977420) <= 1 and abs(g.lon - 85455940) <= 1
-    assert g.alt == 488_000 + 50_000
+    assert (g.fix_type, g.satellites_visible, g.eph, g.epv) == (3, 14, 80, 120)
+    assert abs(g.lat - 473977420) < 200 and abs(g.lon - 85455940) < 300  # noise: metres
+    assert abs(g.alt - (488_000 + 50_000)) < 3000
     bats = ap.received["BATTERY_STATUS"]
     assert len(bats) == 21 and all(b.id == 0 for b in bats)
     assert 14_000 < bats[-1].voltages[0] < 17_000 and bats[-1].voltages[1] == 65535

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import subprocess
@@ -13,54 +12,9 @@ from pathlib import Path
 import pytest
 
 from protocol.link import open_link
-from quadpilot.sitl import free_instance
-from tests.sitl.conftest import SITL_BASES, alive, free_tcp_port
+from tests.sitl.conftest import SITL_BASES, alive, free_tcp_port, poll_until
 
 SIM_BASE, GCS_BASE, API_BASE = SITL_BASES
-
-
-def _free_instance() -> int:
-    try:
-        return free_instance(seed=os.getpid())
-    except RuntimeError:
-        pytest.skip("no free SITL instance ports on loopback")
-
-
-def _children(pid: int) -> list[int]:
-    kids: list[int] = []
-    for task in Path(f"/proc/{pid}/task").glob("*/children"):
-        kids += [int(x) for x in task.read_text().split()]
-    return kids
-
-
-def _wait_until(cond, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.05)  # polling a process table / a socket, bounded by the deadline
-    return cond()
-
-
-@pytest.fixture
-def sitl(tmp_path):
-    instance = _free_instance()
-    cmd = [sys.executable, "-m", "quadpilot.cli", "sitl", "--no-gcs", "-I", str(instance),
-           "--state-dir", str(tmp_path)]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    kids: list[int] = []
-    try:
-        assert _wait_until(lambda: len(_children(proc.pid)) >= 2, 20.0), "children not started"
-        kids = _children(proc.pid)
-        yield proc, instance, kids
-    finally:
-        if alive(proc.pid):  # children started so far, even when not both came up
-            kids = [*kids, *(k for k in _children(proc.pid) if k not in kids)]
-        for pid in [proc.pid, *kids]:
-            if alive(pid):
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, signal.SIGKILL)
-        proc.wait(timeout=10)
 
 
 def test_starts_both_armable_within_3_s_and_stops_everything(sitl):
@@ -85,21 +39,21 @@ def test_starts_both_armable_within_3_s_and_stops_everything(sitl):
         link.close()
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=15) == 0
-    assert _wait_until(lambda: not any(alive(k) for k in kids), 10.0), "orphans left"
+    assert poll_until(lambda: not any(alive(k) for k in kids), 10.0), "orphans left"
 
 
 def test_children_die_with_a_killed_launcher(sitl):
     proc, _instance, kids = sitl
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
-    assert _wait_until(lambda: not any(alive(k) for k in kids), 10.0), "orphans left"
+    assert poll_until(lambda: not any(alive(k) for k in kids), 10.0), "orphans left"
 
 
 def test_a_dying_child_stops_the_launcher(sitl):
     proc, _instance, kids = sitl
     os.kill(kids[-1], signal.SIGKILL)
     assert proc.wait(timeout=15) == 1  # it exits, reporting the failure
-    assert _wait_until(lambda: not any(alive(k) for k in kids), 10.0), "orphans left"
+    assert poll_until(lambda: not any(alive(k) for k in kids), 10.0), "orphans left"
 
 
 # --- MAVProxy (from PyPI) as a real ground station against `quadpilot sitl --no-gcs` -----------

@@ -106,3 +106,21 @@ def test_cli_transport_udp_json() -> None:
     doc = json.loads(out.stdout)
     assert doc["transport"] == "udp"
     assert 0.0 < doc["figures"]["recovery_time_s"] < 0.4
+
+
+@pytest.mark.parametrize("name", ["goto", "takeoff-land"])
+def test_udp_position_scenarios_meet_the_goals_and_agree(name: str) -> None:
+    """Through the autopilot process, commanded as a script would (NAV_TAKEOFF,
+    SET_POSITION_TARGET_LOCAL_NED, DO_SET_MODE; state polled every 0.1 s of sim time, so the
+    commands land up to a poll later than in process): the same goals, figures within 0.1 m."""
+    inproc = run(name, ScenarioConfig()).figures
+    udp = run(name, UDP).figures
+    assert udp.keys() == inproc.keys()
+    for k, a in inproc.items():
+        tol = 0.1 if k.endswith(("_m", "_mps")) else 0.5 if k.endswith("_s") else 1e-9
+        assert abs(udp[k] - a) <= tol, (k, a, udp[k])
+    if name == "goto":
+        assert udp["cross_track_rms_m"] <= 0.3 and udp["arrival_overshoot_m"] <= 0.5, udp
+    else:
+        assert udp["alt_overshoot_m"] <= 0.3 and udp["touchdown_speed_mps"] <= 0.6, udp
+        assert udp["disarmed"] == 1.0

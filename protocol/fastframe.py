@@ -169,3 +169,44 @@ class ActuatorDecoder:
             return None
         v = self._unpack(data[10 : 10 + n] + self._pads[n])
         return (v[0], v[1], v[2], v[3], v[4], v[5], v[18])
+
+
+class LoneFrameDecoder(ActuatorDecoder):
+    """Decodes a datagram that is exactly one unsigned MAVLink 2 frame of ``msg_class`` (with no
+    char fields) into the pymavlink message object, without pymavlink's byte-wise parser
+    (~4 µs vs ~50 µs): for the sim link's 50–10 Hz messages (HIL_RC_INPUTS_RAW, HIL_GPS,
+    BATTERY_STATUS). None for anything else (the caller falls back to pymavlink)."""
+
+    def __init__(self, msg_class: Any) -> None:
+        super().__init__(msg_class)
+        self._cls = msg_class
+        groups = []
+        start = 0
+        for n in msg_class.array_lengths:  # per field in wire order; 0 = a scalar
+            groups.append((start, n))
+            start += n if n else 1
+        self._groups = groups
+        self._orders = list(msg_class.orders)  # declaration order → wire order
+
+    @property
+    def msg_id(self) -> int:
+        return self._id
+
+    def decode_message(self, data: bytes) -> Any | None:
+        n = len(data) - 12
+        if (
+            n < 1
+            or n > self._size
+            or data[0] != MAGIC_V2
+            or data[1] != n
+            or data[2] != 0
+            or data[7] != self._id
+            or data[8] != 0
+            or data[9] != 0
+        ):
+            return None
+        if crc16(data[1 : 10 + n] + self._extra) != _CRC.unpack_from(data, 10 + n)[0]:
+            return None
+        v = self._unpack(data[10 : 10 + n] + self._pads[n])
+        wire = [v[s] if k == 0 else list(v[s : s + k]) for s, k in self._groups]
+        return self._cls(*[wire[o] for o in self._orders])

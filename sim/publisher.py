@@ -63,6 +63,7 @@ class Publisher:
         self.record = record
         self._sensor = Framer(mav, mavlink.MAVLink_hil_sensor_message)
         self._state = Framer(mav, mavlink.MAVLink_hil_state_quaternion_message)
+        self._rc = Framer(mav, mavlink.MAVLink_hil_rc_inputs_raw_message)
         self._coslat0 = math.cos(math.radians(home[0]))
         self._next_battery_us = 0
         self.transmitter = transmitter  # None: no radio at all (``--rc none``)
@@ -146,9 +147,8 @@ class Publisher:
         tx = self.transmitter
         if tx is not None and t >= self._next_rc_us:
             self._next_rc_us = t + tx.period_us
-            if tx.on:
-                rc = self.mav.hil_rc_inputs_raw_encode(t, *tx.channels_us, *RC_UNUSED, tx.rssi)
-                self.transport.send(rc.pack(self.mav))
+            if tx.on:  # wire order: time, chan1..12, rssi
+                self.transport.send(self._rc.frame(t, *tx.channels_us, *RC_UNUSED, tx.rssi))
         if self.record is not None:
             self.record.write(
                 f"{t},{x!r},{y!r},{z!r},{qw!r},{qx!r},{qy!r},{qz!r},{p!r},{q!r},{r!r},"

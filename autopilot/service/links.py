@@ -18,6 +18,7 @@ import socket
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
+from protocol.fastframe import crc16
 from protocol.link import open_link
 
 UDP_MAX = 65535
@@ -134,14 +135,32 @@ class Endpoint:
     # ------------------------------------------------------------------ send
     def send(self, msg: object, addr: object = None) -> None:
         """Send to ``addr`` (a reply) or, with None, to every destination of this link."""
+        buf = self.pack(msg)
+        if buf is not None:
+            self.send_bytes(buf, addr)
+
+    def pack(self, msg: object) -> bytes | None:
+        """``msg`` framed with this link's sequence number (advanced); None if it cannot be."""
         mav = self.mav
         try:
             buf = msg.pack(mav)  # type: ignore[attr-defined]
         except Exception:
             self.stats.send_errors += 1
-            return
+            return None
         mav.seq = (mav.seq + 1) % 256
-        self.send_bytes(buf, addr)
+        return buf
+
+    def reframe(self, frame: bytes, crc_extra: int) -> bytes:
+        """An unsigned MAVLink 2 ``frame`` packed by another link (same system and component),
+        with this link's sequence number (advanced) and the CRC recomputed."""
+        mav = self.mav
+        b = bytearray(frame)
+        b[4] = mav.seq
+        mav.seq = (mav.seq + 1) % 256
+        crc = crc16(bytes(b[1:-2]) + bytes((crc_extra,)))
+        b[-2] = crc & 0xFF
+        b[-1] = crc >> 8
+        return bytes(b)
 
     def send_bytes(self, buf: bytes, addr: object = None) -> None:
         """Send an already framed message (the lockstep hot path) to ``addr`` or, with None, to

@@ -67,6 +67,7 @@ class PilotMapper:
         self._ovr_us: list[int] = [_NEVER] * _CHANNELS
         # the receiver's last good frame (normalized; ch5 in µs), when, and its RSSI (0..255)
         self._rx: list[float] | None = None
+        self._rx_raw: list[int] = []  # the last good frame as received (µs)
         self._rx_us = _NEVER
         self.rx_rssi = 0
         self.rx_frames = 0
@@ -77,6 +78,11 @@ class PilotMapper:
     # ------------------------------------------------------------------ sources
     def receiver(self, chans_us: list[int], rssi: int, t_us: int) -> None:
         """A receiver frame (channels 1..5 in µs at least; RSSI 0..255 or 255 unknown)."""
+        if chans_us == self._rx_raw and rssi == self.rx_rssi and rssi:
+            self._rx_us = t_us  # the same sticks again (a transmitter repeats itself): restamp
+            self.rx_frames += 1
+            self.update(t_us, force=True)
+            return
         if len(chans_us) < _CHANNELS or any(
             not PWM_VALID[0] <= c <= PWM_VALID[1] for c in chans_us[:_STICKS]
         ):
@@ -89,6 +95,7 @@ class PilotMapper:
         mode = chans_us[4]
         self._rx.append(float(mode) if PWM_VALID[0] <= mode <= PWM_VALID[1] else 0.0)
         self._rx_us = t_us
+        self._rx_raw = list(chans_us)
         self.rx_rssi = rssi
         self.rx_frames += 1
         self.update(t_us, force=True)

@@ -31,7 +31,13 @@ from autopilot.service.param_server import ParamServer
 from autopilot.service.pilot import PilotMapper
 from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING
 from autopilot.vehicle import Vehicle
-from protocol.fastframe import HIL_ACTUATOR_CONTROLS, Framer, decode_hil_sensor, is_frame_of
+from protocol.fastframe import (
+    HIL_ACTUATOR_CONTROLS,
+    Framer,
+    LoneFrameDecoder,
+    decode_hil_sensor,
+    is_frame_of,
+)
 from protocol.hil import (
     ACTUATOR_FLAG_LOCKSTEP,
     MODE_FLAG_SAFETY_ARMED,
@@ -86,6 +92,15 @@ class Service:
         )
         self.sim = Endpoint(sim_url, sysid, 1)
         self._frame_actuator = Framer(self.sim.mav, HIL_ACTUATOR_CONTROLS).frame
+        decoders = [
+            LoneFrameDecoder(c)
+            for c in (
+                mavlink.MAVLink_hil_rc_inputs_raw_message,
+                mavlink.MAVLink_hil_gps_message,
+                mavlink.MAVLink_battery_status_message,
+            )
+        ]
+        self._sim_decoders = {d.msg_id: d for d in decoders}
         self.ground = [Endpoint(u, sysid, 1) for u in outs]
         self.handler = GroundHandler(self)
         # Ground datagrams waiting when a sample arrives are served before it is stepped: a
@@ -138,8 +153,19 @@ class Service:
         self.sim.send(msg, self.sim_addr)
 
     def broadcast(self, msg: object) -> None:
-        for link in self.ground:
-            link.send(msg)
+        """To every ground link, packed once: the other links get the same frame with their
+        own sequence number (and CRC) patched in."""
+        links = self.ground
+        if len(links) == 1:
+            links[0].send(msg)
+            return
+        first = links[0]
+        buf = first.pack(msg)
+        if buf is None:
+            return
+        first.send_bytes(buf)
+        for link in links[1:]:
+            link.send_bytes(link.reframe(buf, msg.crc_extra))  # type: ignore[attr-defined]
 
     def statustext(self, severity: int, text: str) -> None:
         self._chunk_id = self._chunk_id % 65535 + 1
@@ -190,7 +216,13 @@ class Service:
         through pymavlink."""
         frame = decode_hil_sensor(data, self.battery_v, self.battery_a)
         if frame is None:
-            return False
+            # The sim's other messages (RC 50 Hz, GPS and battery 10 Hz), one a datagram.
+            dec = self._sim_decoders.get(data[7]) if len(data) > 12 else None
+            msg = dec.decode_message(data) if dec is not None else None
+            if msg is None:
+                return False
+            self.on_sim_message(msg, addr)
+            return True
         if self.accept_sim_peer(addr):
             self.on_sensor_frame(frame)
         rest = data[12 + data[1] :]

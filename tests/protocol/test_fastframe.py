@@ -10,6 +10,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from protocol.fastframe import (
     ActuatorDecoder,
     Framer,
+    LoneFrameDecoder,
     decode_hil_sensor,
     frame_actuator_controls,
     is_frame_of,
@@ -68,6 +69,32 @@ def test_actuator_decoder_matches_pymavlink_and_rejects_others(mav):
     assert dec.decode(mav.heartbeat_encode(2, 3, 0, 0, 0).pack(mav)) is None
     two = mav.hil_actuator_controls_encode(1, [0.5] * 16, 0, 1).pack(mav) * 2
     assert dec.decode(two) is None  # not exactly one frame: pymavlink's parser takes it
+
+
+@pytest.mark.parametrize(
+    ("cls", "args"),
+    [
+        (ML.MAVLink_hil_gps_message,
+         (123, 3, 473977420, 85455940, 488000, 80, 120, 5, 1, -2, 3, 100, 14)),
+        (ML.MAVLink_hil_rc_inputs_raw_message,
+         (5, 1500, 1500, 1000, 1500, 1100, 0, 0, 0, 65535, 65535, 65535, 65535, 255)),
+        (ML.MAVLink_battery_status_message,
+         (0, 0, 1, 32767, [16000] + [65535] * 9, 300, 40, -1, 90)),
+        (ML.MAVLink_hil_rc_inputs_raw_message, (0,) * 14),  # all zeros: a 1-byte payload
+    ],
+)  # fmt: skip
+def test_lone_frame_decoder_gives_pymavlinks_message(mav, cls, args):
+    wire = cls(*args).pack(mav)
+    ref = ML.MAVLink(None).decode(bytearray(wire))
+    got = LoneFrameDecoder(cls).decode_message(wire)
+    assert got is not None and got.get_type() == ref.get_type()
+    assert got.to_dict() == ref.to_dict()
+    dec = LoneFrameDecoder(cls)
+    bad = bytearray(wire)
+    bad[-2] ^= 0x55
+    assert dec.decode_message(bytes(bad)) is None  # CRC
+    assert dec.decode_message(wire + wire) is None  # two frames: pymavlink's parser
+    assert dec.decode_message(mav.heartbeat_encode(2, 3, 0, 0, 0).pack(mav)) is None
 
 
 # ---- the autopilot's side -------------------------------------------------------------------

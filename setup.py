@@ -17,6 +17,7 @@ from setuptools import setup
 COMPILED = [
     "autopilot/altitude.py",
     "autopilot/arming.py",
+    "autopilot/arming_control.py",
     "autopilot/attitude.py",
     "autopilot/commands.py",
     "autopilot/drag_observer.py",

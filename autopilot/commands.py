@@ -1,6 +1,8 @@
-"""The vehicle's commands: arm/disarm with pre-arm checks, flight-mode changes, heading
-targets, and the event queue that becomes STATUSTEXT. Mixed into :class:`~autopilot.vehicle.Vehicle`
-(the state lives there; the control step is in ``vehicle.py``)."""
+"""The vehicle's commands: flight-mode changes, the GUIDED targets, heading targets, and the
+event queue that becomes STATUSTEXT; arm/disarm are the arming component's
+(:mod:`autopilot.arming_control`), reached through the same methods. Mixed into
+:class:`~autopilot.vehicle.Vehicle` (the state lives there; the control step is in
+``vehicle.py``)."""
 
 from __future__ import annotations
 
@@ -9,16 +11,8 @@ import math
 from autopilot import modes as m
 from autopilot import nav_modes as nm
 from autopilot.altitude import AltitudeController
-from autopilot.arming import (
-    MOTORS_ARM_DELAY,
-    MOTORS_STOPPED,
-    PREARM_TEXT,
-    STICK_LOW,
-    ArmResult,
-    LandDetector,
-    PreArm,
-    PreArmFailure,
-)
+from autopilot.arming import ArmResult, LandDetector, PreArmFailure
+from autopilot.arming_control import ArmingControl
 from autopilot.attitude import AttitudeController
 from autopilot.estimator import Estimator
 from autopilot.failsafe import FailsafeMonitor
@@ -26,7 +20,7 @@ from autopilot.mixer import Mixer
 from autopilot.nav_modes import Guided, Nav
 from autopilot.position_control import PositionController
 from autopilot.position_estimator import PositionEstimator
-from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Event
+from autopilot.types import SEVERITY_INFO, SEVERITY_WARNING, Event
 from protocol.modes import mode_name
 
 RAD2DEG = 180.0 / math.pi
@@ -73,10 +67,7 @@ class VehicleCommands:
     _climb_cmd_mps: float
     _pilot_ok: bool
     _battery_v: float
-    _arming_check: int
-    _arm_tilt_deg: float
-    _thr_dz: float
-    _batt_arm_v: float
+    arming: ArmingControl
 
     # ------------------------------------------------------------------ events
     def _event(self, severity: int, text: str) -> None:
@@ -88,92 +79,19 @@ class VehicleCommands:
 
     # ------------------------------------------------------------------ commands
     def prearm_failures(self) -> list[PreArmFailure]:
-        """The pre-arm checks that fail right now (those enabled in ARMING_CHECK)."""
-        fails: list[PreArmFailure] = []
-        mask = self._arming_check
-
-        def fail(code: PreArm, detail: str = "") -> None:
-            if mask & code:
-                text = PREARM_TEXT[code] + (f" ({detail})" if detail else "")
-                fails.append(PreArmFailure(code, text))
-
-        est = self.est
-        if not (est.healthy and est.calibrated):
-            fail(PreArm.SENSORS, "calibrating" if est.healthy else "no valid samples")
-        tilt = max(abs(est.roll_rad), abs(est.pitch_rad)) * RAD2DEG
-        if tilt > self._arm_tilt_deg:
-            fail(PreArm.ATTITUDE, f"{tilt:.0f} deg > {self._arm_tilt_deg:.0f}")
-        if not est.gyro_still:
-            fail(PreArm.GYRO)
-        throttle_limit = 0.5 - self._thr_dz if self.mode == m.ALT_HOLD else STICK_LOW
-        if self._pilot_present() and self.stick_throttle > throttle_limit:
-            fail(PreArm.THROTTLE)
-        if self.failsafe.rc_enabled and not self._pilot_present():
-            fail(PreArm.RC)
-        if self.mixer.pwm_spin_min_us <= self.mixer.pwm_spin_arm_us - 1e-9 or (
-            self.mixer.pwm_max_us <= self.mixer.pwm_spin_min_us + 100.0
-        ):
-            fail(PreArm.PARAMS, "need MOT_SPIN_ARM ≤ MOT_SPIN_MIN < MOT_PWM_MAX")
-        v = self._battery_v
-        if self._batt_arm_v > 0.0 and not v >= self._batt_arm_v:
-            fail(PreArm.BATTERY, f"{v:.1f} V < {self._batt_arm_v:.1f} V")
-        mode = self.modes.get(self.mode)
-        if mode is None or not mode.armable:
-            fail(PreArm.MODE, mode_name(self.mode))
-        else:
-            why = mode.requires()  # the mode itself says what it lacks
-            if why:
-                fail(PreArm.MODE, f"{mode_name(self.mode)}: {why}")
-        return fails
+        """The pre-arm checks that fail right now (see ``arming_control``)."""
+        return self.arming.prearm_failures()
 
     def prearm_ok(self) -> bool:
-        return not self.prearm_failures()
+        return not self.arming.prearm_failures()
 
     def arm(self, force: bool = False) -> ArmResult:
-        """Arm, running the pre-arm checks unless ``force``."""
-        if self.armed:
-            return ArmResult(True, (), "already armed")
-        if not force:
-            fails = self.prearm_failures()
-            if fails:
-                for f in fails:
-                    self._event(SEVERITY_CRITICAL, f.message)
-                return ArmResult(False, tuple(fails), fails[0].message)
-        if not self._sensors_usable():
-            # Even a forced arm never flies on garbage.
-            self._event(SEVERITY_CRITICAL, "Arm: refused, no valid sensor data")
-            return ArmResult(False, (PreArmFailure(PreArm.SENSORS, "no valid sensor data"),))
-        self.armed = True
-        self._armed_at_us = self.t_us
-        self.motor_state = MOTORS_ARM_DELAY
-        self.land.reset(True)
-        self._landed_idle_since_us = -1
-        self._reset_controllers()
-        self.yaw_target_deg = self.est.yaw_rad * RAD2DEG
-        self.alt_target_m = self.est.alt_m
-        self.nav.armed = True
-        if self.pos.pos_ok:
-            self.nav.set_home_here()  # home is where the vehicle arms (ArduCopter)
-        self.mode_obj.enter()
-        self._event(SEVERITY_INFO, "Arming motors" + (" (forced)" if force else ""))
-        return ArmResult(True, (), "armed")
+        """Arm, running the pre-arm checks unless ``force`` (see ``arming_control``)."""
+        return self.arming.arm(force)
 
     def disarm(self, force: bool = False, reason: str = "") -> ArmResult:
-        """Disarm. In the air only with ``force`` (it stops the motors and the vehicle falls);
-        the stick combo checks its own conditions (landed, or a manual-throttle mode)."""
-        if not self.armed:
-            return ArmResult(True, (), "already disarmed")
-        if not force and not self.land.landed:
-            text = "Disarm: refused, vehicle is flying"
-            self._event(SEVERITY_WARNING, text)
-            return ArmResult(False, (), text)
-        self.armed = False
-        self.nav.armed = False
-        self.motor_state = MOTORS_STOPPED
-        self.failsafe.reset()
-        self._fs_reported = 0
-        self._event(SEVERITY_INFO, "Disarming motors" + (f": {reason}" if reason else ""))
-        return ArmResult(True, (), "disarmed")
+        """Disarm; in the air only with ``force`` (see ``arming_control``)."""
+        return self.arming.disarm(force, reason)
 
     def set_mode(self, mode: int) -> tuple[bool, str]:
         """Change flight mode; refused (with the reason) when the mode is not available."""
@@ -320,9 +238,3 @@ class VehicleCommands:
         self.att.reset()
         self.alt.reset()
         self.mixer.clear_limits()
-
-    def _pilot_present(self) -> bool:
-        return self._pilot_ok
-
-    def _sensors_usable(self) -> bool:
-        return self.est.healthy

@@ -24,6 +24,7 @@ from autopilot.arming import (
     LandDetector,
     StickCombo,
 )
+from autopilot.arming_control import ArmingControl
 from autopilot.attitude import AttitudeController
 from autopilot.commands import VehicleCommands
 from autopilot.estimator import Estimator
@@ -67,6 +68,7 @@ class Vehicle(VehicleCommands):
         self.failsafe = FailsafeMonitor()
         self.combo = StickCombo()
         self.land = LandDetector()
+        self.arming = ArmingControl(self)
         self.outputs = Outputs()
         self.events: list[Event] = []
         self.mode = m.STABILIZE
@@ -122,11 +124,9 @@ class Vehicle(VehicleCommands):
         self._thr_dz = v["PILOT_THR_DZ"]
         self._accel_z = v["PILOT_ACCEL_Z"]
         self._fltmodes = tuple(int(v[f"FLTMODE{i}"]) for i in range(1, 7))
-        self._arming_check = int(v["ARMING_CHECK"])
-        self._arm_tilt_deg = v["ARMING_TILT_DEG"]
+        self.arming.configure(v)
         self._arm_delay_us = int(v["ARMING_DELAY_S"] * 1e6)
         self._disarm_delay_us = int(v["DISARM_DELAY"] * 1e6)
-        self._batt_arm_v = v["BATT_ARM_VOLT"]
 
     # ------------------------------------------------------------------ the step
     def step(self, s: SensorFrame, pilot: PilotInput, t_us: int) -> Outputs:

@@ -217,3 +217,20 @@ def test_land_and_rtl_and_brake_are_not_armable() -> None:
     v.set_mode(nm.LOITER)
     loop.run_until(v.prearm_ok, 10.0, "pre-arm")
     assert v.arm().ok  # LOITER is
+
+
+def test_the_throttle_check_follows_the_modes_stick() -> None:
+    """ArduCopter's rule: too high is above idle where the stick is the throttle, above the
+    dead band (it would climb) where the stick is a climb rate."""
+    loop = _loop()
+    loop.run_until(loop.position_ready, 10.0, "a position")
+    v = loop.vehicle
+
+    def too_high(throttle: float) -> bool:
+        loop.sticks(throttle=throttle)
+        loop.run_for(0.1)
+        return any("Throttle too high" in f.message for f in v.prearm_failures())
+
+    assert too_high(0.5) and not too_high(0.0)  # STABILIZE
+    loop.set_mode(nm.LOITER)
+    assert not too_high(0.5) and not too_high(0.0) and too_high(0.7)

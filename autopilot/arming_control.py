@@ -74,7 +74,7 @@ class ArmingControl:
         # The throttle stick: above idle in a manual-throttle mode, or asking to climb (above
         # the dead band) where it is a climb rate.
         climb_rate_stick = mode is not None and not mode.manual_throttle
-        throttle_limit = 0.5 - self.thr_dead_band if climb_rate_stick else STICK_LOW
+        throttle_limit = 0.5 + self.thr_dead_band if climb_rate_stick else STICK_LOW
         pilot = v._pilot_ok
         if pilot and v.stick_throttle > throttle_limit:
             fail(PreArm.THROTTLE)

@@ -2,7 +2,9 @@
 as launched (its default telemetry to both ground ports, a core each), measured from outside
 as a GCS sees it: the vehicle's ATTITUDE ``time_boot_ms`` against the wall clock.
 
-* ``rtf_sitl_400hz`` — vehicle seconds per wall second over ``window_s``, after a warm-up.
+* ``rtf_udp_400hz`` / ``rtf_udp_1khz`` — vehicle seconds per wall second over ``window_s``,
+  after a warm-up, at 400 Hz / 1 kHz control (the bare sim–autopilot pair, with no ground
+  listener, is ``rtf_udp_pair_*`` of :mod:`sim.bench_sitl`).
 
 The GCS side reads raw datagrams (one MAVLink 2 frame each, as the autopilot sends them) and
 decodes only ATTITUDE's first field, so the measuring costs as little as it can; the script
@@ -80,12 +82,17 @@ def _read_until(sock: socket.socket, deadline: float, first_only: bool = False) 
     return last
 
 
-GOALS = {"rtf_sitl_400hz": (">=", 40.0)}
+GOALS = {"rtf_udp_400hz": (">=", 40.0), "rtf_udp_1khz": (">=", 12.0)}
 
 
 def launcher_figures(quick: bool = False) -> dict[str, float]:
-    """Median of 3 windows of 5 s (``quick``: one of 2 s)."""
+    """Medians of 3 windows of 5 s each (``quick``: one of 2 s)."""
     import statistics
 
-    runs = [launcher_rtf(400.0, 2.0 if quick else 5.0) for _ in range(1 if quick else 3)]
-    return {"rtf_sitl_400hz": round(statistics.median(runs), 3)}
+    n, window_s = (1, 2.0) if quick else (3, 5.0)
+    return {
+        f"rtf_udp_{name}": round(
+            statistics.median(launcher_rtf(rate, window_s) for _ in range(n)), 3
+        )
+        for name, rate in (("400hz", 400.0), ("1khz", 1000.0))
+    }

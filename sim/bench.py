@@ -7,8 +7,10 @@
   the simulator (substeps + sensors).
 * ``rtf_inprocess_400hz`` / ``rtf_inprocess_1khz``: simulated seconds per wall second of the
   whole closed loop in-process (vehicle + physics at ≥ 1 kHz).
-* ``rtf_udp_400hz`` / ``rtf_udp_1khz``, the paced ``--speedup 1`` figures, ``param_download_ms``, ``command_ack_rtt_ms``: the SITL
-  processes over loopback UDP (:mod:`sim.bench_sitl`).
+* ``rtf_udp_pair_400hz`` / ``rtf_udp_pair_1khz`` (the bare sim–autopilot pair, no ground
+  listener; what users run, through ``quadpilot sitl``, is ``rtf_udp_*`` of
+  :mod:`quadpilot.bench_launcher`), the paced ``--speedup 1`` figures, ``param_download_ms``,
+  ``command_ack_rtt_ms``: the SITL processes over loopback UDP (:mod:`sim.bench_sitl`).
 * ``core_compiled``: whether the flight core ran compiled (mypyc) or as pure Python
   (``QUADPILOT_PURE=1``); run both to compare.
 """
@@ -99,8 +101,8 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
         samples["rtf_inprocess_1khz"].append(_rtf(1000.0, sim_s / 2))
     udp_400 = [bench_sitl.lockstep_rtf(400.0, sim_s / 2) for _ in range(min(repeats, 3))]
     udp_1k = [bench_sitl.lockstep_rtf(1000.0, sim_s / 4) for _ in range(min(repeats, 3))]
-    samples["rtf_udp_400hz"] = udp_400
-    samples["rtf_udp_1khz"] = udp_1k
+    samples["rtf_udp_pair_400hz"] = udp_400
+    samples["rtf_udp_pair_1khz"] = udp_1k
     figures: dict[str, float | bool] = {
         k: round(statistics.median(v), 3) for k, v in samples.items()
     }
@@ -116,8 +118,6 @@ GOALS = {
     "vehicle_step_loiter_us": ("<=", 10.0),
     "physics_step_us": ("<=", 15.0),
     "rtf_inprocess_400hz": (">=", 150.0),
-    "rtf_udp_400hz": (">=", 40.0),
-    "rtf_udp_1khz": (">=", 12.0),
     "rtf_paced_1x": (">=", 0.98),
     "param_download_ms": ("<=", 100.0),
     "command_ack_rtt_ms": ("<=", 2.0),

@@ -1,6 +1,6 @@
 """SITL speed figures for ``quadpilot bench``: real processes over loopback UDP.
 
-* ``rtf_udp_400hz`` / ``rtf_udp_1khz``: lockstep real-time factor of ``quadpilot sim
+* ``rtf_udp_pair_400hz`` / ``rtf_udp_pair_1khz``: lockstep real-time factor of ``quadpilot sim
   --speedup max`` against ``quadpilot autopilot`` (each on a core of its own, as
   ``quadpilot sitl`` runs them), from the sim's exit summary.
 * ``rtf_paced_1x``, ``late_steps_paced_1x_pct``, ``max_lag_paced_1x_ms``: the same pair at

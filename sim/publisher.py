@@ -1,11 +1,10 @@
-"""What the sim sends every step (docs/architecture.md §2, §3): one datagram of two frames,
-``HIL_SENSOR`` for
-sim time ``t`` (first: the autopilot steps on it), then ``HIL_STATE_QUATERNION`` — the ground
+"""What the sim sends every step (docs/architecture.md §2, §3): one datagram, ``HIL_SENSOR`` for
+sim time ``t`` first (the autopilot steps on it), then ``HIL_STATE_QUATERNION`` — the ground
 truth of the *previous* sample (stamped with its own time; logs and tests only, the autopilot
-skips it unparsed; the last one goes out alone on :meth:`Publisher.flush`); then ``HIL_GPS``
-and ``BATTERY_STATUS`` every 0.1 s of sim time, a datagram each; ``HIL_RC_INPUTS_RAW`` from the
-pilot's transmitter (:mod:`sim.transmitter`) at its rate while it is on; and the truth CSV
-(``--record``). The truth is computed after the sample is sent, while the autopilot steps, and
+skips it unparsed; the last one goes out alone on :meth:`Publisher.flush`) — then, when due,
+``HIL_GPS`` (a fix as it arrives), ``BATTERY_STATUS`` every 0.1 s of sim time and
+``HIL_RC_INPUTS_RAW`` from the pilot's transmitter (:mod:`sim.transmitter`) at its rate while it
+is on; and the truth CSV (``--record``). The truth is computed after the sample is sent, while the autopilot steps, and
 rides with the next sample: one datagram a step instead of two, and the truth off the lockstep's
 critical path (measured in the module docstring of :mod:`sim.server`).
 
@@ -78,8 +77,9 @@ class Publisher:
             record.write(RECORD_HEADER + "\n")
 
     def publish(self, frame: hil.SensorFrame) -> None:
-        """Send the sample (with the previous sample's truth after it, one datagram), then
-        GPS/battery when due; compute, keep and record this sample's truth."""
+        """Send the sample, with the previous sample's truth and the GPS fix, battery and
+        transmitter frames due now after it, in one datagram; then compute, keep and record
+        this sample's truth (while the autopilot steps)."""
         f = frame
         t = f.time_us
         self.sensor_bytes = data = self._sensor.frame(
@@ -87,8 +87,21 @@ class Publisher:
             f.gyro_z_rps, f.mag_x_gauss, f.mag_y_gauss, f.mag_z_gauss, f.abs_pressure_hpa, 0.0,
             f.pressure_alt_m, f.temperature_c, f.fields_updated, 0,
         )  # fmt: skip
-        send = self.transport.send
-        send(data + self._truth)  # the previous sample's truth rides along: a syscall less
+        extras = b""
+        fix = self.sim.gps_fix
+        if fix is not None and fix.time_us == t:
+            extras = hil.gps_fix_to_hil_gps(self.mav, fix).pack(self.mav)
+        if t >= self._next_battery_us:
+            self._next_battery_us += BATTERY_PERIOD_US
+            extras += self._battery_frame(f)
+        tx = self.transmitter
+        if tx is not None and t >= self._next_rc_us:
+            self._next_rc_us = t + tx.period_us
+            if tx.on:  # wire order: time, chan1..12, rssi
+                extras += self._rc.frame(t, *tx.channels_us, *RC_UNUSED, tx.rssi)
+        # One datagram a step: the autopilot steps on the sample at its front, then reads the
+        # rest (the truth it skips; the others, as if they came right after the sample).
+        self.transport.send(data + self._truth + extras)
         s = self.sim._s.tolist()  # the kernel's state vector (read-only use)
         ip, iv, iq, ir, irpm, ig = self._ix
         x, y, z = s[ip], s[ip + 1], s[ip + 2]
@@ -138,17 +151,6 @@ class Publisher:
                 _i16(bx), _i16(by), _i16(bz),
             )  # fmt: skip
         self._truth = truth  # sent with the next sample, or by flush()
-        fix = self.sim.gps_fix
-        if fix is not None and fix.time_us == t:
-            self.transport.send(hil.gps_fix_to_hil_gps(self.mav, fix).pack(self.mav))
-        if t >= self._next_battery_us:
-            self._next_battery_us += BATTERY_PERIOD_US
-            self._send_battery(f)
-        tx = self.transmitter
-        if tx is not None and t >= self._next_rc_us:
-            self._next_rc_us = t + tx.period_us
-            if tx.on:  # wire order: time, chan1..12, rssi
-                self.transport.send(self._rc.frame(t, *tx.channels_us, *RC_UNUSED, tx.rssi))
         if self.record is not None:
             self.record.write(
                 f"{t},{x!r},{y!r},{z!r},{qw!r},{qx!r},{qy!r},{qz!r},{p!r},{q!r},{r!r},"
@@ -161,7 +163,7 @@ class Publisher:
             self.transport.send(self._truth)
             self._truth = b""
 
-    def _send_battery(self, f: hil.SensorFrame) -> None:
+    def _battery_frame(self, f: hil.SensorFrame) -> bytes:
         mav = self.mav
         sim = self.sim
         used_mah = float(sim._s[self._i_used_ah]) * 1000.0
@@ -172,7 +174,7 @@ class Publisher:
             hil.SIM_BATTERY_ID, 0, 1, 32767, volts, _i16(f.battery_current_a * 100.0),
             round(used_mah), -1, remaining,
         )  # fmt: skip
-        self.transport.send(bat.pack(mav))
+        return bytes(bat.pack(mav))
 
 
 def _i16(v: float) -> int:

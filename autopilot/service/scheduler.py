@@ -85,6 +85,7 @@ class Scheduler:
         self.interval_us = dict(self.defaults)
         self.next_us: dict[int, int] = {}
         self._now = 0
+        self._earliest = 0
         self._watches: list[tuple[int, Callable[[], object], list[object]]] = []
         self.resync(0)
 
@@ -119,6 +120,7 @@ class Scheduler:
         self.interval_us[msgid] = iv
         now = self._now if now_us is None else now_us
         self.next_us[msgid] = now  # takes effect now: the first one goes out at once
+        self._earliest = min(self._earliest, now)
         return True
 
     def get_interval(self, msgid: int) -> int:
@@ -141,6 +143,7 @@ class Scheduler:
         """Restart every stream at ``now_us`` (start-up, or after the clock jumped)."""
         self._now = now_us
         self.next_us = {m: now_us for m in self.interval_us}
+        self._earliest = now_us  # the soonest any stream can fall due (a lower bound)
 
     def due(self, now_us: int) -> list[int]:
         """The messages due at ``now_us``; each then waits one interval."""
@@ -148,6 +151,8 @@ class Scheduler:
             self.resync(now_us)
         self._now = now_us
         out = self.changed() if self._watches else []
+        if not out and now_us < self._earliest:
+            return out  # the common case at 400 Hz: nothing due this step
         for m in out:  # sent now: the stream of that message restarts from here
             iv = self.interval_us.get(m)
             if iv is not None:
@@ -160,4 +165,6 @@ class Scheduler:
                 out.append(m)
                 nxt += iv
                 self.next_us[m] = nxt if nxt > now_us else now_us + iv
+        ivs = self.interval_us
+        self._earliest = min((n for m, n in self.next_us.items() if ivs[m] >= 0), default=2**62)
         return out

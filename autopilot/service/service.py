@@ -225,10 +225,22 @@ class Service:
             return True
         if self.accept_sim_peer(addr):
             self.on_sensor_frame(frame)
-        rest = data[12 + data[1] :]
-        if rest and not is_frame_of(rest, HIL_STATE_QUATERNION_ID):
-            for msg in self.sim.parse_datagram(rest):
+        end = 12 + data[1]
+        n = len(data)
+        while end < n:  # the frames after the sample, one by one
+            size = 12 + data[end + 1] if end + 1 < n else n - end
+            part = data[end : end + size]
+            end += size
+            if is_frame_of(part, HIL_STATE_QUATERNION_ID):
+                continue  # the truth: for logs and tests, never read here
+            dec = self._sim_decoders.get(part[7]) if size > 12 else None
+            msg = dec.decode_message(part) if dec is not None else None
+            if msg is not None:
                 self.on_sim_message(msg, addr)
+            else:  # anything else (or a bad frame): pymavlink parses (and counts) the rest
+                for m in self.sim.parse_datagram(data[end - size :]):
+                    self.on_sim_message(m, addr)
+                break
         return True
 
     def on_hil_sensor(self, msg: object) -> None:

@@ -271,7 +271,7 @@ def all_declarations() -> tuple[ParamDecl, ...]:
         failsafe,
         mixer,
         modes,
-        nav_modes,
+        nav,
         position_control,
         position_estimator,
     )
@@ -279,7 +279,7 @@ def all_declarations() -> tuple[ParamDecl, ...]:
     decls: list[ParamDecl] = []
     for module in (
         attitude, altitude, mixer, estimator, drag_observer, position_estimator, arming, modes,
-        position_control, nav_modes, failsafe,
+        position_control, nav, failsafe,
     ):  # fmt: skip
         decls.extend(module.PARAMS)
     return tuple(decls)

@@ -194,9 +194,10 @@ async def _first(stream):  # type: ignore[no-untyped-def]
     return None
 
 
-def test_mavsdk_arms_takes_off_goes_to_holds_returns_and_lands(tmp_path):
-    """MAVSDK-Python unmodified: arm, takeoff, goto_location, hold, return_to_launch; its
-    telemetry (position, in_air, landed_state, flight_mode, home) follows the flight."""
+def test_mavsdk_arms_takes_off_goes_to_holds_returns_lands(tmp_path):
+    """MAVSDK-Python unmodified: arm, takeoff, goto_location, hold, return_to_launch; then a
+    second flight: arm, takeoff, land. Its telemetry (position, in_air, landed_state,
+    flight_mode, home) follows the flights."""
     mavsdk = pytest.importorskip("mavsdk_grpc", reason="mavsdk-grpc not installed (.ci/run does)")
     import asyncio
 
@@ -212,12 +213,8 @@ def test_mavsdk_arms_takes_off_goes_to_holds_returns_and_lands(tmp_path):
 
             return await asyncio.wait_for(scan(), timeout_s)
 
-        async def script() -> dict[str, object]:
-            await drone.connect(system_address=f"udpin://127.0.0.1:{API_BASE + 10 * instance}")
-            await until(drone.core.connection_state(), lambda s: s.is_connected)
-            await until(drone.telemetry.health(), lambda h: h.is_global_position_ok)
-            home = await _first(drone.telemetry.home())
-            await drone.action.set_takeoff_altitude(8.0)
+        async def arm_and_take_off(alt_m: float) -> None:
+            await drone.action.set_takeoff_altitude(alt_m)
             for _attempt in range(60):
                 try:
                     await drone.action.arm()
@@ -225,26 +222,42 @@ def test_mavsdk_arms_takes_off_goes_to_holds_returns_and_lands(tmp_path):
                 except mavsdk.action.ActionError:
                     await asyncio.sleep(0.5)  # a retry interval, bounded in count
             await drone.action.takeoff()
-            await until(drone.telemetry.position(), lambda p: p.relative_altitude_m > 7.5)
+            await until(drone.telemetry.position(), lambda p: p.relative_altitude_m > alt_m - 0.5)
+
+        async def script() -> dict[str, object]:
+            await drone.connect(system_address=f"udpin://127.0.0.1:{API_BASE + 10 * instance}")
+            await until(drone.core.connection_state(), lambda s: s.is_connected)
+            await until(drone.telemetry.health(), lambda h: h.is_global_position_ok)
+            home = await _first(drone.telemetry.home())
+            await arm_and_take_off(8.0)
             in_air = await _first(drone.telemetry.in_air())
+            flying = await _first(drone.telemetry.landed_state())
             lat = home.latitude_deg + 20.0 / M_PER_DEG_LAT
-            await drone.action.goto_location(lat, home.longitude_deg, home.absolute_altitude_m + 8.0, 0)
+            await drone.action.goto_location(lat, home.longitude_deg,
+                                             home.absolute_altitude_m + 8.0, 0)  # fmt: skip
             await until(
-                drone.telemetry.position(), lambda p: abs(p.latitude_deg - lat) * M_PER_DEG_LAT < 1.0
+                drone.telemetry.position(),
+                lambda p: abs(p.latitude_deg - lat) * M_PER_DEG_LAT < 1.0,
             )
             await drone.action.hold()
             hold_mode = await until(drone.telemetry.flight_mode(), lambda m: str(m) == "HOLD", 30)
             await drone.action.return_to_launch()
+            await until(drone.telemetry.flight_mode(), lambda m: str(m) == "RETURN_TO_LAUNCH", 30)
             await until(drone.telemetry.armed(), lambda a: not a, 2 * WALL_S)
             landed = await _first(drone.telemetry.landed_state())
             pos = await _first(drone.telemetry.position())
+            await arm_and_take_off(5.0)
+            await drone.action.land()
+            await until(drone.telemetry.flight_mode(), lambda m: str(m) == "LAND", 30)
+            await until(drone.telemetry.armed(), lambda a: not a, 2 * WALL_S)
+            after_land = await _first(drone.telemetry.position())
             return {
-                "in_air": in_air, "hold": str(hold_mode), "landed": str(landed),
-                "home_dist_m": math.hypot(
+                "in_air": in_air, "flying": str(flying), "hold": str(hold_mode),
+                "landed": str(landed), "home_dist_m": math.hypot(
                     (pos.latitude_deg - home.latitude_deg) * M_PER_DEG_LAT,
                     (pos.longitude_deg - home.longitude_deg) * M_PER_DEG_LAT
                     * math.cos(math.radians(home.latitude_deg)),
-                ),
+                ), "after_land_alt_m": after_land.relative_altitude_m,
             }  # fmt: skip
 
         try:
@@ -254,5 +267,6 @@ def test_mavsdk_arms_takes_off_goes_to_holds_returns_and_lands(tmp_path):
             if server is not None and server.poll() is None:
                 server.kill()
                 server.wait(timeout=10)
-    assert got["in_air"] is True and got["hold"] == "HOLD"
+    assert got["in_air"] is True and got["flying"] == "IN_AIR" and got["hold"] == "HOLD", got
     assert got["landed"] == "ON_GROUND" and got["home_dist_m"] < 1.5, got
+    assert abs(got["after_land_alt_m"]) < 0.5, got

@@ -141,18 +141,20 @@ def is_frame_of(data: bytes, msg_id: int) -> bool:
     )
 
 
-class ActuatorDecoder:
-    """Decodes a datagram that is exactly one unsigned MAVLink 2 ``HIL_ACTUATOR_CONTROLS``
-    (``msg_class``, the dialect's class).
+class LoneFrame:
+    """Checks and unpacks a datagram that is exactly one unsigned MAVLink 2 frame of
+    ``msg_class`` (the dialect's class)."""
 
-    :meth:`decode` returns ``(time_usec, flags, c0, c1, c2, c3, mode)`` or ``None`` when the
-    bytes are anything else (or fail the CRC); the caller then uses pymavlink's parser.
-    """
-
-    def __init__(self, msg_class: Any = HIL_ACTUATOR_CONTROLS) -> None:
+    def __init__(self, msg_class: Any) -> None:
         self._id, self._size, self._extra, self._unpack, self._pads = _lone_frame_tables(msg_class)
 
-    def decode(self, data: bytes) -> tuple | None:
+    @property
+    def msg_id(self) -> int:
+        return self._id
+
+    def fields(self, data: bytes) -> tuple | None:
+        """Every field in wire order (arrays flattened), or None when ``data`` is not exactly
+        one valid unsigned frame of this message."""
         n = len(data) - 12
         if (
             n < 1
@@ -167,11 +169,26 @@ class ActuatorDecoder:
             return None
         if crc16(data[1 : 10 + n] + self._extra) != _CRC.unpack_from(data, 10 + n)[0]:
             return None
-        v = self._unpack(data[10 : 10 + n] + self._pads[n])
-        return (v[0], v[1], v[2], v[3], v[4], v[5], v[18])
+        return self._unpack(data[10 : 10 + n] + self._pads[n])
 
 
-class LoneFrameDecoder(ActuatorDecoder):
+
+class ActuatorDecoder(LoneFrame):
+    """Decodes a datagram that is exactly one unsigned MAVLink 2 ``HIL_ACTUATOR_CONTROLS``.
+
+    :meth:`decode` returns ``(time_usec, flags, c0, c1, c2, c3, mode)`` or ``None`` when the
+    bytes are anything else (or fail the CRC); the caller then uses pymavlink's parser.
+    """
+
+    def __init__(self, msg_class: Any = HIL_ACTUATOR_CONTROLS) -> None:
+        super().__init__(msg_class)
+
+    def decode(self, data: bytes) -> tuple | None:
+        v = self.fields(data)
+        return None if v is None else (v[0], v[1], v[2], v[3], v[4], v[5], v[18])
+
+
+class LoneFrameDecoder(LoneFrame):
     """Decodes a datagram that is exactly one unsigned MAVLink 2 frame of ``msg_class`` (with no
     char fields) into the pymavlink message object, without pymavlink's byte-wise parser
     (~4 µs vs ~50 µs): for the sim link's 50–10 Hz messages (HIL_RC_INPUTS_RAW, HIL_GPS,
@@ -188,25 +205,9 @@ class LoneFrameDecoder(ActuatorDecoder):
         self._groups = groups
         self._orders = list(msg_class.orders)  # declaration order → wire order
 
-    @property
-    def msg_id(self) -> int:
-        return self._id
-
     def decode_message(self, data: bytes) -> Any | None:
-        n = len(data) - 12
-        if (
-            n < 1
-            or n > self._size
-            or data[0] != MAGIC_V2
-            or data[1] != n
-            or data[2] != 0
-            or data[7] != self._id
-            or data[8] != 0
-            or data[9] != 0
-        ):
+        v = self.fields(data)
+        if v is None:
             return None
-        if crc16(data[1 : 10 + n] + self._extra) != _CRC.unpack_from(data, 10 + n)[0]:
-            return None
-        v = self._unpack(data[10 : 10 + n] + self._pads[n])
         wire = [v[s] if k == 0 else list(v[s : s + k]) for s, k in self._groups]
         return self._cls(*[wire[o] for o in self._orders])

@@ -153,18 +153,24 @@ def _clamp_i16(v: float) -> int:
     return 0 if v != v else max(-32767, min(32767, round(v)))
 
 
-def gps_fix_to_hil_gps(mav: Any, g: GpsFix) -> Any:
-    """``HIL_GPS`` for a fix (lat/lon degE7, alt mm, eph/epv HDOP·100, velocities cm/s)."""
+def gps_fix_wire(g: GpsFix) -> tuple[int, int, int, int, int, int, int, int, int, int]:
+    """A fix in MAVLink's GPS units: lat, lon (degE7), alt (mm), eph, epv (DOP·100), ground
+    speed, vn, ve, vd (cm/s), course over ground (cdeg; 0 below 5 cm/s)."""
     ground = math.hypot(g.vn_mps, g.ve_mps)
     cog = (
         round(math.degrees(math.atan2(g.ve_mps, g.vn_mps)) * 100.0) % 36000 if ground > 0.05 else 0
     )
-    return mav.hil_gps_encode(
-        g.time_us, g.fix_type, round(g.lat_deg * 1e7), round(g.lon_deg * 1e7),
-        round(g.alt_m * 1000.0), min(round(g.hdop * 100), 65535), min(round(g.vdop * 100), 65535),
+    return (
+        round(g.lat_deg * 1e7), round(g.lon_deg * 1e7), round(g.alt_m * 1000.0),
+        min(round(g.hdop * 100), 65535), min(round(g.vdop * 100), 65535),
         min(round(ground * 100.0), 65534), _clamp_i16(g.vn_mps * 100.0),
-        _clamp_i16(g.ve_mps * 100.0), _clamp_i16(g.vd_mps * 100.0), cog, g.satellites,
+        _clamp_i16(g.ve_mps * 100.0), _clamp_i16(g.vd_mps * 100.0), cog,
     )  # fmt: skip
+
+
+def gps_fix_to_hil_gps(mav: Any, g: GpsFix) -> Any:
+    """``HIL_GPS`` for a fix (units: :func:`gps_fix_wire`)."""
+    return mav.hil_gps_encode(g.time_us, g.fix_type, *gps_fix_wire(g), g.satellites)
 
 
 def hil_gps_to_gps_fix(m: Any, time_us: int) -> GpsFix:

@@ -17,7 +17,7 @@ from autopilot.failsafe import Failsafe
 from autopilot.service import scheduler as s
 from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
-from protocol.hil import GpsFix
+from protocol.hil import GpsFix, gps_fix_wire
 from protocol.modes import MODE_TABLE, FlightMode, ModeInfo
 
 RAD2DEG = 180.0 / math.pi
@@ -183,15 +183,10 @@ def gps_raw_int(v: Vehicle, sim: SimState) -> object:
     if not isinstance(g, GpsFix):
         return mavlink.MAVLink_gps_raw_int_message(v.t_us, 0, 0, 0, 0, 65535, 65535, 65535,
                                                    65535, 255)  # fmt: skip
-    ground = math.hypot(g.vn_mps, g.ve_mps)
-    cog = (
-        round(math.degrees(math.atan2(g.ve_mps, g.vn_mps)) * 100.0) % 36000 if ground > 0.05 else 0
-    )
+    lat, lon, alt, eph, epv, vel, _vn, _ve, _vd, cog = gps_fix_wire(g)
     return mavlink.MAVLink_gps_raw_int_message(
-        g.time_us, g.fix_type, round(g.lat_deg * 1e7), round(g.lon_deg * 1e7),
-        round(g.alt_m * 1000), min(round(g.hdop * 100), 65535), min(round(g.vdop * 100), 65535),
-        min(round(ground * 100), 65534), cog, g.satellites,
-    )  # fmt: skip
+        g.time_us, g.fix_type, lat, lon, alt, eph, epv, vel, cog, g.satellites
+    )
 
 
 def system_time(v: Vehicle) -> object:

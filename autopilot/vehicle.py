@@ -50,7 +50,7 @@ YAW_LEAD_MAX_DEG = 45.0  # heading target never runs further than this ahead of 
 
 _FS_DESCENT = int(Failsafe.RC | Failsafe.BATTERY_CRITICAL)  # level and descend, then disarm
 _FS_SENSORS = int(Failsafe.SENSORS)
-_FS_RC = int(Failsafe.RC)
+_FS_BATTERY_CRITICAL = int(Failsafe.BATTERY_CRITICAL)
 
 
 class Vehicle(VehicleCommands):
@@ -347,16 +347,21 @@ class Vehicle(VehicleCommands):
             )
 
     def _position_failsafe(self, fs: int) -> int:
-        """RC loss or a critical battery in a mode that flies itself: RTL (RC, when it can) or
-        LAND instead of the level descent; LAND and RTL carry on. Returns the descent bits
-        still to fly (0: the mode handles it)."""
+        """RC loss or a critical battery in a mode that flies itself, instead of the level
+        descent: a critical battery lands now (LAND); RC loss returns home (RTL, when it can;
+        else LAND); LAND carries on, and RTL does on RC loss. Returns the descent bits still to
+        fly (0: the mode handles it)."""
         mode = self.mode
-        if mode in (nm.LAND, nm.RTL):
+        if mode == nm.LAND:
             return 0
-        if fs & _FS_RC and not self.modes[nm.RTL].requires():
-            self._fall_back(nm.RTL, "failsafe")
+        if fs & _FS_BATTERY_CRITICAL:
+            self._fall_back(nm.LAND, "battery critical")
+        elif mode == nm.RTL:
+            return 0
+        elif not self.modes[nm.RTL].requires():
+            self._fall_back(nm.RTL, "RC lost")
         else:
-            self._fall_back(nm.LAND, "failsafe")
+            self._fall_back(nm.LAND, "RC lost")
         return 0
 
     def _ground_idle(self, out: Outputs, t_us: int, disarm_now: str) -> Outputs:

@@ -191,7 +191,7 @@ def test_rc_loss_in_loiter_returns_home_and_lands() -> None:
     loop.set_mode(nm.LOITER)
     loop.pilot.present = False  # the transmitter is gone
     loop.run_until(lambda: loop.mode() == nm.RTL, 10.0, "RTL on RC loss")
-    assert "LOITER: failsafe, switching to RTL" in _texts(loop)
+    assert "LOITER: RC lost, switching to RTL" in _texts(loop)
     loop.run_until(lambda: not loop.armed(), 90.0, "the landing at home")
     n, e, _, _ = _truth(loop)
     assert math.hypot(n, e) < 1.0
@@ -234,3 +234,15 @@ def test_the_throttle_check_follows_the_modes_stick() -> None:
     assert too_high(0.5) and not too_high(0.0)  # STABILIZE
     loop.set_mode(nm.LOITER)
     assert not too_high(0.5) and not too_high(0.0) and too_high(0.7)
+
+
+def test_a_critical_battery_lands_now_even_in_rtl() -> None:
+    from autopilot.failsafe import Failsafe
+
+    loop = _airborne(_loop())
+    v = loop.vehicle
+    loop.set_mode(nm.RTL)
+    assert v._position_failsafe(int(Failsafe.RC)) == 0 and v.mode == nm.RTL  # RTL carries on
+    assert v._position_failsafe(int(Failsafe.BATTERY_CRITICAL)) == 0 and v.mode == nm.LAND
+    assert any(e.text == "RTL: battery critical, switching to LAND" for e in v.pop_events())
+    assert v._position_failsafe(int(Failsafe.BATTERY_CRITICAL)) == 0 and v.mode == nm.LAND

@@ -240,3 +240,19 @@ def test_sitl_passes_the_pacing_to_the_sim() -> None:
     assert lockstep[lockstep.index("--rc") + 1] == "neutral"
     radio = sim_flags("--rc", "none", "--rc-mode-slot", "3")
     assert radio[radio.index("--rc") + 1] == "none" and radio[radio.index("--rc-mode-slot") + 1] == "3"
+    gps = sim_flags("--home", "46.5,7.5,600", "--no-gps-errors", "--gps-loss", "30,5",
+                    "--gps-glitch", "10,2,5,0")  # fmt: skip
+    assert gps[gps.index("--home") + 1] == "46.5,7.5,600" and "--no-gps-errors" in gps
+    assert gps[gps.index("--gps-loss") + 1] == "30,5"
+    assert gps[gps.index("--gps-glitch") + 1] == "10,2,5,0"
+    assert "--gps-loss" not in lockstep and "--no-gps-errors" not in lockstep
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "says"),
+    [("--gps-glitch", "1,2", "T,S,N,E"), ("--gps-loss", "nan", "T >= 0"),
+     ("--gps-loss", "1,2,3", "T >= 0"), ("--home", "95,0,0", "out of range")],
+)  # fmt: skip
+def test_sim_refuses_bad_gps_flags(flag: str, value: str, says: str) -> None:
+    r = qp("sim", flag, value, "--duration", "0.1")
+    assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr

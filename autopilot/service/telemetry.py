@@ -14,6 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import protocol.link  # noqa: F401  (MAVLink 2 + ardupilotmega before pymavlink loads)
 from autopilot.failsafe import Failsafe
+from autopilot.landing_modes import R_LAND
 from autopilot.service import scheduler as s
 from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
@@ -288,11 +289,19 @@ def battery_status(v: Vehicle, sim: SimState) -> object:
 
 
 def extended_sys_state(v: Vehicle) -> object:
-    landed = (
-        mavlink.MAV_LANDED_STATE_ON_GROUND
-        if not v.armed or v.land.landed
-        else mavlink.MAV_LANDED_STATE_IN_AIR
-    )
+    """The landed state MAVSDK's ``in_air``/``landed_state`` read: ON_GROUND disarmed or landed;
+    TAKEOFF while a GUIDED take-off climbs; LANDING while LAND (or RTL's last phase) descends;
+    IN_AIR otherwise."""
+    if not v.armed or v.land.landed:
+        landed = mavlink.MAV_LANDED_STATE_ON_GROUND
+    elif v.mode == int(FlightMode.GUIDED) and v.modes[v.mode].taking_off:  # type: ignore[attr-defined]
+        landed = mavlink.MAV_LANDED_STATE_TAKEOFF
+    elif v.mode == int(FlightMode.LAND) or (
+        v.mode == int(FlightMode.RTL) and v.modes[v.mode].phase == R_LAND  # type: ignore[attr-defined]
+    ):
+        landed = mavlink.MAV_LANDED_STATE_LANDING
+    else:
+        landed = mavlink.MAV_LANDED_STATE_IN_AIR
     return mavlink.MAVLink_extended_sys_state_message(0, landed)
 
 

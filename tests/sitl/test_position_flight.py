@@ -30,6 +30,7 @@ class Script:
         self.link = open_link(f"udpin:127.0.0.1:{API_BASE + 10 * instance}", 255, 190)
         self.last: dict[str, object] = {}
         self.texts: list[str] = []
+        self.landed_states: set[int] = set()
 
     def close(self) -> None:
         self.link.close()
@@ -38,6 +39,8 @@ class Script:
         m = self.link.recv_match(blocking=True, timeout=timeout_s)
         if m is not None:
             self.last[m.get_type()] = m
+            if m.get_type() == "EXTENDED_SYS_STATE":
+                self.landed_states.add(m.landed_state)
             if m.get_type() == "STATUSTEXT":  # MAVLink 2 chunks (id, chunk_seq) joined
                 if m.id and m.chunk_seq > 0 and self.texts:
                     self.texts[-1] += m.text
@@ -108,9 +111,8 @@ def test_pymavlink_script_takes_off_flies_out_returns_and_lands(tmp_path):
             assert s.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, retries=40) == 0
             assert s.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == 0
             s.wait(lambda: s.gpi() is not None and s.gpi().relative_alt > 9700, "10 m up")
-            ess = s.last.get("EXTENDED_SYS_STATE")
-            s.wait(lambda: s.last["EXTENDED_SYS_STATE"] is not ess, "EXTENDED_SYS_STATE")
-            assert s.last["EXTENDED_SYS_STATE"].landed_state == mav.MAV_LANDED_STATE_IN_AIR
+            s.wait(lambda: s.last["EXTENDED_SYS_STATE"].landed_state == mav.MAV_LANDED_STATE_IN_AIR,
+                   "IN_AIR once the take-off is done")  # fmt: skip
             assert s.command(mav.MAV_CMD_DO_CHANGE_SPEED, 1, 4, -1) == 0
             lat = home.latitude + round(30.0 / M_PER_DEG_LAT * 1e7)
             s.link.mav.set_position_target_global_int_send(
@@ -157,6 +159,8 @@ def test_pymavlink_script_takes_off_flies_out_returns_and_lands(tmp_path):
             assert abs(s.gpi().relative_alt) < 500
             assert any("Takeoff to 10.0 m" in t for t in s.texts)
             assert any("Disarming motors: landed" in t for t in s.texts)
+            assert {mav.MAV_LANDED_STATE_TAKEOFF, mav.MAV_LANDED_STATE_IN_AIR,
+                    mav.MAV_LANDED_STATE_LANDING, mav.MAV_LANDED_STATE_ON_GROUND} <= s.landed_states  # fmt: skip
         finally:
             s.close()
 
@@ -231,7 +235,7 @@ def test_mavsdk_arms_takes_off_goes_to_holds_returns_lands(tmp_path):
             home = await _first(drone.telemetry.home())
             await arm_and_take_off(8.0)
             in_air = await _first(drone.telemetry.in_air())
-            flying = await _first(drone.telemetry.landed_state())
+            flying = await until(drone.telemetry.landed_state(), lambda st: str(st) == "IN_AIR")
             lat = home.latitude_deg + 20.0 / M_PER_DEG_LAT
             await drone.action.goto_location(lat, home.longitude_deg,
                                              home.absolute_altitude_m + 8.0, 0)  # fmt: skip

@@ -69,15 +69,21 @@ def test_a_gps_glitch_is_refused_and_the_vehicle_stays_put() -> None:
     loop = _airborne(_loop(GpsSpec(glitch_at_s=14.0, glitch_s=2.0, glitch_offset_ne_m=(10, 0))),
                      mode=nm.LOITER)  # fmt: skip
     n0, e0, _, _ = _truth(loop)
-    refused0 = loop.vehicle.pos.refused_fixes
-    worst = 0.0
+    pos = loop.vehicle.pos
+    refused0 = pos.refused_fixes
+    # The EKF origin is the first fix, the sim's NED origin the start: the estimate's offset
+    # from the truth before the glitch is the GPS's own error (its walk), not the filter's.
+    off_n, off_e = pos.pn_m - n0, pos.pe_m - e0
+    worst = worst_est = 0.0
     for _ in range(round(8.0 * 400)):
         loop.step()
         n, e, _, _ = _truth(loop)
         worst = max(worst, math.hypot(n - n0, e - e0))
-    assert loop.vehicle.pos.refused_fixes - refused0 >= 15  # ~20 glitched fixes
-    assert loop.vehicle.pos.pos_ok and loop.mode() == nm.LOITER
+        worst_est = max(worst_est, math.hypot(pos.pn_m - off_n - n, pos.pe_m - off_e - e))
+    assert pos.refused_fixes - refused0 >= 15  # ~20 glitched fixes
+    assert pos.pos_ok and loop.mode() == nm.LOITER
     assert worst < 0.8, worst
+    assert worst_est < 0.6, worst_est  # the 10 m jump never reached the estimate
 
 
 def test_a_long_glitch_is_believed_after_a_while() -> None:
@@ -246,3 +252,23 @@ def test_a_critical_battery_lands_now_even_in_rtl() -> None:
     assert v._position_failsafe(int(Failsafe.BATTERY_CRITICAL)) == 0 and v.mode == nm.LAND
     assert any(e.text == "RTL: battery critical, switching to LAND" for e in v.pop_events())
     assert v._position_failsafe(int(Failsafe.BATTERY_CRITICAL)) == 0 and v.mode == nm.LAND
+
+
+def test_the_estimate_follows_the_truth_along_a_leg() -> None:
+    """50 m at 5 m/s: the estimate against the sim's truth (the GPS's own walk removed as the
+    offset at the start of the leg) stays within 0.3 m RMS, the velocity within 0.15 m/s."""
+    loop = _airborne(_loop())
+    pos = loop.vehicle.pos
+    n0, e0, _, _ = _truth(loop)
+    off_n, off_e = pos.pn_m - n0, pos.pe_m - e0
+    loop.goto(pos.pn_m + 50.0, pos.pe_m, 10.0)
+    err2 = vel2 = 0.0
+    n_samples = 0
+    for k in range(round(15.0 * 400)):
+        loop.step()
+        if k % 20 == 0:
+            s = loop.sim.truth()
+            err2 += (pos.pn_m - off_n - s.x_m) ** 2 + (pos.pe_m - off_e - s.y_m) ** 2
+            vel2 += (pos.vn_mps - s.vn_mps) ** 2 + (pos.ve_mps - s.ve_mps) ** 2
+            n_samples += 1
+    assert math.sqrt(err2 / n_samples) < 0.3 and math.sqrt(vel2 / n_samples) < 0.15

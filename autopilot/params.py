@@ -183,13 +183,18 @@ def format_value(value: float) -> str:
 
 
 def write_parm(path: str | os.PathLike[str], values: dict[str, float]) -> None:
-    """``NAME VALUE`` per line, sorted; temp file + fsync + rename so a crash loses nothing."""
+    """``NAME VALUE`` per line, sorted, written atomically (:func:`write_atomic`)."""
+    write_atomic(path, "".join(f"{n:<16} {format_value(v)}\n" for n, v in sorted(values.items())))
+
+
+def write_atomic(path: str | os.PathLike[str], text: str) -> None:
+    """Temp file + fsync + rename (+ fsync of the directory), so a crash loses nothing: the
+    file is the old one or the new one, never part of either."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    text = "".join(f"{n:<16} {format_value(v)}\n" for n, v in sorted(values.items()))
     fd, tmp = tempfile.mkstemp(prefix=target.name + ".", suffix=".tmp", dir=target.parent)
     try:
-        with os.fdopen(fd, "w", encoding="ascii") as f:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())

@@ -4,6 +4,7 @@ address the request came from."""
 
 from __future__ import annotations
 
+import time
 from typing import TYPE_CHECKING
 
 from autopilot.service.command_server import SET_MODE_MSG
@@ -14,6 +15,11 @@ if TYPE_CHECKING:
     from autopilot.service.service import Service
 
 GCS_HEARTBEAT_TYPES = ("HEARTBEAT", "RADIO_STATUS", "TIMESYNC", "SYSTEM_TIME")
+MISSION_TYPES = frozenset(
+    {"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
+     "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT",
+     "MISSION_ACK"}
+)  # fmt: skip
 
 
 class GroundHandler:
@@ -75,6 +81,9 @@ class GroundHandler:
         elif t in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
             svc.commands.position_target(msg, t == "SET_POSITION_TARGET_GLOBAL_INT")
             svc.flush_events()
+        elif t in MISSION_TYPES:
+            for r in svc.missions.handle(msg, sender, (link, addr), time.monotonic()):
+                reply(r, addr)
         elif t == "SET_MODE":
             cs = svc.commands
             result = cs.set_mode_message(msg.base_mode, msg.custom_mode)  # type: ignore[attr-defined]

@@ -27,6 +27,7 @@ from autopilot.service import telemetry as tm
 from autopilot.service.command_server import CommandServer
 from autopilot.service.ground import GroundHandler
 from autopilot.service.links import Endpoint
+from autopilot.service.missions import open_missions
 from autopilot.service.param_server import ParamServer
 from autopilot.service.pilot import PilotMapper
 from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING
@@ -87,6 +88,7 @@ class Service:
             reg, self.mark_params_dirty,
             live={"MOT_THST_HOVER": lambda: self.vehicle.alt.hover_throttle},
         )  # fmt: skip
+        self.missions = open_missions(state_dir, sysid, self.vehicle, self.boot_messages)
         self.commands = CommandServer(
             self.vehicle, self.scheduler, self.build, self.sim_attached, self.relay_to_sim
         )
@@ -143,6 +145,8 @@ class Service:
 
     # ------------------------------------------------------------------ helpers
     def build(self, msgid: int) -> object | None:
+        if msgid == sch.MISSION_CURRENT:
+            return self.missions.current_message()
         return tm.build(msgid, self.vehicle, self.pilot, self.simstate, self.sysid)
 
     def sim_attached(self) -> bool:
@@ -347,6 +351,8 @@ class Service:
                     if m is not None:
                         self.broadcast(m)
             for (link, addr), msg in self.params.pump(PARAM_BUDGET):
+                link.send(msg, addr)
+            for (link, addr), msg in self.missions.tick(time.monotonic()):
                 link.send(msg, addr)
             now = time.monotonic()
             self.check_sim_timeout(now)

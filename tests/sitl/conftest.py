@@ -88,15 +88,19 @@ def children(pid: int) -> list[int]:
 
 
 @contextlib.contextmanager
-def launch_sitl(state_dir: Path, *extra: str):  # type: ignore[no-untyped-def]
-    """``quadpilot sitl --no-gcs`` on a free instance (with ``extra`` flags): yields (launcher
-    process, instance, child PIDs); every one of them is killed by PID at the end."""
-    from quadpilot.sitl import free_instance
+def launch_sitl(state_dir: Path, *extra: str, instance: int | None = None):  # type: ignore[no-untyped-def]
+    """``quadpilot sitl --no-gcs`` on a free instance (or ``instance``, e.g. the same vehicle
+    again), with ``extra`` flags: yields (launcher process, instance, child PIDs); every one
+    of them is killed by PID at the end."""
+    from quadpilot.sitl import free_instance, ports_free
 
-    try:
-        instance = free_instance(seed=os.getpid())
-    except RuntimeError:
-        pytest.skip("no free SITL instance ports on loopback")
+    if instance is None:
+        try:
+            instance = free_instance(seed=os.getpid())
+        except RuntimeError:
+            pytest.skip("no free SITL instance ports on loopback")
+    elif not poll_until(lambda: ports_free(instance), 10.0):
+        pytest.skip(f"SITL instance {instance}'s ports stayed busy")
     cmd = [sys.executable, "-m", "quadpilot.cli", "sitl", "--no-gcs", "-I", str(instance),
            "--state-dir", str(state_dir), *extra]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

@@ -1,0 +1,128 @@
+"""The mission protocol over UDP against `quadpilot sitl --no-gcs`: a pymavlink client uploads
+100 items, downloads them, the list survives a restart of the vehicle (the state dir), bad
+uploads are refused with their MAV_MISSION_RESULT and leave it intact; MAVProxy's `wp load` /
+`wp list` work unmodified."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from protocol import mission as pm
+from protocol.link import open_link
+from tests.sitl.conftest import SITL_BASES, launch_sitl
+
+_SIM, GCS_BASE, API_BASE = SITL_BASES
+LAT, LON = 473977420, 85455940
+WALL_S = 30.0
+
+
+def _recv(link, types: tuple[str, ...], timeout_s: float = WALL_S):  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        m = link.recv_match(type=list(types), blocking=True, timeout=0.5)
+        if m is not None:
+            return m
+    raise AssertionError(f"no {types} within {timeout_s} s")
+
+
+def _items(n: int) -> list[object]:
+    return [
+        mav.MAVLink_mission_item_int_message(
+            1, 1, k, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1,
+            0, 2.0, 0, 0, LAT + 90 * k, LON + 10 * k, 10.0 + k, 0,
+        )
+        for k in range(n)
+    ]  # fmt: skip
+
+
+def _upload(link, sysid: int, items: list[object], mission_type: int = 0) -> int:  # type: ignore[no-untyped-def]
+    link.mav.mission_count_send(sysid, 1, len(items), mission_type)
+    while True:
+        m = _recv(link, ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"))
+        if m.get_type() == "MISSION_ACK":
+            return m.type
+        it = items[m.seq]
+        it.target_system = sysid
+        link.mav.send(it)
+
+
+def _download(link, sysid: int, mission_type: int = 0) -> list[object]:  # type: ignore[no-untyped-def]
+    link.mav.mission_request_list_send(sysid, 1, mission_type)
+    n = _recv(link, ("MISSION_COUNT",)).count
+    got = []
+    for k in range(n):
+        link.mav.mission_request_int_send(sysid, 1, k, mission_type)
+        got.append(_recv(link, ("MISSION_ITEM_INT",)))
+    link.mav.mission_ack_send(sysid, 1, 0, mission_type)
+    return got
+
+
+def test_upload_download_refusals_and_persistence(tmp_path: Path) -> None:
+    instance = None
+    for restart in (False, True):  # the same vehicle (sysid) again the second time
+        with launch_sitl(tmp_path, "--speedup", "max", instance=instance) as (_p, instance, _k):
+            sysid = 1 + instance
+            link = open_link(f"udpin:127.0.0.1:{API_BASE + 10 * instance}", 255, 190)
+            try:
+                _recv(link, ("HEARTBEAT",))
+                if not restart:
+                    t0 = time.monotonic()
+                    assert _upload(link, sysid, _items(100)) == mav.MAV_MISSION_ACCEPTED
+                    print(f"100-item upload {time.monotonic() - t0:.3f} s")
+                    bad = _items(3)
+                    bad[2].command = mav.MAV_CMD_DO_SET_SERVO
+                    assert _upload(link, sysid, bad) == mav.MAV_MISSION_UNSUPPORTED
+                    bad = _items(3)
+                    bad[1].x = 950_000_000
+                    assert _upload(link, sysid, bad) == mav.MAV_MISSION_INVALID_PARAM5_X
+                got = _download(link, sysid)  # the 100 (after a restart: from the state dir)
+                assert len(got) == 100
+                assert [(g.x, g.y, g.z) for g in got[1:]] == [
+                    (LAT + 90 * k, LON + 10 * k, 10.0 + k) for k in range(1, 100)
+                ]
+                assert got[0].x != 0  # item 0 is home (the vehicle has a GPS fix)
+                cur = _recv(link, ("MISSION_CURRENT",))
+                assert cur.total == 100
+            finally:
+                link.close()
+    assert (tmp_path / f"mission-{1 + instance}.waypoints").read_text().startswith(
+        pm.WPL_HEADER
+    )
+
+
+MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
+
+
+@pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy not installed (.ci/run installs it)")
+def test_mavproxy_wp_load_and_list(tmp_path: Path) -> None:
+    from tests.sitl.test_sitl_launcher import _Console
+
+    plan = tmp_path / "square.waypoints"
+    rows = [pm.MissionItem(0, 0, 16, x=LAT, y=LON, z=488.0)] + [
+        pm.MissionItem(k, 3, 16, x=LAT + 1800 * (k % 2), y=LON + 2700 * (k // 3), z=10.0)
+        for k in range(1, 5)
+    ]
+    plan.write_text(pm.to_wpl(rows))
+    with launch_sitl(tmp_path, "--speedup", "max") as (_proc, instance, _kids):
+        cmd = [sys.executable, str(MAVPROXY), "--master",
+               f"udpin:127.0.0.1:{GCS_BASE + 10 * instance}", "--nodtr"]  # fmt: skip
+        mp = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True, cwd=tmp_path, bufsize=1)  # fmt: skip
+        con = _Console(mp)
+        try:
+            con.expect(rf"Detected vehicle {1 + instance}:1", 20)
+            con.send(f"wp load {plan}")
+            con.expect(r"Loaded 5 waypoints|Sent all 5 waypoints|Flight plan received", 30)
+            con.send("wp list")
+            con.expect(r"Requesting 5 waypoints|Saved 5 waypoints|\d+ waypoints", 30)
+        finally:
+            if mp.poll() is None:
+                mp.kill()
+            mp.wait(timeout=10)
+            con.thread.join(timeout=10)

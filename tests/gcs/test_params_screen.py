@@ -149,8 +149,11 @@ def test_search_narrows_rows_and_escape_closes_it(
             await pilot.press("R", "A", "T")
             want = sorted(n for n in veh.params if "rat" in n.lower())
             assert len(want) == 5
+            # every row of 'RA' is a row of 'RAT' here: wait for the count line, which says
+            # which filter the table shows (under load the T can come a frame later)
+            await wait_for(pilot, lambda: "filter 'RAT'" in text_of(app, "#pcount"), 2.0,
+                           "the RAT filter")  # fmt: skip
             await wait_for(pilot, lambda: rows(app) == want, 2.0, f"rows {want}")
-            assert "filter 'RAT'" in text_of(app, "#pcount")
             await pilot.press("escape")  # closes the box, keeps the filter, stays on the screen
             await wait_for(pilot, lambda: not box.display and table(app).has_focus, 2.0,
                            "search closed")  # fmt: skip

@@ -126,3 +126,39 @@ def test_mavproxy_wp_load_and_list(tmp_path: Path) -> None:
                 mp.kill()
             mp.wait(timeout=10)
             con.thread.join(timeout=10)
+
+
+def test_mavsdk_mission_raw_upload_and_download(tmp_path: Path) -> None:
+    """MAVSDK-Python's `mission_raw` (the protocol as is), unmodified, up and down."""
+    mavsdk = pytest.importorskip("mavsdk_grpc", reason="mavsdk-grpc not installed (.ci/run does)")
+    import asyncio
+
+    from tests.sitl.conftest import free_tcp_port
+
+    mr = mavsdk.mission_raw
+    with launch_sitl(tmp_path, "--speedup", "max") as (_proc, instance, _kids):
+        drone = mavsdk.System(port=free_tcp_port())
+        items = [
+            mr.MissionItem(k, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_NAV_WAYPOINT,
+                           1 if k == 0 else 0, 1, 0.0, 2.0, 0.0, 0.0, LAT + 900 * k, LON, 10.0,
+                           0)
+            for k in range(6)
+        ]  # fmt: skip
+
+        async def script() -> list:  # type: ignore[type-arg]
+            await drone.connect(system_address=f"udpin://127.0.0.1:{API_BASE + 10 * instance}")
+            async for state in drone.core.connection_state():
+                if state.is_connected:
+                    break
+            await drone.mission_raw.upload_mission(items)
+            return await drone.mission_raw.download_mission()
+
+        try:
+            got = asyncio.run(asyncio.wait_for(script(), 120))
+        finally:
+            server = drone._server_process
+            if server is not None and server.poll() is None:
+                server.kill()
+                server.wait(timeout=10)
+    assert len(got) == 6
+    assert [(g.x, g.z) for g in got[1:]] == [(LAT + 900 * k, 10.0) for k in range(1, 6)]

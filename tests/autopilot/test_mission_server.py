@@ -176,3 +176,23 @@ def test_wpl_round_trip() -> None:
     back, errors = pm.from_wpl(text)
     assert errors == [] and back == srv.lists[pm.MISSION]
     assert pm.from_wpl("hello\n")[1] and pm.from_wpl(pm.WPL_HEADER + "\n1 2 3\n")[1]
+
+
+def test_the_lists_on_disk_load_and_a_damaged_one_is_refused(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from autopilot.service.missions import list_path, open_missions
+    from autopilot.vehicle import Vehicle
+
+    srv = MissionServer()
+    _upload(srv, _square())
+    list_path(tmp_path, 1, pm.MISSION).write_text(pm.to_wpl(srv.lists[pm.MISSION]))
+    bad = pm.to_wpl([pm.MissionItem(0, 6, mav.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                                    mission_type=pm.FENCE),
+                     pm.MissionItem(1, 6, mav.MAV_CMD_NAV_WAYPOINT, mission_type=pm.FENCE)])  # fmt: skip
+    list_path(tmp_path, 1, pm.FENCE).write_text(bad)  # a waypoint in a fence: not flyable
+    boot: list[tuple[int, str]] = []
+    loaded = open_missions(tmp_path, 1, Vehicle(), boot)
+    assert loaded.lists[pm.MISSION] == srv.lists[pm.MISSION]
+    assert loaded.lists[pm.FENCE] == [] and len(boot) == 1 and "fence-1.waypoints" in boot[0][1]
+    loaded.save(pm.RALLY, [])  # written atomically, no temp file left
+    assert list_path(tmp_path, 1, pm.RALLY).read_text() == pm.WPL_HEADER + "\n"
+    assert not list(tmp_path.glob("*.tmp"))

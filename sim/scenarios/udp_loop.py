@@ -37,6 +37,7 @@ from protocol.hil import CMD_SIM_PUSH, ESC_PWM_MIN_US, ESC_PWM_SPAN_US
 from protocol.link import open_link
 from quadpilot.sitl import child_setup, stop_all
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig, ScenarioError, Trace, record_truth
+from sim.scenarios.udp_nav import UdpNavigation
 from sim.server import SimServer
 from sim.transport import UdpTransport
 from sim.world import SimConfig
@@ -56,7 +57,7 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-class UdpLoop(ClosedLoop):
+class UdpLoop(UdpNavigation, ClosedLoop):
     """A :class:`ClosedLoop` whose vehicle is a ``quadpilot autopilot`` process (see module)."""
 
     MAX_RATE_HZ = 1000.0  # time_boot_ms matches setpoints to steps: at most one step a ms
@@ -374,59 +375,6 @@ class UdpLoop(ClosedLoop):
             "hb", lambda: self._request("HEARTBEAT", mavlink.MAVLINK_MSG_ID_HEARTBEAT)
         )
         return bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)  # type: ignore[attr-defined]
-
-    def mode(self) -> int:
-        hb = self._cached(
-            "hb", lambda: self._request("HEARTBEAT", mavlink.MAVLINK_MSG_ID_HEARTBEAT)
-        )
-        return int(hb.custom_mode)  # type: ignore[attr-defined]
-
-    def _home(self) -> object | None:
-        """HOME_POSITION, or None while the vehicle has none (its REQUEST_MESSAGE is DENIED)."""
-        self._replies.clear()
-        self.ground.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 242,
-                                          0, 0, 0, 0, 0, 0)  # fmt: skip
-        m = self._await(
-            lambda m: m.get_type() == "HOME_POSITION"
-            or (m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_REQUEST_MESSAGE)
-        )
-        if m is None:
-            raise ScenarioError("no answer to a HOME_POSITION request")
-        return m if m.get_type() == "HOME_POSITION" else None
-
-    def position_ready(self) -> bool:
-        """Home is set: the vehicle's position estimate has settled."""
-        return self._cached("home", self._home) is not None
-
-    def guided_takeoff(self, alt_m: float) -> None:
-        result = self._command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt_m)
-        if result != RESULT_ACCEPTED:
-            raise ScenarioError("takeoff refused: " + self._last_text())
-
-    def goto(self, north_m: float, east_m: float, alt_m: float) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED (no ACK: a refusal shows as a STATUSTEXT)."""
-        home = self._cached("home", self._home)
-        if home is None:
-            raise ScenarioError("go to: the vehicle has no home yet")
-        z = home.z - alt_m  # type: ignore[attr-defined]
-        n_events = len(self.events)
-        self.ground.mav.set_position_target_local_ned_send(
-            0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000, north_m, east_m, z,
-            0, 0, 0, 0, 0, 0, 0, 0,
-        )  # fmt: skip
-        self.run_for(0.1)
-        refusals = [e for e in self.events[n_events:] if "refused" in e]
-        if refusals:
-            raise ScenarioError(refusals[0].strip())
-
-    def position(self) -> tuple[float, float, float]:
-        lp = self._cached(
-            "lpn",
-            lambda: self._request("LOCAL_POSITION_NED", mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
-        )
-        home = self._cached("home", self._home)
-        home_alt = -home.z if home is not None else 0.0  # type: ignore[attr-defined]
-        return lp.x, lp.y, -lp.z - home_alt  # type: ignore[attr-defined]
 
     def battery_critical(self) -> bool:
         def fetch() -> object:

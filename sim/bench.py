@@ -121,6 +121,7 @@ GOALS = {
     "rtf_paced_1x": (">=", 0.98),
     "param_download_ms": ("<=", 100.0),
     "command_ack_rtt_ms": ("<=", 2.0),
+    "mission_100_up_down_ms": ("<=", 500.0),
 }
 
 

@@ -10,6 +10,8 @@
 * ``param_download_ms``: a full PARAM_REQUEST_LIST download by a pymavlink client.
 * ``command_ack_rtt_ms``: COMMAND_LONG → COMMAND_ACK round trip (REQUEST_MESSAGE of
   AUTOPILOT_VERSION), median.
+* ``mission_100_up_down_ms``: 100 waypoints uploaded and downloaded again by a pymavlink client
+  (:mod:`protocol.mission_client`), median.
 """
 
 from __future__ import annotations
@@ -121,12 +123,14 @@ def ground_figures(repeats: int) -> dict[str, float]:
             armable_s = _arm(link, 60.0) - t0
             downloads = [_download_ms(link) for _ in range(repeats)]
             rtts = [_ack_rtt_ms(link) for _ in range(20 * repeats)]
+            missions = [_mission_roundtrip_ms(link, 100) for _ in range(repeats)]
         finally:
             link.close()
     return {
         "armable_after_start_s": round(armable_s, 3),
         "param_download_ms": round(statistics.median(downloads), 3),
         "command_ack_rtt_ms": round(statistics.median(rtts), 3),
+        "mission_100_up_down_ms": round(statistics.median(missions), 3),
     }
 
 
@@ -159,6 +163,23 @@ def _download_ms(link) -> float:  # type: ignore[no-untyped-def]
             seen.add(m.param_index)
     if count is None or len(seen) < count:
         raise RuntimeError(f"param download incomplete: {len(seen)}/{count}")
+    return (time.perf_counter() - t0) * 1e3
+
+
+def _mission_roundtrip_ms(link, n: int) -> float:  # type: ignore[no-untyped-def]
+    """Upload ``n`` waypoints and download them again (protocol.mission_client)."""
+    from protocol import mission as pm
+    from protocol import mission_client as mc
+
+    items = [
+        pm.MissionItem(k, 6, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, 473977420 + 90 * k, 85455940, 10.0)
+        for k in range(n)
+    ]
+    t0 = time.perf_counter()
+    result = mc.upload(link, (1, 1), items)
+    got = mc.download(link, (1, 1))
+    if result != 0 or len(got) != n:
+        raise RuntimeError(f"mission round trip failed: result {result}, {len(got)}/{n} back")
     return (time.perf_counter() - t0) * 1e3
 
 

@@ -132,7 +132,7 @@ def test_bench_quick_json() -> None:
     figures = json.loads(r.stdout)
     for key in ("vehicle_step_us", "physics_step_us", "rtf_inprocess_400hz", "rtf_udp_400hz",
                 "rtf_paced_1x", "armable_after_start_s", "param_download_ms",
-                "rtf_udp_pair_400hz", "rtf_udp_1khz"):  # fmt: skip
+                "rtf_udp_pair_400hz", "rtf_udp_1khz", "mission_100_up_down_ms"):  # fmt: skip
         assert _number(figures[key]) and figures[key] > 0.0, figures  # speed is not asserted
     for key in ("late_steps_paced_1x_pct", "max_lag_paced_1x_ms"):
         assert _number(figures[key]) and figures[key] >= 0.0, figures

@@ -8,12 +8,14 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from protocol import mission as pm
+from protocol import mission_client as mc
 from protocol.link import open_link
 from tests.sitl.conftest import SITL_BASES, launch_sitl
 
@@ -31,36 +33,12 @@ def _recv(link, types: tuple[str, ...], timeout_s: float = WALL_S):  # type: ign
     raise AssertionError(f"no {types} within {timeout_s} s")
 
 
-def _items(n: int) -> list[object]:
+def _items(n: int) -> list[pm.MissionItem]:
     return [
-        mav.MAVLink_mission_item_int_message(
-            1, 1, k, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1,
-            0, 2.0, 0, 0, LAT + 90 * k, LON + 10 * k, 10.0 + k, 0,
-        )
+        pm.MissionItem(k, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1,
+                       0, 2.0, 0, 0, LAT + 90 * k, LON + 10 * k, 10.0 + k)
         for k in range(n)
     ]  # fmt: skip
-
-
-def _upload(link, sysid: int, items: list[object], mission_type: int = 0) -> int:  # type: ignore[no-untyped-def]
-    link.mav.mission_count_send(sysid, 1, len(items), mission_type)
-    while True:
-        m = _recv(link, ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"))
-        if m.get_type() == "MISSION_ACK":
-            return m.type
-        it = items[m.seq]
-        it.target_system = sysid
-        link.mav.send(it)
-
-
-def _download(link, sysid: int, mission_type: int = 0) -> list[object]:  # type: ignore[no-untyped-def]
-    link.mav.mission_request_list_send(sysid, 1, mission_type)
-    n = _recv(link, ("MISSION_COUNT",)).count
-    got = []
-    for k in range(n):
-        link.mav.mission_request_int_send(sysid, 1, k, mission_type)
-        got.append(_recv(link, ("MISSION_ITEM_INT",)))
-    link.mav.mission_ack_send(sysid, 1, 0, mission_type)
-    return got
 
 
 def test_upload_download_refusals_and_persistence(tmp_path: Path) -> None:
@@ -73,15 +51,15 @@ def test_upload_download_refusals_and_persistence(tmp_path: Path) -> None:
                 _recv(link, ("HEARTBEAT",))
                 if not restart:
                     t0 = time.monotonic()
-                    assert _upload(link, sysid, _items(100)) == mav.MAV_MISSION_ACCEPTED
+                    assert mc.upload(link, (sysid, 1), _items(100)) == mav.MAV_MISSION_ACCEPTED
                     print(f"100-item upload {time.monotonic() - t0:.3f} s")
                     bad = _items(3)
-                    bad[2].command = mav.MAV_CMD_DO_SET_SERVO
-                    assert _upload(link, sysid, bad) == mav.MAV_MISSION_UNSUPPORTED
+                    bad[2] = replace(bad[2], command=mav.MAV_CMD_DO_SET_SERVO)
+                    assert mc.upload(link, (sysid, 1), bad) == mav.MAV_MISSION_UNSUPPORTED
                     bad = _items(3)
-                    bad[1].x = 950_000_000
-                    assert _upload(link, sysid, bad) == mav.MAV_MISSION_INVALID_PARAM5_X
-                got = _download(link, sysid)  # the 100 (after a restart: from the state dir)
+                    bad[1] = replace(bad[1], x=950_000_000)
+                    assert mc.upload(link, (sysid, 1), bad) == mav.MAV_MISSION_INVALID_PARAM5_X
+                got = mc.download(link, (sysid, 1))  # the 100 (after a restart: the state dir)
                 assert len(got) == 100
                 assert [(g.x, g.y, g.z) for g in got[1:]] == [
                     (LAT + 90 * k, LON + 10 * k, 10.0 + k) for k in range(1, 100)

@@ -63,7 +63,8 @@ CMD_SIM_PUSH = 31010  # MAV_CMD_USER_1: p1..3 force N (NED), p4 duration s, p5..
 CMD_SIM_WIND = 31011  # MAV_CMD_USER_2: p1 speed m/s, p2 direction (deg, from), p3 gust m/s
 # MAV_CMD_USER_3: the pilot's transmitter: p1..p5 ch1..ch5 µs (0 or NaN: unchanged), p6 1 = off
 CMD_SIM_RC = 31012
-SIM_COMMANDS = (CMD_SIM_PUSH, CMD_SIM_WIND, CMD_SIM_RC)
+CMD_SIM_GPS = 31013  # MAV_CMD_USER_4: the GPS: p1 1 = lost (no fix), 0 = back
+SIM_COMMANDS = (CMD_SIM_PUSH, CMD_SIM_WIND, CMD_SIM_RC, CMD_SIM_GPS)
 
 
 def sensor_frame_to_hil_sensor(mav: Any, f: SensorFrame) -> Any:

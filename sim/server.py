@@ -175,6 +175,10 @@ class SimServer:
                 if not (p[5] != p[5] or p[5] in (0.0, 1.0)):
                     raise ValueError("p6 is 1 (radio off) or 0 (on)")
                 tx.set(list(p[:5]), off=p[5] == 1.0)
+            elif m.command == hil.CMD_SIM_GPS:
+                if p[0] not in (0.0, 1.0):
+                    raise ValueError("p1 is 1 (GPS lost) or 0 (back)")
+                self.sim.gps.set_lost(p[0] == 1.0)
             else:
                 if not all(math.isfinite(v) for v in p[:3]):
                     raise ValueError("wind needs finite params 1..3")

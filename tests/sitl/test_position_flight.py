@@ -13,7 +13,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from protocol.hil import CMD_SIM_RC
+from protocol.hil import CMD_SIM_GPS, CMD_SIM_RC
 from protocol.link import open_link
 from tests.sitl.conftest import SITL_BASES, free_tcp_port, launch_sitl
 
@@ -166,9 +166,11 @@ def test_pymavlink_script_takes_off_flies_out_returns_and_lands(tmp_path):
 
 
 def test_gps_loss_in_loiter_falls_back_to_land_and_says_so(tmp_path):
-    """`quadpilot sitl --gps-loss 12`: LOITER at 5 m loses its position, switches to LAND,
-    lands and disarms; LOITER is then refused with the reason."""
-    with launch_sitl(tmp_path, "--speedup", "max", "--gps-loss", "12") as (_p, instance, _k):
+    """LOITER at 5 m; the sim's GPS is cut (sim-control MAV_CMD_USER_4, relayed by the
+    autopilot): the vehicle loses its position, switches to LAND, lands and disarms; LOITER is
+    then refused with the reason. (Cut by command, not at a set sim time: at --speedup max a
+    script cannot know how far the vehicle's clock has run.)"""
+    with launch_sitl(tmp_path, "--speedup", "max") as (_p, instance, _k):
         s = Script(instance)
         try:
             s.wait(lambda: "HEARTBEAT" in s.last, "a heartbeat")
@@ -179,15 +181,17 @@ def test_gps_loss_in_loiter_falls_back_to_land_and_says_so(tmp_path):
             assert s.command(CMD_SIM_RC, 0, 0, 1500) == 0  # mid-throttle: LOITER holds height
             s.wait(lambda: s.gpi() is not None and s.gpi().relative_alt > 4700, "5 m up")
             assert s.command(mav.MAV_CMD_DO_SET_MODE, 1, 5) == 0
+            assert s.command(CMD_SIM_GPS, 1) == 0
             s.wait(lambda: s.last["HEARTBEAT"].custom_mode == 9, "the fallback to LAND")
             assert any("LOITER: position estimate lost, switching to LAND" in t for t in s.texts)
-            assert s.last["GPS_RAW_INT"].fix_type < 3 or s.last["EKF_STATUS_REPORT"].flags & (
-                mav.EKF_CONST_POS_MODE
-            )
+            s.wait(lambda: s.last["GPS_RAW_INT"].fix_type < 3, "GPS_RAW_INT without a fix")
             s.wait(lambda: not s.armed(), "landed and disarmed")
             assert s.command(mav.MAV_CMD_DO_SET_MODE, 1, 5) == mav.MAV_RESULT_DENIED
             s.wait(lambda: any("LOITER refused: no position estimate" in t for t in s.texts),
                    "the reason")  # fmt: skip
+            assert s.command(CMD_SIM_GPS, 0) == 0  # back: a position again, LOITER possible
+            s.wait(lambda: s.last["GPS_RAW_INT"].fix_type == 3, "a fix again")
+            assert s.command(mav.MAV_CMD_DO_SET_MODE, 1, 5, retries=40) == 0
         finally:
             s.close()
 

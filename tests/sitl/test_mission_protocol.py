@@ -5,8 +5,6 @@ uploads are refused with their MAV_MISSION_RESULT and leave it intact; MAVProxy'
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -17,6 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from protocol import mission as pm
 from protocol import mission_client as mc
 from protocol.link import open_link
+from tests.sitl.clients import MAVPROXY, mavproxy, stop_mavsdk_server
 from tests.sitl.conftest import SITL_BASES, launch_sitl
 
 _SIM, GCS_BASE, API_BASE = SITL_BASES
@@ -74,36 +73,25 @@ def test_upload_download_refusals_and_persistence(tmp_path: Path) -> None:
     )
 
 
-MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 
 
 @pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy not installed (.ci/run installs it)")
 def test_mavproxy_wp_load_and_list(tmp_path: Path) -> None:
-    from tests.sitl.test_sitl_launcher import _Console
-
     plan = tmp_path / "square.waypoints"
     rows = [pm.MissionItem(0, 0, 16, x=LAT, y=LON, z=488.0)] + [
         pm.MissionItem(k, 3, 16, x=LAT + 1800 * (k % 2), y=LON + 2700 * (k // 3), z=10.0)
         for k in range(1, 5)
     ]
     plan.write_text(pm.to_wpl(rows))
-    with launch_sitl(tmp_path, "--speedup", "max") as (_proc, instance, _kids):
-        cmd = [sys.executable, str(MAVPROXY), "--master",
-               f"udpin:127.0.0.1:{GCS_BASE + 10 * instance}", "--nodtr"]  # fmt: skip
-        mp = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                              stderr=subprocess.STDOUT, text=True, cwd=tmp_path, bufsize=1)  # fmt: skip
-        con = _Console(mp)
-        try:
-            con.expect(rf"Detected vehicle {1 + instance}:1", 20)
-            con.send(f"wp load {plan}")
-            con.expect(r"Loaded 5 waypoints|Sent all 5 waypoints|Flight plan received", 30)
-            con.send("wp list")
-            con.expect(r"Requesting 5 waypoints|Saved 5 waypoints|\d+ waypoints", 30)
-        finally:
-            if mp.poll() is None:
-                mp.kill()
-            mp.wait(timeout=10)
-            con.thread.join(timeout=10)
+    with (
+        launch_sitl(tmp_path, "--speedup", "max") as (_proc, instance, _kids),
+        mavproxy(GCS_BASE + 10 * instance, tmp_path) as con,
+    ):
+        con.expect(rf"Detected vehicle {1 + instance}:1", 20)
+        con.send(f"wp load {plan}")
+        con.expect(r"Loaded 5 waypoints|Sent all 5 waypoints|Flight plan received", 30)
+        con.send("wp list")
+        con.expect(r"Requesting 5 waypoints|Saved 5 waypoints|\d+ waypoints", 30)
 
 
 def test_mavsdk_mission_raw_upload_and_download(tmp_path: Path) -> None:
@@ -134,9 +122,6 @@ def test_mavsdk_mission_raw_upload_and_download(tmp_path: Path) -> None:
         try:
             got = asyncio.run(asyncio.wait_for(script(), 120))
         finally:
-            server = drone._server_process
-            if server is not None and server.poll() is None:
-                server.kill()
-                server.wait(timeout=10)
+            stop_mavsdk_server(drone)
     assert len(got) == 6
     assert [(g.x, g.z) for g in got[1:]] == [(LAT + 900 * k, 10.0) for k in range(1, 6)]

@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from protocol.hil import CMD_SIM_GPS, CMD_SIM_RC
 from protocol.link import open_link
+from tests.sitl.clients import stop_mavsdk_server
 from tests.sitl.conftest import SITL_BASES, free_tcp_port, launch_sitl
 
 _SIM, _GCS, API_BASE = SITL_BASES
@@ -271,10 +272,7 @@ def test_mavsdk_arms_takes_off_goes_to_holds_returns_lands(tmp_path):
         try:
             got = asyncio.run(asyncio.wait_for(script(), 4 * WALL_S))
         finally:
-            server = drone._server_process
-            if server is not None and server.poll() is None:
-                server.kill()
-                server.wait(timeout=10)
+            stop_mavsdk_server(drone)
     assert got["in_air"] is True and got["flying"] == "IN_AIR" and got["hold"] == "HOLD", got
     assert got["landed"] == "ON_GROUND" and got["home_dist_m"] < 1.5, got
     assert abs(got["after_land_alt_m"]) < 0.5, got

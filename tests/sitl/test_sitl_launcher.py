@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from protocol.link import open_link
+from tests.sitl.clients import MAVPROXY, mavproxy, stop_mavsdk_server
 from tests.sitl.conftest import SITL_BASES, alive, free_tcp_port, poll_until
 
 SIM_BASE, GCS_BASE, API_BASE = SITL_BASES
@@ -59,57 +57,12 @@ def test_a_dying_child_stops_the_launcher(sitl):
 # --- MAVProxy (from PyPI) as a real ground station against `quadpilot sitl --no-gcs` -----------
 
 
-class _Console:
-    """A subprocess's stdout read by a thread into a queue; ``expect`` waits for a pattern."""
-
-    def __init__(self, proc: subprocess.Popen) -> None:
-        import queue
-        import threading
-
-        self.proc = proc
-        self.lines: queue.Queue[str] = queue.Queue()
-        self.seen: list[str] = []
-        self.thread = threading.Thread(target=self._read, daemon=True)
-        self.thread.start()  # ends at EOF, once MAVProxy has gone: joined in the test's finally
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            self.lines.put(line)
-
-    def send(self, text: str) -> None:
-        self.proc.stdin.write(text + "\n")
-        self.proc.stdin.flush()
-
-    def expect(self, pattern: str, timeout_s: float) -> str:
-        import queue
-        import re
-
-        rx = re.compile(pattern)
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                line = self.lines.get(timeout=max(0.01, deadline - time.monotonic()))
-            except queue.Empty:
-                break
-            self.seen.append(line)
-            if rx.search(line):
-                return line
-        raise AssertionError(f"no {pattern!r} within {timeout_s} s; MAVProxy said:\n"
-                             + "".join(self.seen[-40:]))  # fmt: skip
-
-
-MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 
 
 @pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy not installed (.ci/run installs it)")
 def test_mavproxy_drives_the_vehicle(sitl, tmp_path):
     _proc, instance, _kids = sitl
-    cmd = [sys.executable, str(MAVPROXY), "--master", f"udpin:127.0.0.1:{GCS_BASE + 10 * instance}",
-           "--nodtr"]  # fmt: skip
-    mp = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True, cwd=tmp_path, bufsize=1)  # fmt: skip
-    con = _Console(mp)
-    try:
+    with mavproxy(GCS_BASE + 10 * instance, tmp_path) as con:
         con.expect(rf"Detected vehicle {1 + instance}:1", 20)
         con.expect(r"STABILIZE>", 10)  # the mode name from our heartbeat, in the prompt
         con.expect(r"Received (\d+) parameters", 40)  # MAVProxy tries MAVFTP first, then the list
@@ -139,11 +92,6 @@ def test_mavproxy_drives_the_vehicle(sitl, tmp_path):
             raise AssertionError("param set never took effect")
         con.send("param set RAT_RLL_P nan")  # refused: the old value comes back
         con.expect(r"RAT_RLL_P: NaN refused|RAT_RLL_P = 2\.5", 15)
-    finally:
-        if mp.poll() is None:
-            mp.kill()
-        mp.wait(timeout=10)
-        con.thread.join(timeout=10)
 
 
 async def _first(stream):  # type: ignore[no-untyped-def]
@@ -184,9 +132,6 @@ def test_mavsdk_arms_without_sticks_and_reads_the_mode(sitl):
     try:
         got = asyncio.run(asyncio.wait_for(script(), 90))
     finally:
-        server = drone._server_process  # started by connect(); stopped here whatever happened
-        if server is not None and server.poll() is None:
-            server.kill()
-            server.wait(timeout=10)
+        stop_mavsdk_server(drone)  # started by connect(); stopped here whatever happened
     assert got["armed_after"] is not None, "MAVSDK could not arm"
     assert got["mode"] == "STABILIZED" and got["in_air"] is False

@@ -352,9 +352,9 @@ class Service:
                         self.broadcast(m)
             for (link, addr), msg in self.params.pump(PARAM_BUDGET):
                 link.send(msg, addr)
-            for (link, addr), msg in self.missions.tick(time.monotonic()):
-                link.send(msg, addr)
             now = time.monotonic()
+            for (link, addr), msg in self.missions.tick(now):  # one clock read for both
+                link.send(msg, addr)
             self.check_sim_timeout(now)
             if self._params_dirty_since >= 0:
                 self.save_params(now)

@@ -17,7 +17,7 @@ from enum import IntFlag
 from autopilot.params import ParamDecl
 
 PARAMS = (
-    ParamDecl("ARMING_CHECK", 255, 0, 255, "", "bitmask of pre-arm checks to run (0 none)", True),
+    ParamDecl("ARMING_CHECK", 511, 0, 511, "", "bitmask of pre-arm checks to run (0 none)", True),
     ParamDecl("ARMING_TILT_DEG", 25.0, 1.0, 90.0, "deg", "max tilt for arming"),
     ParamDecl("ARMING_STICK_S", 2.0, 0.5, 10.0, "s", "hold time of the arm/disarm stick combo"),
     ParamDecl("ARMING_DELAY_S", 1.0, 0.0, 5.0, "s", "motors stay stopped this long after arming"),
@@ -47,6 +47,7 @@ class PreArm(IntFlag):
     BATTERY = 32
     MODE = 64
     RC = 128
+    FENCE = 256
 
 
 PREARM_TEXT = {
@@ -58,6 +59,7 @@ PREARM_TEXT = {
     PreArm.BATTERY: "Battery voltage too low",
     PreArm.MODE: "Mode not armable",
     PreArm.RC: "No pilot input (RC)",
+    PreArm.FENCE: "Fence",
 }
 
 

@@ -26,6 +26,7 @@ from autopilot.arming import (
     PreArm,
     PreArmFailure,
 )
+from autopilot.geofence import CIRCLE, ZONES
 from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING
 from protocol.modes import mode_name
 
@@ -88,6 +89,16 @@ class ArmingControl:
         volts = v._battery_v
         if self.batt_min_v > 0.0 and not volts >= self.batt_min_v:
             fail(PreArm.BATTERY, f"{volts:.1f} V < {self.batt_min_v:.1f} V")
+        f = v.fence
+        if f.enabled:
+            pos = v.pos
+            if f.types & (CIRCLE | ZONES) and not pos.pos_ok:
+                fail(PreArm.FENCE, "needs a position estimate (GPS)")
+            else:  # home (the circle's centre) is set where it arms
+                bits = f.outside(pos.pn_m, pos.pe_m, 0.0, pos.pn_m, pos.pe_m, pos.pos_ok)
+                if bits:
+                    fail(PreArm.FENCE, "vehicle outside the fence: " + f.describe(
+                        bits, pos.pn_m, pos.pe_m, 0.0, pos.pn_m, pos.pe_m))  # fmt: skip
         if mode is None or not mode.armable:
             fail(PreArm.MODE, mode_name(v.mode))
         else:

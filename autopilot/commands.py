@@ -14,17 +14,21 @@ from autopilot.altitude import AltitudeController
 from autopilot.arming import ArmResult, LandDetector, PreArmFailure
 from autopilot.arming_control import ArmingControl
 from autopilot.attitude import AttitudeController
+from autopilot.auto_mode import MS_ACTIVE, Auto
 from autopilot.estimator import Estimator
 from autopilot.failsafe import FailsafeMonitor
+from autopilot.geofence import ACTION_BRAKE, ACTION_REPORT, ACTION_RTL, Geofence
 from autopilot.mixer import Mixer
+from autopilot.nav import PositionMode
 from autopilot.nav_modes import Guided, Nav
 from autopilot.position_control import PositionController
 from autopilot.position_estimator import PositionEstimator
-from autopilot.types import SEVERITY_INFO, SEVERITY_WARNING, Event
+from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Event
 from protocol.modes import mode_name
 
 RAD2DEG = 180.0 / math.pi
 GUIDED = nm.GUIDED
+AUTO = nm.AUTO
 MAX_ALT_M = 1000.0  # GUIDED targets: at most this far above/below home
 MAX_RANGE_M = 10_000.0  # and this far from it
 MAX_SPEED_MPS = 20.0
@@ -46,6 +50,7 @@ class VehicleCommands:
     pos: PositionEstimator
     psc: PositionController
     nav: Nav
+    fence: Geofence
     att: AttitudeController
     alt: AltitudeController
     mixer: Mixer
@@ -65,6 +70,7 @@ class VehicleCommands:
     _landed_idle_since_us: int
     _fs_reported: int
     _climb_cmd_mps: float
+    _accel_z: float
     _pilot_ok: bool
     _battery_v: float
     arming: ArmingControl
@@ -109,6 +115,55 @@ class VehicleCommands:
             return False, text
         self._switch_mode(mode, False)
         return True, f"mode {mode_name(mode)}"
+
+    def _fall_back(self, mode: int, why: str) -> None:
+        """Leave the mode flown for ``mode`` (its requirements are gone), saying why."""
+        old = self.mode
+        if self._switch_mode(mode, True):
+            self._event(
+                SEVERITY_WARNING, f"{mode_name(old)}: {why}, switching to {mode_name(mode)}"
+            )
+
+    # ------------------------------------------------------------------ the geofence
+    def _check_fence(self) -> None:
+        """Act on a breach (docs/architecture.md §3, Geofence): where the vehicle would stop
+        if it braked now is outside the fence → FENCE_ACTION, in this control step."""
+        f = self.fence
+        nav, pos, est = self.nav, self.pos, self.est
+        sn, se, salt = f.stopping_point(
+            pos.pn_m, pos.pe_m, pos.vn_mps, pos.ve_mps, est.alt_m - nav.home_alt_m,
+            est.climb_mps, nav.brake_acc, self.psc.angle_max_deg, self._accel_z,
+        )  # fmt: skip
+        bits = f.outside(sn, se, salt, nav.home_n_m, nav.home_e_m, pos.pos_ok)
+        old = f.breached
+        if bits == old:
+            return
+        f.breached = bits
+        if not bits:
+            self._event(SEVERITY_INFO, "Fence: back inside")
+            return
+        if not bits & ~old:
+            return  # fewer of the limits than before: acted on already
+        f.breaches += 1
+        what = f.describe(bits, sn, se, salt, nav.home_n_m, nav.home_e_m)
+        action = f.action
+        target = nm.LAND
+        if action == ACTION_REPORT:
+            target = -1
+        elif action == ACTION_RTL and not self.modes[nm.RTL].requires():
+            target = nm.RTL
+        elif action == ACTION_BRAKE and pos.pos_ok:
+            target = nm.BRAKE
+        if target < 0 or self.mode in (target, nm.LAND):
+            self._event(SEVERITY_CRITICAL, f"Fence breach: {what} where it would stop")
+            return
+        self._switch_mode(target, True)
+        mode = self.mode_obj
+        if isinstance(mode, PositionMode):
+            mode.hard_stop = True
+        self._event(
+            SEVERITY_CRITICAL, f"Fence breach: {what} where it would stop, {mode_name(target)}"
+        )
 
     def _switch_mode(self, mode: int, fallback: bool) -> bool:
         """Fly ``mode`` from the next step (its checks already passed, or a fallback)."""
@@ -206,6 +261,35 @@ class VehicleCommands:
         g.pos_vel(n_m, e_m, alt_m, vn, ve)
         return True, ""
 
+    # ------------------------------------------------------------------ AUTO
+    @property
+    def auto(self) -> Auto:
+        """The AUTO mode: the mission, its current item and progress."""
+        a = self.modes[AUTO]
+        assert isinstance(a, Auto)
+        return a
+
+    def mission_start(self, first_seq: int = 0) -> tuple[bool, str]:
+        """MAV_CMD_MISSION_START (ArduCopter's rule): armed, switch to AUTO and fly the
+        mission — from item ``first_seq`` when it is one, else where AUTO would."""
+        if not self.armed:
+            return self._refuse("Mission start: refused, not armed")
+        auto = self.auto
+        if first_seq > 0 and not auto.set_current(first_seq):
+            return self._refuse(f"Mission start: refused, no item {first_seq}")
+        if self.mode == AUTO:
+            if auto.state != MS_ACTIVE:
+                auto.enter()
+            return True, ""
+        return self.set_mode(AUTO)
+
+    def mission_set_current(self, seq: int) -> tuple[bool, str]:
+        """MISSION_SET_CURRENT / MAV_CMD_DO_SET_MISSION_CURRENT: fly item ``seq`` next."""
+        if not self.auto.set_current(seq):
+            return self._refuse(f"Set mission item: refused, no item {seq}")
+        self._event(SEVERITY_INFO, f"Mission: next item {seq}")
+        return True, ""
+
     def set_speed(self, speed_mps: float) -> tuple[bool, str]:
         """MAV_CMD_DO_CHANGE_SPEED: the horizontal speed of GUIDED/RTL legs from now on."""
         if not (math.isfinite(speed_mps) and 0.2 <= speed_mps <= MAX_SPEED_MPS):
@@ -222,8 +306,19 @@ class VehicleCommands:
         dn, de = n_m - self.nav.home_n_m, e_m - self.nav.home_e_m
         if dn * dn + de * de > MAX_RANGE_M * MAX_RANGE_M:
             return f"target more than {MAX_RANGE_M / 1000:g} km from home"
-        if not -MAX_ALT_M <= alt_m - self.nav.home_alt_m <= MAX_ALT_M:
-            return f"altitude {alt_m - self.nav.home_alt_m:g} m above home out of range"
+        nav = self.nav
+        alt = alt_m - nav.home_alt_m
+        if not -MAX_ALT_M <= alt <= MAX_ALT_M:
+            return f"altitude {alt:g} m above home out of range"
+        f = self.fence
+        if f.enabled:
+            bits = f.outside(n_m, e_m, alt, nav.home_n_m, nav.home_e_m, True)
+            if bits:
+                return (
+                    "outside the fence ("
+                    + f.describe(bits, n_m, e_m, alt, nav.home_n_m, nav.home_e_m)
+                    + ")"
+                )
         return ""
 
     def set_heading_target(self, heading_deg: float) -> None:

@@ -3,14 +3,16 @@
 * LAND (9): descend (``WPNAV_SPEED_DN`` above ``LAND_ALT_LOW``, then ``LAND_SPEED``) holding
   position (sticks reposition it; without a position estimate they lean it), disarm on
   touchdown. Needs no GPS, so it is where the others fall back to. Not armable.
-* RTL (6): climb to ``RTL_ALT`` (if lower), fly home at ``RTL_SPEED`` (0: ``WPNAV_SPEED``), wait
-  ``RTL_LOIT_TIME``, land there. Not armable.
+* RTL (6): stop, climb to ``RTL_ALT`` (if lower; never above the fence's ceiling less
+  ``FENCE_MARGIN``), fly home — or to the nearest rally point when one is nearer — at
+  ``RTL_SPEED`` (0: ``WPNAV_SPEED``), wait ``RTL_LOIT_TIME``, land there. Not armable.
 """
 
 from __future__ import annotations
 
 from math import sqrt
 
+from autopilot.geofence import ALT
 from autopilot.modes import Mode, ModeTargets
 from autopilot.nav import (
     LAND,
@@ -41,16 +43,16 @@ class Land(PositionMode):
         if nav.touching_down:
             # Throttle at its floor: the ground may be holding it. Level, no position control
             # (leaning against the ground rocks it and the land detector never sees it still).
+            # The target stays where it was: a gust that only looked like touchdown hands back
+            # to position control on the same point (not wherever the gust had pushed it).
             Mode.targets(self, t, 0.0, 0.0, yaw, 0.0)
             t.manual_throttle = False
             t.angle_boost = False
-            p = nav.pos
-            self.tn, self.te = p.pn_m, p.pe_m
             self.vdn = self.vde = 0.0
         elif nav.pos.pos_ok:
             wn, we = self.stick_velocity(roll, pitch, 0.5 * nav.loit_speed)
             sticks = roll * roll + pitch * pitch > STICK_DEAD * STICK_DEAD
-            self.move_target(wn, we, nav.loit_acc if sticks else nav.loit_brk)
+            self.move_target(wn, we, nav.loit_acc if sticks else self.brake_accel())
             self.fly_target(t, yaw)
         else:
             Mode.targets(self, t, roll, pitch, yaw, 0.0)
@@ -64,6 +66,12 @@ class Land(PositionMode):
     def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
         self.land_here(t, roll, pitch, yaw)
 
+    @property
+    def landing(self) -> bool:
+        return True
+
+
+STOPPED_MPS = 0.1  # RTL returns once its braking target has stopped
 
 # RTL phases
 R_CLIMB = 0
@@ -88,10 +96,18 @@ class Rtl(Land):
             return NO_POSITION
         return "" if self.nav.home_set else "no home position"
 
+    @property
+    def landing(self) -> bool:
+        return self.phase == R_LAND
+
     def enter(self) -> None:
         PositionMode.enter(self)
         nav = self.nav
-        self.alt_target_m = max(nav.est.alt_m, nav.home_alt_m + nav.rtl_alt_m)
+        alt = max(nav.est.alt_m, nav.home_alt_m + nav.rtl_alt_m)
+        f = nav.fence
+        if f.enabled and f.types & ALT:  # never up into the ceiling
+            alt = min(alt, nav.home_alt_m + f.alt_max_m - f.margin_m)
+        self.alt_target_m = alt
         self.phase = R_LAND if nav.landed else R_CLIMB
 
     def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
@@ -104,17 +120,19 @@ class Rtl(Land):
         t.wants_up = False
         t.yaw_rate_dps = 0.0
         t.climb_mps = nav.climb_to(self.alt_target_m)
-        if ph == R_CLIMB:
-            self.move_target(0.0, 0.0, nav.loit_brk)
+        if ph == R_CLIMB:  # stop (the target brakes), climb, then return
+            self.move_target(0.0, 0.0, self.brake_accel())
             self.fly_target(t, 0.0)
             t.climb_mps = nav.climb_to(self.alt_target_m)
             t.wants_up = not nav.landed and t.climb_mps > 0.0
-            if nav.est.alt_m > self.alt_target_m - RTL_CLIMB_DONE_M:
+            stopped = self.vdn * self.vdn + self.vde * self.vde < STOPPED_MPS * STOPPED_MPS
+            if stopped and nav.est.alt_m > self.alt_target_m - RTL_CLIMB_DONE_M:
                 p = nav.pos
-                dn, de = nav.home_n_m - p.pn_m, nav.home_e_m - p.pe_m
+                hn, he = nav.fence.nearest_rally(p.pn_m, p.pe_m, nav.home_n_m, nav.home_e_m)
+                dn, de = hn - p.pn_m, he - p.pe_m
                 d = sqrt(dn * dn + de * de)
                 v0 = (p.vn_mps * dn + p.ve_mps * de) / d if d > 1e-6 else 0.0
-                nav.track.start(p.pn_m, p.pe_m, nav.home_n_m, nav.home_e_m, v0)
+                nav.track.start(p.pn_m, p.pe_m, hn, he, v0)
                 self.phase = R_RETURN
             return
         if ph == R_RETURN:

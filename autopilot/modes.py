@@ -138,6 +138,16 @@ class Mode:
     def exit(self) -> None:
         """Called when the vehicle leaves this mode."""
 
+    @property
+    def taking_off(self) -> bool:
+        """Climbing off the ground by itself (EXTENDED_SYS_STATE TAKEOFF)."""
+        return False
+
+    @property
+    def landing(self) -> bool:
+        """Descending to land by itself (EXTENDED_SYS_STATE LANDING)."""
+        return False
+
     def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
         """Angle targets from the sticks (± ANGLE_MAX), heading rate from the yaw stick."""
         t.position = False

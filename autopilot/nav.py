@@ -10,12 +10,14 @@ from collections.abc import Mapping
 from math import cos, sin, sqrt
 
 from autopilot.estimator import Estimator
+from autopilot.geofence import Geofence
 from autopilot.modes import Mode, ModeTargets, climb_rate_from_stick
 from autopilot.params import ParamDecl
 from autopilot.position_control import PositionController, Track
 from autopilot.position_estimator import PositionEstimator
 from protocol.modes import FlightMode
 
+AUTO = int(FlightMode.AUTO)
 GUIDED = int(FlightMode.GUIDED)
 LOITER = int(FlightMode.LOITER)
 RTL = int(FlightMode.RTL)
@@ -47,6 +49,7 @@ class Nav:
         self.est = est
         self.pos = pos
         self.psc = psc
+        self.fence = Geofence(pos)
         self.track = Track()
         self.dt_s = 0.0025
         self.t_us = 0
@@ -75,8 +78,14 @@ class Nav:
         self.dead_band = 0.1
         self.pilot_up = 2.5
         self.pilot_dn = 1.5
+        self.messages: list[tuple[int, str]] = []  # (severity, text) for the operator
+
+    def say(self, severity: int, text: str) -> None:
+        """Queue a message for the operator (the vehicle turns it into an event)."""
+        self.messages.append((severity, text))
 
     def configure(self, v: Mapping[str, float]) -> None:
+        self.fence.configure(v)
         self.wp_speed = v["WPNAV_SPEED"] * 0.01
         self.wp_accel = v["WPNAV_ACCEL"] * 0.01
         self.speed_up = v["WPNAV_SPEED_UP"] * 0.01
@@ -135,6 +144,7 @@ class PositionMode(Mode):
         self.nav = nav
         self.tn = self.te = 0.0  # the held point
         self.vdn = self.vde = 0.0  # the target point's velocity (stick or braking)
+        self.hard_stop = False  # brake at BRAKE_ACCEL (a fence breach), not LOIT_BRK_ACCEL
 
     def requires(self) -> str:
         pos = self.nav.pos
@@ -146,6 +156,11 @@ class PositionMode(Mode):
         p = self.nav.pos
         self.tn, self.te = p.pn_m, p.pe_m
         self.vdn, self.vde = p.vn_mps, p.ve_mps
+        self.hard_stop = False
+
+    def brake_accel(self) -> float:
+        nav = self.nav
+        return nav.brake_acc if self.hard_stop else nav.loit_brk
 
     def move_target(self, want_n: float, want_e: float, accel: float) -> None:
         """Slew the target's velocity toward ``want`` at ``accel``, move the target by it (kept

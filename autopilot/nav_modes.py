@@ -18,9 +18,11 @@ from __future__ import annotations
 
 from math import sqrt
 
+from autopilot.auto_mode import Auto
 from autopilot.landing_modes import Land, Rtl
 from autopilot.modes import Mode, ModeTargets, make_modes
 from autopilot.nav import (
+    AUTO,
     BRAKE,
     GPS_SETTLING,
     GUIDED,
@@ -38,7 +40,7 @@ from autopilot.nav import (
 )
 
 __all__ = [  # the mode numbers and Nav are used from here too
-    "BRAKE", "GPS_SETTLING", "GUIDED", "LAND", "LOITER", "NO_POSITION", "POSHOLD", "RTL", "Nav",
+    "AUTO", "BRAKE", "GPS_SETTLING", "GUIDED", "LAND", "LOITER", "NO_POSITION", "POSHOLD", "RTL", "Nav",
     "make_all_modes",
 ]  # fmt: skip
 
@@ -196,6 +198,15 @@ class Guided(PositionMode):
 def make_all_modes(nav: Nav) -> dict[int, Mode]:
     """Every selectable mode, by ArduCopter number."""
     modes = make_modes()
-    for mode in (Loiter(nav), PosHold(nav), Brake(nav), Guided(nav), Land(nav), Rtl(nav)):
+    modes_made = (
+        Loiter(nav),
+        PosHold(nav),
+        Brake(nav),
+        Guided(nav),
+        Land(nav),
+        Rtl(nav),
+        Auto(nav),
+    )
+    for mode in modes_made:
         modes[mode.number] = mode
     return modes

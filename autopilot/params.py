@@ -271,9 +271,11 @@ def all_declarations() -> tuple[ParamDecl, ...]:
         altitude,
         arming,
         attitude,
+        auto_mode,
         drag_observer,
         estimator,
         failsafe,
+        geofence,
         mixer,
         modes,
         nav,
@@ -284,7 +286,7 @@ def all_declarations() -> tuple[ParamDecl, ...]:
     decls: list[ParamDecl] = []
     for module in (
         attitude, altitude, mixer, estimator, drag_observer, position_estimator, arming, modes,
-        position_control, nav, failsafe,
+        position_control, nav, auto_mode, geofence, failsafe,
     ):  # fmt: skip
         decls.extend(module.PARAMS)
     return tuple(decls)

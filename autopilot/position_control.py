@@ -34,7 +34,7 @@ PARAMS = (
     ParamDecl("PSC_POSXY_P", 2.5, 0.1, 5.0, "1/s", "horizontal position error → velocity gain"),
     ParamDecl("PSC_VELXY_P", 6.0, 0.1, 10.0, "1/s", "horizontal velocity error → accel, P"),
     ParamDecl("PSC_VELXY_I", 4.0, 0.0, 10.0, "1/s/s", "horizontal velocity error → accel, I"),
-    ParamDecl("PSC_VELXY_D", 0.5, 0.0, 2.0, "", "horizontal velocity error → accel, D"),
+    ParamDecl("PSC_VELXY_D", 0.0, 0.0, 2.0, "", "horizontal velocity error → accel, D"),
     ParamDecl("PSC_VELXY_IMAX", 500.0, 0.0, 1000.0, "cm/s/s", "velocity I term limit"),
     ParamDecl("PSC_POSZ_P", 1.0, 0.1, 5.0, "1/s", "altitude error → climb rate gain"),
     ParamDecl("WPNAV_SPEED", 500.0, 20.0, 2000.0, "cm/s", "horizontal speed of GUIDED legs"),

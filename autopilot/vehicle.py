@@ -41,12 +41,12 @@ from autopilot.types import (
     PilotInput,
 )
 from protocol.hil import GpsFix, SensorFrame
-from protocol.modes import mode_name
 
 RAD2DEG = 180.0 / math.pi
 NOMINAL_DT_S = 0.0025
 MAX_DT_S = 0.05
-YAW_LEAD_MAX_DEG = 45.0  # heading target never runs further than this ahead of the vehicle
+YAW_LEAD_MAX_DEG = 45.0
+TOUCHDOWN_SINK_MPS = 0.25  # heading target never runs further than this ahead of the vehicle
 
 _FS_DESCENT = int(Failsafe.RC | Failsafe.BATTERY_CRITICAL)  # level and descend, then disarm
 _FS_SENSORS = int(Failsafe.SENSORS)
@@ -62,6 +62,7 @@ class Vehicle(VehicleCommands):
         self.pos = PositionEstimator()
         self.psc = PositionController()
         self.nav = nm.Nav(self.est, self.pos, self.psc)
+        self.fence = self.nav.fence
         self.att = AttitudeController()
         self.alt = AltitudeController()
         self.mixer = Mixer()
@@ -153,7 +154,9 @@ class Vehicle(VehicleCommands):
         nav.dt_s = dt
         nav.t_us = t_us
         nav.landed = land.landed
-        nav.touching_down = mixer.limit_thr_low
+        # The throttle at its floor while not sinking: the ground may have us (LAND levels then).
+        # Sinking, the floor is only the attitude control asking for room (a gust): not that.
+        nav.touching_down = mixer.limit_thr_low and est.climb_mps > -TOUCHDOWN_SINK_MPS
         bv = s.battery_voltage_v
         if bv == bv:
             self._battery_v = bv
@@ -192,6 +195,8 @@ class Vehicle(VehicleCommands):
             return self._sensor_failsafe(out)
         if self.mode_obj.needs_position and not pos.pos_ok:
             self._fall_back(nm.LAND, "position estimate lost")
+        if nav.fence.enabled and not land.landed:
+            self._check_fence()
 
         # The mode (or the failsafe descent) turns the sticks into targets.
         failsafe_descent = fs & _FS_DESCENT
@@ -200,6 +205,8 @@ class Vehicle(VehicleCommands):
         tg = self._targets
         source = self._descent if failsafe_descent else self.mode_obj
         source.targets(tg, self.stick_roll, self.stick_pitch, self.stick_yaw, thr_stick)
+        if nav.messages:
+            self._drain_nav_messages()
         wants_up = tg.wants_up
         manual_thr = tg.manual_throttle
         climb_ff = tg.climb_mps
@@ -207,7 +214,13 @@ class Vehicle(VehicleCommands):
         # Landed with the throttle low: idle on the ground, controllers held in reset.
         if land.landed:
             if not wants_up:
-                why = "failsafe, landed" if failsafe_descent else "landed" if tg.disarm_on_land else ""
+                why = (
+                    "failsafe, landed"
+                    if failsafe_descent
+                    else "landed"
+                    if tg.disarm_on_land
+                    else ""
+                )
                 return self._ground_idle(out, t_us, why)
             land.reset(False)  # take-off
             nav.landed = False
@@ -338,14 +351,6 @@ class Vehicle(VehicleCommands):
             self._event(SEVERITY_INFO, "Home set (GPS)")
         return ok
 
-    def _fall_back(self, mode: int, why: str) -> None:
-        """Leave the mode flown for ``mode`` (its requirements are gone), saying why."""
-        old = self.mode
-        if self._switch_mode(mode, True):
-            self._event(
-                SEVERITY_WARNING, f"{mode_name(old)}: {why}, switching to {mode_name(mode)}"
-            )
-
     def _position_failsafe(self, fs: int) -> int:
         """RC loss or a critical battery in a mode that flies itself, instead of the level
         descent: a critical battery lands now (LAND); RC loss returns home (RTL, when it can;
@@ -418,6 +423,11 @@ class Vehicle(VehicleCommands):
         out.motor_pwm_us = self.mixer.all_at(pwm)
         self._reset_controllers()
         return out
+
+    def _drain_nav_messages(self) -> None:
+        for severity, text in self.nav.messages:
+            self._event(severity, text)
+        self.nav.messages.clear()
 
     def _report_failsafe(self, fs: int) -> None:
         for severity, text in failsafe_messages(self._fs_reported, fs, self.armed):

@@ -10,9 +10,14 @@ be flown here (a MAV_MISSION_RESULT and a reason) or None.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from protocol.hil import EARTH_RADIUS_M
+from protocol.mission_item import MissionItem
+
+__all__ = ["MissionItem"]  # defined in mission_item (no pymavlink there: the flight core uses it)
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
@@ -53,31 +58,25 @@ SUPPORTED: dict[int, frozenset[int]] = {
 }  # fmt: skip
 
 
-@dataclass(frozen=True, slots=True)
-class MissionItem:
-    """One item (MISSION_ITEM_INT's fields): ``x``/``y`` degE7 in global frames."""
+def offset_deg(
+    lat_deg: float, lon_deg: float, north_m: float, east_m: float
+) -> tuple[float, float]:
+    """The point ``north_m``/``east_m`` from (lat, lon), flat earth as the vehicle reckons."""
+    lat = lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(lat_deg))))
+    return lat, lon
 
-    seq: int
-    frame: int
-    command: int
-    current: int = 0
-    autocontinue: int = 1
-    param1: float = 0.0
-    param2: float = 0.0
-    param3: float = 0.0
-    param4: float = 0.0
-    x: int = 0
-    y: int = 0
-    z: float = 0.0
-    mission_type: int = MISSION
 
-    @property
-    def lat_deg(self) -> float:
-        return self.x * 1e-7
-
-    @property
-    def lon_deg(self) -> float:
-        return self.y * 1e-7
+def nav_item(
+    seq: int, command: int, lat_deg: float = 0.0, lon_deg: float = 0.0, alt_m: float = 0.0,
+    p1: float = 0.0, p2: float = 0.0, p3: float = 0.0, p4: float = 0.0,
+    frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mission_type: int = MISSION,
+) -> MissionItem:  # fmt: skip
+    """One item from degrees and metres (altitude above home in the default frame)."""
+    return MissionItem(
+        seq, frame, command, 0, 1, p1, p2, p3, p4, round(lat_deg * 1e7), round(lon_deg * 1e7),
+        alt_m, mission_type,
+    )  # fmt: skip
 
 
 def item_from_message(m: object) -> MissionItem | None:
@@ -149,6 +148,56 @@ def check_item(it: MissionItem, mission_type: int) -> tuple[int, str] | None:
     elif it.frame not in (*GLOBAL_FRAMES, MISSION_FRAME):
         return mavlink.MAV_MISSION_UNSUPPORTED_FRAME, f"item {it.seq}: frame {it.frame}"
     return None
+
+
+def list_problem(items: list[MissionItem], mission_type: int) -> tuple[int, str] | None:
+    """Why a whole list cannot be flown (MAV_MISSION_RESULT, reason), or None: a DO_JUMP to
+    an item that is not there, a time-of-day NAV_DELAY, a fence polygon of the wrong size."""
+    if mission_type == FENCE:
+        why = fence_problem(items)
+        return (mavlink.MAV_MISSION_INVALID_PARAM1, why) if why else None
+    if mission_type != MISSION:
+        return None
+    for it in items[1:]:
+        if it.command == C.MAV_CMD_DO_JUMP and not 1 <= int(it.param1) < len(items):
+            return mavlink.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: DO_JUMP to {it.param1:g}"
+        if it.command == C.MAV_CMD_NAV_DELAY and not it.param1 >= 0.0:
+            return (
+                mavlink.MAV_MISSION_INVALID_PARAM1,
+                f"item {it.seq}: NAV_DELAY until a time of day is not supported (param1 ≥ 0 s)",
+            )
+    return None
+
+
+def fence_problem(items: list[MissionItem]) -> str:
+    """Why a fence list cannot be used ("" when it can): polygons need ≥ 3 vertices, their
+    counts must match, circles need a radius."""
+    i = 0
+    n = len(items)
+    while i < n:
+        it = items[i]
+        if it.command in (
+            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        ):
+            count = int(it.param1)
+            if count < 3:
+                return f"item {i}: a polygon needs at least 3 vertices (param1 {it.param1:g})"
+            if i + count > n or any(
+                items[k].command != it.command or int(items[k].param1) != count
+                for k in range(i, i + count)
+            ):
+                return f"item {i}: polygon of {count} vertices is not {count} items long"
+            i += count
+            continue
+        if (
+            it.command
+            in (C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION)
+            and not it.param1 > 0.0
+        ):
+            return f"item {i}: circle radius {it.param1:g} m"
+        i += 1
+    return ""
 
 
 # --- QGC WPL 110 --------------------------------------------------------------------------------

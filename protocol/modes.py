@@ -36,7 +36,7 @@ MODE_TABLE: tuple[ModeInfo, ...] = (
     ModeInfo(FlightMode.STABILIZE, "angle from sticks, pilot throttle (paper: stabilize)", True),
     ModeInfo(FlightMode.ACRO, "body rate from sticks, pilot throttle (paper: rate/acro)", True),
     ModeInfo(FlightMode.ALT_HOLD, "angle from sticks, height hold (paper: Hold-Z)", True),
-    ModeInfo(FlightMode.AUTO, "mission", False),
+    ModeInfo(FlightMode.AUTO, "fly the uploaded mission (GPS)", True),
     ModeInfo(FlightMode.GUIDED, "flown by a GCS or script: take-off, go to, velocity", True),
     ModeInfo(FlightMode.LOITER, "position hold, sticks fly a velocity (GPS)", True),
     ModeInfo(FlightMode.RTL, "climb to RTL_ALT, return home, land (GPS)", True),

@@ -15,14 +15,18 @@ import pytest
 from sim.airframe import f450
 from sim.design import cascade_from_pd, design_poles, pd_gains
 from sim.scenarios.catalog import SCENARIOS, ScenarioResult, run
+from sim.scenarios.missions import SCENARIOS as MISSION_SCENARIOS
 from sim.scenarios.navigation import SCENARIOS as NAV_SCENARIOS
 from sim.scenarios.runner import ScenarioConfig
 from sim.world import SimConfig, roll_torque_per_us_nm
 
 TUNED = "tuned"
 PAPER = "paper-table6"
-# battery flies ~30 min of sim time; the position scenarios land: tests/test_nav_scenarios.py
-FLOWN = tuple(n for n in SCENARIOS if n != "battery" and n not in NAV_SCENARIOS)
+# battery flies ~30 min of sim time; the position and mission scenarios land (their goals:
+# tests/test_nav_scenarios.py, tests/test_mission_scenarios.py)
+FLOWN = tuple(
+    n for n in SCENARIOS if n != "battery" and n not in NAV_SCENARIOS and n not in MISSION_SCENARIOS
+)
 
 
 @functools.cache

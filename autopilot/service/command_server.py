@@ -16,6 +16,9 @@ send back to the requester (extra replies first, the ACK last). Results:
   ACCEPTED when armed in a heading-holding mode (STABILIZE, ALT_HOLD, GUIDED), else DENIED.
 * ``NAV_TAKEOFF`` (22): p7 height above home (m) → ACCEPTED in GUIDED, armed and landed.
   ``NAV_LAND`` (21) → LAND, ``NAV_RETURN_TO_LAUNCH`` (20) → RTL (as a mode change).
+* ``MISSION_START`` (300): p1 first item (0: resume) → AUTO, ACCEPTED when armed and AUTO can
+  fly the mission, else FAILED (the reason as STATUSTEXT). ``DO_SET_MISSION_CURRENT`` (224):
+  p1 seq → ACCEPTED, DENIED when there is no such item.
 * ``DO_CHANGE_SPEED`` (178): p2 ground speed m/s of GUIDED/RTL legs (−1 unchanged, −2 back to
   ``WPNAV_SPEED``).
 * ``DO_REPOSITION`` (192): p1 speed m/s (−1 unchanged), p2 bit 0 = switch to GUIDED, p4 yaw
@@ -65,6 +68,8 @@ CMD_RTL = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
 CMD_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
 CMD_REPOSITION = mavlink.MAV_CMD_DO_REPOSITION
 CMD_CONDITION_YAW = mavlink.MAV_CMD_CONDITION_YAW
+CMD_MISSION_START = mavlink.MAV_CMD_MISSION_START
+CMD_SET_MISSION_CURRENT = mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
 HEADING_HOLD_MODES = frozenset(
     {int(FlightMode.STABILIZE), int(FlightMode.ALT_HOLD), int(FlightMode.GUIDED)}
 )
@@ -176,6 +181,12 @@ class CommandServer:
         if command in (CMD_LAND, CMD_RTL):
             mode = FlightMode.LAND if command == CMD_LAND else FlightMode.RTL
             return (ACCEPTED if v.set_mode(int(mode))[0] else DENIED), []
+        if command == CMD_MISSION_START:
+            return (ACCEPTED if v.mission_start(int(_num(p[0])))[0] else FAILED), []
+        if command == CMD_SET_MISSION_CURRENT:
+            seq = _num(p[0], -1.0)
+            ok = seq == int(seq) and v.mission_set_current(int(seq))[0]
+            return (ACCEPTED if ok else DENIED), []
         if command == CMD_CHANGE_SPEED:
             return self._change_speed(p[1]), []
         if command == CMD_REPOSITION:

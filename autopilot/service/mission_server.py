@@ -15,13 +15,16 @@ the messages; the service sends them and passes the wall clock in).
 * MISSION_CLEAR_ALL (one type, or MAV_MISSION_TYPE_ALL), MISSION_SET_CURRENT (→ MISSION_CURRENT).
 
 Every change of a list is handed to ``save(mission_type, items)`` (the service writes the
-state dir atomically).
+state dir atomically). The mission itself is handed to an :class:`Executor` — the vehicle's
+AUTO mode, which owns the current item (MISSION_CURRENT, MISSION_SET_CURRENT) — or, without a
+vehicle, to a :class:`ListExecutor` that only keeps the number.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -48,6 +51,43 @@ class Upload:
 
 Reply = tuple[object, object]  # (reply_to, message)
 
+# MISSION_CURRENT.mission_state
+NO_MISSION = mavlink.MISSION_STATE_NO_MISSION
+NOT_STARTED = mavlink.MISSION_STATE_NOT_STARTED
+
+
+class Executor(Protocol):
+    """What flies the mission: its current item and state (MISSION_CURRENT's fields)."""
+
+    current: int
+    state: int
+    active: bool
+
+    def load(self, items: list[MissionItem]) -> None: ...
+
+    def set_current(self, seq: int) -> bool: ...
+
+
+@dataclass
+class ListExecutor:
+    """An :class:`Executor` that flies nothing (a server without a vehicle)."""
+
+    current: int = 0
+    state: int = NO_MISSION
+    active: bool = False
+    n: int = 0
+
+    def load(self, items: list[MissionItem]) -> None:
+        self.n = len(items)
+        self.current = 1 if self.n > 1 else 0
+        self.state = NOT_STARTED if self.n > 1 else NO_MISSION
+
+    def set_current(self, seq: int) -> bool:
+        if not 0 < seq < self.n:
+            return False
+        self.current = seq
+        return True
+
 
 class MissionServer:
     """The vehicle's mission, fence and rally lists and the protocol that changes them."""
@@ -57,13 +97,17 @@ class MissionServer:
         lists: dict[int, list[MissionItem]] | None = None,
         save: Callable[[int, list[MissionItem]], None] | None = None,
         home: Callable[[], MissionItem | None] | None = None,
+        executor: Executor | None = None,
+        notify: Callable[[str], None] | None = None,
     ) -> None:
         self.lists: dict[int, list[MissionItem]] = {t: [] for t in pm.TYPES}
         for t, items in (lists or {}).items():
             self.lists[t] = pm.renumbered(items)
         self.save = save or (lambda t, items: None)
         self.home = home or (lambda: None)
-        self.current = 0
+        self.executor: Executor = executor if executor is not None else ListExecutor()
+        self.notify = notify or (lambda text: None)  # a refusal's reason, for a STATUSTEXT
+        self.executor.load(self.lists[pm.MISSION])
         self.upload: Upload | None = None
         self.uploads_done = 0
         self.uploads_failed = 0
@@ -90,9 +134,7 @@ class MissionServer:
         if t == "MISSION_CLEAR_ALL":
             return [self._clear(mtype, sender)]
         if t == "MISSION_SET_CURRENT":
-            seq = int(m.seq)  # type: ignore[attr-defined]
-            if 0 <= seq < len(self.lists[pm.MISSION]):
-                self.current = seq
+            self.executor.set_current(int(m.seq))  # type: ignore[attr-defined]
             return [self.current_message()]
         return []  # MISSION_ACK of a finished download: nothing to do
 
@@ -104,15 +146,24 @@ class MissionServer:
         if up.retries >= RETRIES:
             self.upload = None
             self.uploads_failed += 1
+            self.notify(f"{pm.TYPE_NAMES[up.mission_type].capitalize()} upload failed: no item "
+                        f"{len(up.items)} after {RETRIES} requests; the old list is kept")  # fmt: skip
             return [(up.reply_to, self._ack(up.target, up.mission_type,
                                             mavlink.MAV_MISSION_OPERATION_CANCELLED))]  # fmt: skip
         up.retries += 1
         up.last_request_s = now_s
         return [(up.reply_to, self._request(up))]
 
+    @property
+    def current(self) -> int:
+        return self.executor.current
+
     def current_message(self) -> object:
+        """MISSION_CURRENT: the item flown (or next), the count, the state, AUTO or not."""
+        ex = self.executor
         n = len(self.lists[pm.MISSION])
-        return mavlink.MAVLink_mission_current_message(self.current, n, 0, 0)
+        mode = (1 if ex.active else 2) if n > 1 else 0  # mission_mode: in AUTO / suspended
+        return mavlink.MAVLink_mission_current_message(ex.current, n, ex.state, mode)
 
     # ------------------------------------------------------------------ the parts
     def _count(
@@ -120,10 +171,12 @@ class MissionServer:
     ) -> list[object]:
         up = self.upload
         if up is not None and up.sender != sender:
-            return [self._ack(sender, mtype, mavlink.MAV_MISSION_DENIED)]  # busy with another
+            self.notify("Mission upload: refused, another upload is in progress")
+            return [self._ack(sender, mtype, mavlink.MAV_MISSION_DENIED)]
         if mtype not in pm.TYPES:
             return [self._ack(sender, mtype, mavlink.MAV_MISSION_UNSUPPORTED)]
         if count > pm.MAX_ITEMS or count < 0:
+            self.notify(f"Mission upload: refused, {count} items (at most {pm.MAX_ITEMS})")
             return [self._ack(sender, mtype, mavlink.MAV_MISSION_NO_SPACE)]
         if count == 0:
             self.upload = None
@@ -138,32 +191,37 @@ class MissionServer:
         if up is None or up.sender != sender:
             return [self._ack(sender, mtype, mavlink.MAV_MISSION_ERROR)]  # no upload of theirs
         if up.mission_type != mtype:
-            return self._fail(up, mavlink.MAV_MISSION_ERROR, sender)  # not the list uploaded
+            return self._fail(up, mavlink.MAV_MISSION_ERROR, sender, "item of another list")
         if it is None:
-            return self._fail(up, mavlink.MAV_MISSION_INVALID, sender)
+            return self._fail(up, mavlink.MAV_MISSION_INVALID, sender, "item not readable")
         expected = len(up.items)
         if it.seq < expected:
             up.last_request_s = now_s
             return [self._request(up)]  # a repeat (the client's retry): ask for the next again
         if it.seq > expected:
-            return self._fail(up, mavlink.MAV_MISSION_INVALID_SEQUENCE, sender)
+            why_seq = f"item {it.seq} sent, item {expected} expected"
+            return self._fail(up, mavlink.MAV_MISSION_INVALID_SEQUENCE, sender, why_seq)
         why = pm.check_item(it, mtype)
         if why is not None:
-            return self._fail(up, why[0], sender)
+            return self._fail(up, why[0], sender, why[1])
         up.items.append(replace(it, current=0))
         up.retries = 0
         up.last_request_s = now_s
         if len(up.items) < up.count:
             return [self._request(up)]
+        bad = pm.list_problem(up.items, mtype)
+        if bad is not None:
+            return self._fail(up, bad[0], sender, bad[1])
         self.lists[mtype] = up.items
         if mtype == pm.MISSION:
-            self.current = 1 if up.count > 1 else 0
+            self.executor.load(up.items)
         self.upload = None
         self.uploads_done += 1
         self.save(mtype, up.items)
         return [self._ack(sender, mtype, MAV_MISSION_ACCEPTED)]
 
-    def _fail(self, up: Upload, result: int, sender: tuple[int, int]) -> list[object]:
+    def _fail(self, up: Upload, result: int, sender: tuple[int, int], why: str) -> list[object]:
+        self.notify(f"{pm.TYPE_NAMES[up.mission_type].capitalize()} upload failed: {why}")
         self.upload = None
         self.uploads_failed += 1
         return [self._ack(sender, up.mission_type, result)]
@@ -188,7 +246,7 @@ class MissionServer:
             self.lists[t] = []
             self.save(t, [])
         if pm.MISSION in types:
-            self.current = 0
+            self.executor.load([])
         return self._ack(sender, mtype, MAV_MISSION_ACCEPTED)
 
     def _request(self, up: Upload) -> object:

@@ -1,6 +1,7 @@
 """The vehicle's mission, fence and rally lists on disk: ``<state dir>/{mission,fence,rally}-
 <sysid>.waypoints`` (QGC WPL 110, what MAVProxy's ``wp load`` reads), loaded at start and
-written atomically on every change; and the home item (item 0 of the mission, as ArduPilot
+written atomically on every change; the mission goes to the vehicle's AUTO mode, the fence
+and rally lists to its geofence; and the home item (item 0 of the mission, as ArduPilot
 reports it) from the vehicle's home."""
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ def open_missions(
         except (OSError, UnicodeDecodeError) as exc:
             items, errors = [], [str(exc)]
         bad = [e for it in items if (e := pm.check_item(it, t)) is not None]
+        whole = pm.list_problem(items, t)
+        if whole is not None:
+            bad.append(whole)
         if errors or bad:
             why = (errors + [b[1] for b in bad])[0]
             boot_messages.append((SEVERITY_WARNING, f"{path.name}: not loaded ({why})"))
@@ -42,6 +46,8 @@ def open_missions(
 
     def save(mission_type: int, items: list[pm.MissionItem]) -> None:
         write_atomic(list_path(state_dir, sysid, mission_type), pm.to_wpl(items))
+        if mission_type != pm.MISSION:
+            vehicle.fence.load(server.lists[pm.FENCE], server.lists[pm.RALLY])
 
     def home() -> pm.MissionItem | None:
         nav, pos = vehicle.nav, vehicle.pos
@@ -53,4 +59,9 @@ def open_missions(
             0.0, round(lat * 1e7), round(lon * 1e7), pos.origin_alt_m + nav.home_alt_m,
         )  # fmt: skip
 
-    return MissionServer(lists, save, home)
+    def notify(text: str) -> None:
+        vehicle.statustext_refusal(text)
+
+    server = MissionServer(lists, save, home, vehicle.auto, notify)
+    vehicle.fence.load(server.lists[pm.FENCE], server.lists[pm.RALLY])
+    return server

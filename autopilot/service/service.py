@@ -89,6 +89,9 @@ class Service:
             live={"MOT_THST_HOVER": lambda: self.vehicle.alt.hover_throttle},
         )  # fmt: skip
         self.missions = open_missions(state_dir, sysid, self.vehicle, self.boot_messages)
+        self._auto = auto = self.vehicle.auto  # MISSION_CURRENT goes out on every change
+        self.scheduler.watch(sch.MISSION_CURRENT, lambda: auto.current * 64 + auto.state * 2
+                             + auto.active)  # fmt: skip
         self.commands = CommandServer(
             self.vehicle, self.scheduler, self.build, self.sim_attached, self.relay_to_sim
         )
@@ -284,6 +287,10 @@ class Service:
         self.sim.send_bytes(answer, self.sim_addr)
         if self.vehicle.events:
             self.flush_events()
+        if self._auto.reached:
+            for seq in self._auto.reached:
+                self.broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
+            self._auto.reached.clear()
         for msgid in self.scheduler.due(t_us):
             m = self.build(msgid)
             if m is not None:

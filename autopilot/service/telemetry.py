@@ -14,7 +14,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import protocol.link  # noqa: F401  (MAVLink 2 + ardupilotmega before pymavlink loads)
 from autopilot.failsafe import Failsafe
-from autopilot.landing_modes import R_LAND
 from autopilot.service import scheduler as s
 from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
@@ -290,15 +289,13 @@ def battery_status(v: Vehicle, sim: SimState) -> object:
 
 def extended_sys_state(v: Vehicle) -> object:
     """The landed state MAVSDK's ``in_air``/``landed_state`` read: ON_GROUND disarmed or landed;
-    TAKEOFF while a GUIDED take-off climbs; LANDING while LAND (or RTL's last phase) descends;
+    TAKEOFF while a GUIDED or AUTO take-off climbs; LANDING while LAND (RTL's, AUTO's) descends;
     IN_AIR otherwise."""
     if not v.armed or v.land.landed:
         landed = mavlink.MAV_LANDED_STATE_ON_GROUND
-    elif v.mode == int(FlightMode.GUIDED) and v.modes[v.mode].taking_off:  # type: ignore[attr-defined]
+    elif v.mode_obj.taking_off:
         landed = mavlink.MAV_LANDED_STATE_TAKEOFF
-    elif v.mode == int(FlightMode.LAND) or (
-        v.mode == int(FlightMode.RTL) and v.modes[v.mode].phase == R_LAND  # type: ignore[attr-defined]
-    ):
+    elif v.mode_obj.landing:
         landed = mavlink.MAV_LANDED_STATE_LANDING
     else:
         landed = mavlink.MAV_LANDED_STATE_IN_AIR

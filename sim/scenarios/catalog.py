@@ -15,7 +15,7 @@ from autopilot.modes import ACRO, STABILIZE
 from sim.airframe import f450
 from sim.design import cascade_from_pd, design_poles, pd_gains
 from sim.metrics import recovery_time_s, rms, rms_error, step_metrics, wrap_deg
-from sim.scenarios import navigation
+from sim.scenarios import missions, navigation
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig, Trace, close_loops, open_loop
 from sim.world import SimConfig, roll_torque_per_us_nm
 
@@ -334,6 +334,7 @@ SCENARIOS: dict[str, Callable[[ScenarioConfig], ScenarioResult]] = {
     "design": design,
 }
 SCENARIOS.update(navigation.SCENARIOS)
+SCENARIOS.update(missions.SCENARIOS)
 
 
 def run(name: str, cfg: ScenarioConfig) -> ScenarioResult:

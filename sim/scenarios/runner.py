@@ -16,6 +16,7 @@ from autopilot.params import make_registry
 from autopilot.types import PilotInput
 from autopilot.vehicle import Vehicle
 from protocol.hil import ESC_PWM_MIN_US, ESC_PWM_SPAN_US
+from protocol.mission import FENCE, MISSION, RALLY, MissionItem, check_item, list_problem
 from sim.world import SimConfig, Simulation, TruthState
 
 
@@ -146,6 +147,7 @@ class ClosedLoop:
         self.pilot_alt_m: float | None = None  # a scripted pilot holds this on the throttle
         self._n = 0
         self.events: list[str] = []
+        self._lists: dict[int, list[MissionItem]] = {}
 
     @property
     def t_s(self) -> float:
@@ -304,6 +306,34 @@ class ClosedLoop:
         """GUIDED: fly to a local point (m from the EKF origin), ``alt_m`` above home."""
         v = self.vehicle
         ok, text = v.guided_goto(north_m, east_m, v.nav.home_alt_m + alt_m)
+        if not ok:
+            raise ScenarioError(text)
+
+    def set_param(self, name: str, value: float) -> None:
+        r = self.vehicle.params.set(name, value)
+        if not r.ok:
+            raise ScenarioError(f"{name} = {value:g} refused: {r.reason}")
+
+    def upload(self, items: list[MissionItem], mission_type: int = MISSION) -> None:
+        """Give the vehicle a mission, fence or rally list, checked as an upload is."""
+        for it in items:
+            why = check_item(it, mission_type)
+            if why is not None:
+                raise ScenarioError(why[1])
+        whole = list_problem(items, mission_type)
+        if whole is not None:
+            raise ScenarioError(whole[1])
+        v = self.vehicle
+        if mission_type == MISSION:
+            v.auto.load(items)
+            return
+        lists = self._lists
+        lists[mission_type] = list(items)
+        v.fence.load(lists.get(FENCE, []), lists.get(RALLY, []))
+
+    def mission_start(self) -> None:
+        """MAV_CMD_MISSION_START: AUTO, from the mission's start (armed)."""
+        ok, text = self.vehicle.mission_start(0)
         if not ok:
             raise ScenarioError(text)
 

@@ -2,7 +2,7 @@
 scenario asks of the vehicle (a settled position, GUIDED take-off, a leg, its estimate, its
 mode), asked over MAVLink as a script would: HOME_POSITION by REQUEST_MESSAGE, NAV_TAKEOFF,
 SET_POSITION_TARGET_LOCAL_NED (no ACK: a refusal shows as a STATUSTEXT), LOCAL_POSITION_NED,
-HEARTBEAT. State is polled at most every 0.1 s of sim time (``_cached``)."""
+HEARTBEAT; mission/fence lists by the mission protocol, MAV_CMD_MISSION_START. State is polled at most every 0.1 s of sim time (``_cached``)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,9 @@ from collections.abc import Callable
 from typing import Any
 
 from autopilot.service.telemetry import mavlink
+from protocol.mission import MISSION, MissionItem
+from protocol.mission_client import MissionError
+from protocol.mission_client import upload as upload_items
 from sim.scenarios.runner import ScenarioError
 
 RESULT_ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
@@ -26,7 +29,22 @@ class UdpNavigation:
     _request: Callable[[str, int], object]
     _cached: Callable[[str, Callable[[], object]], object]
     _last_text: Callable[[], str]
+    _set_param: Callable[[str, float], None]
     run_for: Callable[[float], None]
+
+    def set_param(self, name: str, value: float) -> None:
+        self._set_param(name, value)
+
+    def upload(self, items: list[MissionItem], mission_type: int = MISSION) -> None:
+        """The mission protocol over the ground link, as any client uploads."""
+        try:
+            upload_items(self.ground, (1, 1), items, mission_type)
+        except MissionError as exc:
+            raise ScenarioError(f"upload refused: {exc}") from None
+
+    def mission_start(self) -> None:
+        if self._command(mavlink.MAV_CMD_MISSION_START, 0, 0) != RESULT_ACCEPTED:
+            raise ScenarioError("mission start refused: " + self._last_text())
 
     def mode(self) -> int:
         hb = self._cached(
@@ -40,8 +58,10 @@ class UdpNavigation:
         self.ground.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 242,
                                           0, 0, 0, 0, 0, 0)  # fmt: skip
         m = self._await(
-            lambda m: m.get_type() == "HOME_POSITION"
-            or (m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_REQUEST_MESSAGE)
+            lambda m: (
+                m.get_type() == "HOME_POSITION"
+                or (m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_REQUEST_MESSAGE)
+            )
         )
         if m is None:
             raise ScenarioError("no answer to a HOME_POSITION request")

@@ -52,7 +52,9 @@ def test_the_vehicle_runs_the_selected_mode() -> None:
     v = Vehicle()
     assert v.mode_obj.number == m.STABILIZE
     assert v.set_mode(m.ACRO)[0] and v.mode_obj is v.modes[m.ACRO]
-    assert not v.set_mode(3)[0]  # AUTO: no such mode object yet
+    ok, text = v.set_mode(7)  # CIRCLE: ArduCopter has it, this vehicle does not
+    assert not ok and text == "Mode change to MODE(7) refused: not available"
+    assert not v.set_mode(3)[0]  # AUTO: there is no mission
     ok, text = v.set_mode(5)  # LOITER needs a position, and there has been no GPS
     assert not ok and text == "Mode change to LOITER refused: no position estimate (GPS)"
     assert v.mode == m.ACRO and v.mode_obj is v.modes[m.ACRO]

@@ -18,10 +18,11 @@ LAT, LON = 473977420, 85455940
 
 
 def _wp(seq: int, north_m: float = 0.0, alt_m: float = 10.0, cmd: int = mav.MAV_CMD_NAV_WAYPOINT,
-        frame: int = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mtype: int = pm.MISSION) -> object:  # fmt: skip
+        frame: int = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mtype: int = pm.MISSION,
+        p1: float = 0.0, east_m: float = 0.0) -> object:  # fmt: skip
     return mav.MAVLink_mission_item_int_message(
-        1, 1, seq, frame, cmd, 0, 1, 0, 2.0, 0, 0.0, LAT + round(north_m * 90), LON, alt_m,
-        mtype,
+        1, 1, seq, frame, cmd, 0, 1, p1, 2.0, 0, 0.0, LAT + round(north_m * 90),
+        LON + round(east_m * 133), alt_m, mtype,
     )  # fmt: skip
 
 
@@ -149,8 +150,9 @@ def test_too_many_items_unknown_types_clear_and_set_current() -> None:
 
 def test_fence_and_rally_lists_are_their_own() -> None:
     srv = MissionServer()
-    fence = [_wp(k, 100.0 * k, cmd=mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                 mtype=pm.FENCE) for k in range(3)]  # fmt: skip
+    poly = mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+    corners = ((0.0, 0.0), (100.0, 0.0), (100.0, 100.0))
+    fence = [_wp(k, n, cmd=poly, mtype=pm.FENCE, p1=3, east_m=e) for k, (n, e) in enumerate(corners)]
     assert _ack(_upload(srv, fence, mtype=pm.FENCE)) == mav.MAV_MISSION_ACCEPTED
     rally = [_wp(0, cmd=mav.MAV_CMD_NAV_RALLY_POINT, mtype=pm.RALLY)]
     assert _ack(_upload(srv, rally, mtype=pm.RALLY)) == mav.MAV_MISSION_ACCEPTED
@@ -196,3 +198,27 @@ def test_the_lists_on_disk_load_and_a_damaged_one_is_refused(tmp_path) -> None: 
     loaded.save(pm.RALLY, [])  # written atomically, no temp file left
     assert list_path(tmp_path, 1, pm.RALLY).read_text() == pm.WPL_HEADER + "\n"
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_whole_list_checks_refuse_and_keep_the_old_list_and_say_why() -> None:
+    said: list[str] = []
+    srv = MissionServer(notify=said.append)
+    _upload(srv, _square())
+    poly = mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+    short = [_wp(k, 10.0 * k, cmd=poly, mtype=pm.FENCE, p1=4) for k in range(3)]  # 3 of 4
+    assert _ack(_upload(srv, short, mtype=pm.FENCE)) == mav.MAV_MISSION_INVALID_PARAM1
+    assert "polygon of 4 vertices is not 4 items long" in said[-1], said
+    two = [_wp(k, 10.0 * k, cmd=poly, mtype=pm.FENCE, p1=2) for k in range(2)]
+    assert _ack(_upload(srv, two, mtype=pm.FENCE)) == mav.MAV_MISSION_INVALID_PARAM1
+    circle = [_wp(0, cmd=mav.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, mtype=pm.FENCE, p1=0.0)]
+    assert _ack(_upload(srv, circle, mtype=pm.FENCE)) == mav.MAV_MISSION_INVALID_PARAM1
+    assert srv.lists[pm.FENCE] == []
+    jump = [_wp(0), _wp(1), _wp(2, cmd=mav.MAV_CMD_DO_JUMP, p1=7)]  # item 7 does not exist
+    assert _ack(_upload(srv, jump)) == mav.MAV_MISSION_INVALID_PARAM1
+    assert "DO_JUMP to 7" in said[-1]
+    delay = [_wp(0), _wp(1, cmd=mav.MAV_CMD_NAV_DELAY, p1=-1.0)]  # until a time of day
+    assert _ack(_upload(srv, delay)) == mav.MAV_MISSION_INVALID_PARAM1
+    assert len(srv.lists[pm.MISSION]) == 5  # the square is still the mission
+    unsupported = [_wp(0), _wp(1, cmd=mav.MAV_CMD_DO_SET_SERVO)]
+    assert _ack(_upload(srv, unsupported)) == mav.MAV_MISSION_UNSUPPORTED
+    assert "command 183 not supported" in said[-1], said

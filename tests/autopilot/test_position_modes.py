@@ -118,9 +118,13 @@ def test_poshold_sticks_lean_it_released_it_brakes() -> None:
     _, _, _, ve = _truth(loop)
     assert ve > 1.5
     loop.sticks(roll=0.0)
-    loop.run_for(6.0)
-    _, _, vn, ve = _truth(loop)
-    assert math.hypot(vn, ve) < 0.3
+    loop.run_for(5.0)
+    speeds = []
+    for _ in range(20):  # the mean over 2 s: a hold on GPS wanders ±0.3 m/s at times
+        loop.run_for(0.1)
+        _, _, vn, ve = _truth(loop)
+        speeds.append(math.hypot(vn, ve))
+    assert sum(speeds) / len(speeds) < 0.2, speeds
 
 
 def test_brake_stops_a_fast_vehicle_quickly() -> None:

@@ -15,8 +15,8 @@ def test_arducopter_numbers():
         mode_number("WARP")
 
 
-def test_implemented_modes_are_every_mode_but_auto():
-    assert set(FlightMode) - {FlightMode.AUTO} == IMPLEMENTED_MODES
+def test_every_mode_in_the_table_is_implemented():
+    assert set(FlightMode) == IMPLEMENTED_MODES
 
 
 @pytest.mark.parametrize(

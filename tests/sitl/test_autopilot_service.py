@@ -275,7 +275,8 @@ def test_mode_changes_reflected_in_heartbeat(rig: Rig) -> None:
     ack = rig.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == 11, 10, "SET_MODE")
     assert ack.result == ACCEPTED
     rig.wait(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 1, WAIT_S, "ACRO")
-    assert rig.command(176, 1, 3).result == DENIED  # AUTO: not available yet
+    assert rig.command(176, 1, 7).result == DENIED  # CIRCLE: not available
+    assert rig.command(176, 1, 3).result == DENIED  # AUTO: refused, there is no mission
     assert rig.command(176, 1, 0).result == ACCEPTED
 
 

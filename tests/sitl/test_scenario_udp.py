@@ -81,7 +81,7 @@ def test_autopilot_process_stopped_even_when_the_scenario_fails() -> None:
         assert alive(pid)
         with pytest.raises(ScenarioError, match="refused"):
             try:
-                loop.set_mode(3)  # AUTO: not available, the vehicle says so
+                loop.set_mode(3)  # AUTO without a mission: refused, the vehicle says so
             finally:
                 close_loops()
         assert not alive(pid)

@@ -1,0 +1,464 @@
+"""AUTO (3): fly the uploaded mission, as ArduCopter does (docs/architecture.md §3, Missions).
+
+The mission is a list of :class:`protocol.mission_item.MissionItem` (item 0 is home and is never
+flown). *Nav* commands move the vehicle, one at a time; the *do* and *condition* commands after
+a nav command run while it flies, in order, each condition holding back the ones after it; what
+of them is left when the nav command completes is dropped (ArduPilot's rule). The do commands
+before the first nav command run as the mission starts. ``DO_JUMP`` is followed when the next
+nav command is looked for.
+
+* ``NAV_TAKEOFF`` z: climb straight up to z (done within ``TAKEOFF_DONE_M``).
+* ``NAV_WAYPOINT`` p1 hold s, p2 acceptance radius m (0: ``WPNAV_RADIUS``), p4 heading deg (NaN:
+  ``WP_YAW_BEHAVIOR``): a straight leg whose target point stops on the waypoint; reached when
+  the vehicle is within the radius (3-D) of it, then on to the next at once (or after p1).
+* ``NAV_LOITER_TIME`` p1 s, ``NAV_LOITER_UNLIM``: fly there and hold (for p1 s / for ever).
+* ``NAV_LAND``: fly there (lat/lon 0: here) at the altitude it has, land, disarm.
+* ``NAV_RETURN_TO_LAUNCH``: RTL (climb to ``RTL_ALT``, return, land) — the RTL mode's phases.
+* ``NAV_DELAY`` p1 s: hold where it is.
+* ``DO_CHANGE_SPEED`` p2 m/s (−2: back to ``WPNAV_SPEED``), ``DO_JUMP`` p1 seq, p2 repeats (−1:
+  for ever), ``CONDITION_DELAY`` p1 s, ``CONDITION_YAW`` p1 deg, p2 deg/s, p3 direction, p4
+  relative.
+
+Locations: lat = lon = 0 means "where the last target was", altitude 0 "at the last target's
+altitude" (ArduPilot). Relative-altitude frames are above home, global ones AMSL.
+Entering AUTO resumes the mission at its current item (``MIS_RESTART`` 0) or restarts it (1); a
+finished mission restarts. On the ground it must start with a take-off. Finished in the air,
+the vehicle holds where it is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+from autopilot.landing_modes import R_LAND, Land, Rtl
+from autopilot.modes import ModeTargets
+from autopilot.nav import AUTO, NO_POSITION, TAKEOFF_DONE_M, Nav, hold_targets
+from autopilot.params import ParamDecl
+from autopilot.types import SEVERITY_INFO, SEVERITY_WARNING
+from protocol.mission_item import MissionItem
+
+PARAMS = (
+    ParamDecl("WP_YAW_BEHAVIOR", 2.0, 0.0, 2.0, "", "AUTO heading: 0 keep, 1 face the next "
+              "waypoint, 2 face the next waypoint except in RTL (a waypoint's p4 overrides)"),
+    ParamDecl("MIS_RESTART", 0.0, 0.0, 1.0, "", "entering AUTO: 0 resume at the current item, "
+              "1 restart from item 1"),
+)  # fmt: skip
+
+# MAV_CMD numbers (the core does not import the dialect)
+WAYPOINT = 16
+LOITER_UNLIM = 17
+LOITER_TIME = 19
+RETURN_TO_LAUNCH = 20
+LAND_CMD = 21
+TAKEOFF = 22
+NAV_DELAY = 93
+CONDITION_DELAY = 112
+CONDITION_YAW = 115
+DO_JUMP = 177
+DO_CHANGE_SPEED = 178
+NAV_COMMANDS = frozenset(
+    {WAYPOINT, LOITER_UNLIM, LOITER_TIME, RETURN_TO_LAUNCH, LAND_CMD, TAKEOFF, NAV_DELAY}
+)
+COMMAND_NAMES = {
+    WAYPOINT: "WP", LOITER_UNLIM: "LOITER_UNLIM", LOITER_TIME: "LOITER_TIME",
+    RETURN_TO_LAUNCH: "RTL", LAND_CMD: "LAND", TAKEOFF: "TAKEOFF", NAV_DELAY: "DELAY",
+}  # fmt: skip
+RELATIVE_FRAMES = (3, 6)  # MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT); 0 and 5 are AMSL
+
+# MISSION_CURRENT.mission_state
+MS_NO_MISSION = 1
+MS_NOT_STARTED = 2
+MS_ACTIVE = 3
+MS_PAUSED = 4
+MS_COMPLETE = 5
+
+# phases of the nav command flown
+P_APPROACH = 0
+P_HOLD = 1
+P_TAKEOFF = 2
+P_LAND = 3
+P_RTL = 4
+P_DONE = 5
+
+YAW_DONE_DEG = 2.0  # CONDITION_YAW is satisfied within this
+YAW_SLEW_DPS = 60.0  # default heading change rate
+FACE_LEG_MIN_M = 2.0  # shorter legs keep the heading
+DO_PER_STEP = 8  # do commands started per control step at most
+
+
+def _wrap180(a: float) -> float:
+    a = math.fmod(a + 180.0, 360.0)
+    if a < 0.0:
+        a += 360.0
+    return a - 180.0
+
+
+class Auto(Land):
+    """The mission executor (a mode); the service loads the list and reads the progress."""
+
+    needs_position = True
+    armable = False
+
+    def __init__(self, nav: Nav) -> None:
+        super().__init__(nav, AUTO)
+        self.rtl = Rtl(nav)
+        self.items: list[MissionItem] = []
+        self.current = 0  # seq of the nav command flown or next (MISSION_CURRENT.seq)
+        self.state = MS_NO_MISSION
+        self.reached: list[int] = []  # seqs reached since the service last drained it
+        self.active = False
+        self.yaw_behavior = 2
+        self.restart = False
+        self._jumps: list[int] = []
+        self._nav_i = -1
+        self._do_i = -1
+        self._do_started = False
+        self._cond_until_us = -1
+        self._phase = P_DONE
+        self._hold_us = 0
+        self._hold_until_us = -1
+        self._radius_m = 2.0
+        self._tgt_n = self._tgt_e = self._tgt_alt = 0.0  # the last target (defaults for 0s)
+        self.alt_target_m = 0.0
+        self._yaw_fixed = False
+        self._heading_deg = 0.0
+        self._yaw_slew_dps = YAW_SLEW_DPS
+
+    def configure(self, v: Mapping[str, float]) -> None:
+        Land.configure(self, v)
+        self.rtl.configure(v)
+        self.yaw_behavior = int(v["WP_YAW_BEHAVIOR"])
+        self.restart = v["MIS_RESTART"] >= 0.5
+
+    # ------------------------------------------------------------------ the list
+    def load(self, items: list[MissionItem]) -> None:
+        """A new mission (an upload or a clear). Flying it, the vehicle carries on at the same
+        item number (if there is one), else holds; otherwise it starts at item 1."""
+        self.items = list(items)
+        n = len(self.items)
+        self._jumps = [0] * n
+        has_nav = self.has_nav()
+        if self.active and self.state == MS_ACTIVE:
+            if has_nav and 0 < self.current < n:
+                self._start(self.current)
+            else:
+                self._complete("mission replaced")
+            return
+        self.current = 1 if n > 1 else 0
+        self.state = MS_NOT_STARTED if has_nav else MS_NO_MISSION
+
+    def has_nav(self) -> bool:
+        return any(it.command in NAV_COMMANDS for it in self.items[1:])
+
+    def set_current(self, seq: int) -> bool:
+        """MISSION_SET_CURRENT: fly item ``seq`` now (in AUTO) or when AUTO starts."""
+        if not 0 < seq < len(self.items):
+            return False
+        self.current = seq
+        if self.active and self.nav.armed:
+            self._start(seq)
+        elif self.state == MS_COMPLETE:
+            self.state = MS_PAUSED  # resume there, not from the top
+        return True
+
+    def start_index(self) -> int:
+        resume = self.state in (MS_NOT_STARTED, MS_PAUSED) and not self.restart
+        return self.current if resume and 0 < self.current < len(self.items) else 1
+
+    # ------------------------------------------------------------------ the mode
+    def requires(self) -> str:
+        nav = self.nav
+        if not nav.pos.pos_ok:
+            return NO_POSITION
+        if not nav.home_set:
+            return "no home position"
+        if not self.has_nav():
+            return "no mission"
+        if nav.armed and nav.landed:
+            i = self._walk_nav(self.start_index(), False)
+            if i < 0 or self.items[i].command != TAKEOFF:
+                return "mission does not start with a take-off (on the ground)"
+        return ""
+
+    def enter(self) -> None:
+        Land.enter(self)
+        self.active = True
+        self._start(self.start_index())
+
+    def exit(self) -> None:
+        self.active = False
+        if self.state == MS_ACTIVE:
+            self.state = MS_PAUSED
+
+    @property
+    def taking_off(self) -> bool:
+        return self._phase == P_TAKEOFF
+
+    @property
+    def landing(self) -> bool:
+        return self._phase == P_LAND or (self._phase == P_RTL and self.rtl.phase == R_LAND)
+
+    # ------------------------------------------------------------------ walking the list
+    def _start(self, i: int) -> None:
+        nav = self.nav
+        p = nav.pos
+        if self.state == MS_COMPLETE or i <= 1:
+            self._jumps = [0] * len(self.items)
+        self.tn, self.te = p.pn_m, p.pe_m
+        self.vdn = self.vde = 0.0
+        self._tgt_n, self._tgt_e = p.pn_m, p.pe_m
+        self._tgt_alt = nav.est.alt_m
+        self.alt_target_m = nav.est.alt_m
+        self._begin_nav(self._walk_nav(i, True))
+        self._do_i = i  # the do commands before the first nav command run now
+        self._do_started = False
+
+    def _walk_nav(self, i: int, take_jumps: bool) -> int:
+        """Index of the nav command flown from ``i`` on (following DO_JUMP), −1 at the end."""
+        items = self.items
+        n = len(items)
+        jumps = self._jumps if take_jumps else list(self._jumps)
+        for _ in range(4 * n + 4):
+            if i < 1:
+                i = 1
+            if i >= n:
+                return -1
+            it = items[i]
+            if it.command in NAV_COMMANDS:
+                return i
+            if it.command == DO_JUMP:
+                repeat = int(it.param2)
+                if repeat < 0 or jumps[i] < repeat:
+                    jumps[i] += 1
+                    target = int(it.param1)
+                    i = target if 0 < target < n else i + 1
+                    continue
+            i += 1
+        self.nav.say(SEVERITY_WARNING, "Mission: DO_JUMP loop without a nav command")
+        return -1
+
+    def _next(self) -> None:
+        """The nav command flown is done: on to the next one (its do commands follow it)."""
+        i = self._walk_nav(self._nav_i + 1, True)
+        self._begin_nav(i)
+        self._do_i = i + 1 if i >= 0 else -1
+        self._do_started = False
+
+    def _locate(self, it: MissionItem) -> tuple[float, float, float]:
+        """The item's point: local north/east (m) and altitude (estimator frame, m)."""
+        nav = self.nav
+        n, e = self._tgt_n, self._tgt_e
+        if it.x != 0 or it.y != 0:
+            n, e = nav.pos.local_ne(it.x * 1e-7, it.y * 1e-7)
+        alt = self._tgt_alt
+        if it.z != 0.0:
+            if it.frame in RELATIVE_FRAMES:
+                alt = nav.home_alt_m + it.z
+            else:
+                alt = it.z - nav.pos.origin_alt_m
+        return n, e, alt
+
+    def _begin_nav(self, i: int) -> None:
+        if i < 0:
+            self._complete("")
+            return
+        nav = self.nav
+        it = self.items[i]
+        self._nav_i = i
+        self.current = i
+        self.state = MS_ACTIVE
+        self._yaw_fixed = False
+        self._yaw_slew_dps = YAW_SLEW_DPS
+        cmd = it.command
+        nav.say(SEVERITY_INFO, f"Mission: {i} {COMMAND_NAMES.get(cmd, str(cmd))}")
+        if cmd == RETURN_TO_LAUNCH:
+            self.rtl.enter()
+            self._phase = P_RTL
+            return
+        if cmd == NAV_DELAY:
+            self._hold(max(it.param1, 0.0))
+            return
+        if cmd == TAKEOFF:
+            p = nav.pos
+            self.tn, self.te = p.pn_m, p.pe_m
+            self._tgt_n, self._tgt_e = p.pn_m, p.pe_m
+            _, _, alt = self._locate(it)
+            self._tgt_alt = self.alt_target_m = alt
+            self._phase = P_TAKEOFF
+            return
+        n, e, alt = self._locate(it)
+        if cmd == LAND_CMD:
+            alt = self.alt_target_m  # fly there at the altitude it has
+            if it.x == 0 and it.y == 0:
+                self._phase = P_LAND
+                return
+        self._hold_us = 0
+        self._radius_m = nav.wp_radius_m
+        if cmd == WAYPOINT:
+            self._hold_us = int(max(it.param1, 0.0) * 1e6)
+            if it.param2 > 0.0:
+                self._radius_m = it.param2
+        elif cmd == LOITER_TIME:
+            self._hold_us = int(max(it.param1, 0.0) * 1e6)
+        self._fly_to(n, e, alt, it.param4 if cmd == WAYPOINT else math.nan)
+
+    def _fly_to(self, n: float, e: float, alt: float, heading_deg: float) -> None:
+        nav = self.nav
+        p = nav.pos
+        dn, de = n - self.tn, e - self.te
+        d = math.sqrt(dn * dn + de * de)
+        v0 = (p.vn_mps * dn + p.ve_mps * de) / d if d > 1e-6 else 0.0
+        nav.track.start(self.tn, self.te, n, e, v0)
+        self._tgt_n, self._tgt_e, self._tgt_alt = n, e, alt
+        self.alt_target_m = alt
+        if heading_deg == heading_deg:
+            self._face(heading_deg)
+        elif self.yaw_behavior != 0 and d >= FACE_LEG_MIN_M:
+            self._face(math.degrees(math.atan2(de, dn)))
+        self._phase = P_APPROACH
+
+    def _face(self, heading_deg: float) -> None:
+        self._yaw_fixed = True
+        self._heading_deg = _wrap180(heading_deg)
+
+    def _hold(self, seconds: float) -> None:
+        self._phase = P_HOLD
+        self._hold_until_us = self.nav.t_us + int(seconds * 1e6) if seconds >= 0.0 else -1
+
+    def _complete(self, why: str) -> None:
+        self.state = MS_COMPLETE
+        self._phase = P_DONE
+        self._nav_i = -1
+        self._do_i = -1
+        self.nav.say(SEVERITY_INFO, f"Mission complete{': ' + why if why else ''}")
+
+    # ------------------------------------------------------------------ do commands
+    def _run_do(self) -> None:
+        items = self.items
+        n = len(items)
+        nav = self.nav
+        for _ in range(DO_PER_STEP):
+            i = self._do_i
+            if i < 0:
+                return
+            if i >= n:
+                self._do_i = -1
+                return
+            if i == self._nav_i:
+                self._do_i = i + 1
+                continue
+            it = items[i]
+            cmd = it.command
+            if cmd in NAV_COMMANDS or cmd == DO_JUMP:
+                self._do_i = -1  # the block ends at the next nav command (or a jump)
+                return
+            if not self._do_started:
+                self._do_started = True
+                if cmd == DO_CHANGE_SPEED:
+                    speed = it.param2
+                    if speed == -2.0:
+                        nav.speed_override_mps = 0.0
+                    elif 0.2 <= speed <= 20.0:
+                        nav.speed_override_mps = speed
+                        nav.say(SEVERITY_INFO, f"Speed {speed:.1f} m/s")
+                elif cmd == CONDITION_DELAY:
+                    self._cond_until_us = nav.t_us + int(max(it.param1, 0.0) * 1e6)
+                elif cmd == CONDITION_YAW:
+                    self._condition_yaw(it)
+            done = True
+            if cmd == CONDITION_DELAY:
+                done = nav.t_us >= self._cond_until_us
+            elif cmd == CONDITION_YAW:
+                err = _wrap180(self._heading_deg - math.degrees(nav.est.yaw_rad))
+                done = abs(err) <= YAW_DONE_DEG
+            if not done:
+                return
+            self._do_i = i + 1
+            self._do_started = False
+
+    def _condition_yaw(self, it: MissionItem) -> None:
+        angle = it.param1
+        if it.param4 >= 0.5:  # relative to the heading now
+            direction = -1.0 if it.param3 < 0.0 else 1.0
+            angle = math.degrees(self.nav.est.yaw_rad) + direction * angle
+        self._face(angle)
+        if it.param2 > 0.0:
+            self._yaw_slew_dps = it.param2
+
+    # ------------------------------------------------------------------ every step
+    def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
+        nav = self.nav
+        if self._do_i >= 0:
+            self._run_do()
+        ph = self._phase
+        if ph == P_RTL:
+            self.rtl.targets(t, 0.0, 0.0, 0.0, thr)
+            self.tn, self.te = self.rtl.tn, self.rtl.te
+            if nav.landed and self.rtl.phase == R_LAND:
+                self.reached.append(self._nav_i)
+                self._complete("landed")
+            return
+        if ph == P_LAND:
+            self.land_here(t, 0.0, 0.0, 0.0)
+            if nav.landed:
+                self.reached.append(self._nav_i)
+                self._complete("landed")
+            return
+        t.disarm_on_land = False
+        t.wants_up = False
+        if ph == P_APPROACH:
+            tr = nav.track
+            tr.advance(nav.dt_s, nav.leg_speed(), nav.wp_accel)
+            hold_targets(t, tr.n, tr.e, nav.wp_speed)
+            t.vel_n_mps, t.vel_e_mps = tr.vn, tr.ve
+            t.acc_n_mps2, t.acc_e_mps2 = tr.an, tr.ae
+            self.tn, self.te = tr.n, tr.e
+            t.climb_mps = nav.climb_to(self.alt_target_m)
+            if self._arrived(tr.remaining_m):
+                self._on_arrival()
+        else:
+            hold_targets(t, self.tn, self.te, nav.wp_speed)
+            t.climb_mps = nav.climb_to(self.alt_target_m)
+            if ph == P_TAKEOFF:
+                t.wants_up = True
+                if nav.landed:
+                    self.tn, self.te = nav.pos.pn_m, nav.pos.pe_m
+                elif abs(nav.est.alt_m - self.alt_target_m) < TAKEOFF_DONE_M:
+                    self.reached.append(self._nav_i)
+                    self._next()
+            elif ph == P_HOLD and 0 <= self._hold_until_us <= nav.t_us:
+                self._next()
+        t.yaw_rate_dps = self._yaw_rate()
+
+    def _arrived(self, remaining_m: float) -> bool:
+        nav = self.nav
+        p = nav.pos
+        r = self._radius_m
+        if remaining_m > 0.0:  # the target point is on it first
+            return False
+        dn, de = self._tgt_n - p.pn_m, self._tgt_e - p.pe_m
+        dz = self.alt_target_m - nav.est.alt_m
+        return dn * dn + de * de + dz * dz <= r * r
+
+    def _on_arrival(self) -> None:
+        i = self._nav_i
+        cmd = self.items[i].command
+        if cmd == LAND_CMD:
+            self._phase = P_LAND
+            return
+        self.reached.append(i)
+        if cmd == LOITER_UNLIM:
+            self._hold(-1.0)
+        elif self._hold_us > 0:
+            self._hold(self._hold_us * 1e-6)
+        else:
+            self._next()
+
+    def _yaw_rate(self) -> float:
+        if not self._yaw_fixed:
+            return 0.0
+        err = _wrap180(self._heading_deg - math.degrees(self.nav.est.yaw_rad))
+        rate = 2.0 * err
+        lim = self._yaw_slew_dps
+        return lim if rate > lim else -lim if rate < -lim else rate

@@ -233,3 +233,25 @@ def test_a_mission_replaced_in_flight_carries_on_at_the_same_item() -> None:
     loop.run_until(lambda: not loop.armed(), 90.0, "landed")
     s = loop.sim.truth()
     assert math.hypot(s.x_m, s.y_m - 12.0) < 0.6
+
+
+def test_amsl_and_relative_frames_and_float_items_fly_the_same_altitudes() -> None:
+    loop = _loop()
+    home_amsl = loop.vehicle.pos.origin_alt_m + loop.vehicle.nav.home_alt_m
+    lat, lon = pm.offset_deg(LAT0, LON0, 10.0, 0.0)
+    items = _mission(("at", C.MAV_CMD_NAV_TAKEOFF, 0, 0, 6.0))
+    items.append(pm.nav_item(2, C.MAV_CMD_NAV_WAYPOINT, lat, lon, home_amsl + 12.0, p1=3.0,
+                             frame=C.MAV_FRAME_GLOBAL))  # AMSL, float form  # fmt: skip
+    items.append(pm.nav_item(3, C.MAV_CMD_NAV_WAYPOINT, 0.0, 0.0, 8.0, p1=3.0,
+                             frame=C.MAV_FRAME_GLOBAL_RELATIVE_ALT))  # here, 8 m  # fmt: skip
+    items.append(pm.nav_item(4, C.MAV_CMD_NAV_LAND))
+    v = loop.vehicle
+    _fly(loop, items, lambda: v.auto.current == 3, 60.0, "the AMSL waypoint and its hold")
+    assert loop.true_alt_m() == pytest.approx(12.0, abs=0.6)
+    s = loop.sim.truth()
+    assert math.hypot(s.x_m - 10.0, s.y_m) < 2.0
+    loop.run_until(lambda: v.auto.current == 4, 60.0, "the relative one and its hold")
+    assert loop.true_alt_m() == pytest.approx(8.0, abs=0.6)  # lat/lon 0: where it was
+    s2 = loop.sim.truth()
+    assert math.hypot(s2.x_m - s.x_m, s2.y_m - s.y_m) < 1.0
+    loop.run_until(lambda: not loop.armed(), 60.0, "landed")

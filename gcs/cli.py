@@ -30,7 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def state_dir_or_default(path: Path | None) -> Path:
-    from autopilot.service.service import default_state_dir
+    from protocol.paths import default_state_dir
 
     return path if path is not None else default_state_dir()
 

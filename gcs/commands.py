@@ -11,7 +11,6 @@ import fnmatch
 import math
 from typing import TYPE_CHECKING
 
-from autopilot.params import all_declarations
 from gcs import cmdline as c
 from gcs.confirm import ConfirmScreen
 from gcs.link import CommandResult, mavlink
@@ -19,6 +18,7 @@ from gcs.modes import ModeEntry, find_mode, px4_split
 from gcs.params import RequestList, RequestRead, SetParam
 from gcs.sticks import KeyboardSticks
 from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
+from protocol.params import declarations
 
 if TYPE_CHECKING:
     from gcs.app import GcsApp
@@ -118,7 +118,7 @@ class CommandRunner:
     def known_params(self, v: VehicleView) -> dict | None:
         """Our declarations when the vehicle is a quadpilot one (AUTOPILOT_VERSION's uid)."""
         if (v.uid >> 16) == QUADPILOT_UID_TAG:
-            return {d.name: d for d in all_declarations()}
+            return {d.name: d for d in declarations()}
         return None
 
     def send_param_requests(self, requests: list) -> None:

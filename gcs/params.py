@@ -28,8 +28,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 
-from autopilot.params import ParamDecl, read_parm, write_parm
-from autopilot.service.param_server import f32, from_wire, param_name
+from protocol.params import ParamDecl, f32, from_wire, param_name, read_parm, write_parm
 
 REAL32 = 9  # MAV_PARAM_TYPE_REAL32
 NO_INDEX = 65535  # param_index of a value sent outside the list (e.g. a set's echo)

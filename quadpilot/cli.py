@@ -96,6 +96,12 @@ def cmd_params(args: argparse.Namespace) -> int:
     except KeyError as exc:
         print(f"quadpilot params: {exc}", file=sys.stderr)
         return 2
+    if args.meta_json:
+        from autopilot.params import all_declarations
+        from protocol.params import meta_json
+
+        sys.stdout.write(meta_json(all_declarations()))
+        return 0
     if args.save:
         reg.save_parm(args.save)
         print(f"{len(reg)} parameters saved to {args.save}")
@@ -184,6 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("--preset", default="tuned", help="preset to show (tuned, paper-table6)")
     pa.add_argument("--markdown", action="store_true", help="as a Markdown table")
     pa.add_argument("--save", metavar="FILE.parm", help="write the values to a .parm file")
+    pa.add_argument("--meta-json", action="store_true",
+                    help="the declarations as JSON (what protocol/param_meta.json holds)")  # fmt: skip
     pa.set_defaults(func=cmd_params)
 
     # The process front ends (SITL): each module declares its own subcommand and flags.

@@ -19,7 +19,6 @@ registry's values.
 from __future__ import annotations
 
 import math
-import struct
 from collections import OrderedDict
 from collections.abc import Callable, Hashable, Mapping
 
@@ -27,34 +26,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import protocol.link  # noqa: F401
 from autopilot.params import ParamRegistry
+from protocol.params import f32, from_wire, param_name
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
-_F32 = struct.Struct("<f")
-
-
-def f32(x: float) -> float:
-    try:
-        return _F32.unpack(_F32.pack(x))[0]
-    except (OverflowError, struct.error):
-        return math.copysign(math.inf, x)
-
-
-def from_wire(x: float) -> float:
-    """The shortest decimal whose float32 equals ``x``'s float32 (NaN/inf unchanged)."""
-    if not math.isfinite(x):
-        return x
-    target = f32(x)
-    for digits in range(6, 10):
-        y = float(f"{x:.{digits}g}")
-        if f32(y) == target:
-            return y
-    return x
-
-
-def param_name(raw: object) -> str:
-    if isinstance(raw, bytes | bytearray):
-        raw = raw.decode("ascii", "replace")
-    return str(raw).split("\x00", 1)[0].strip()
 
 
 class ParamServer:

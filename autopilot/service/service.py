@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import os
 import select
 import signal
 import sys
@@ -49,6 +48,7 @@ from protocol.hil import (
     motor_commands_from_pwm,
 )
 from protocol.link import lockstep_spin_s
+from protocol.paths import default_state_dir
 
 DEFAULT_SIM = "udpin:127.0.0.1:4560"
 DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
@@ -58,11 +58,6 @@ WALL_HEARTBEAT_S = 1.0
 SAVE_DELAY_S = 0.1  # parameter file written this long after the last accepted set
 PARAM_BUDGET = 8  # PARAM_VALUEs per loop iteration
 SPIN_S = lockstep_spin_s()  # see Service.run
-
-
-def default_state_dir() -> Path:
-    base = os.environ.get("XDG_DATA_HOME") or os.path.join(Path.home(), ".local", "share")
-    return Path(base) / "quadpilot"
 
 
 class Service:

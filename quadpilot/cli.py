@@ -189,13 +189,14 @@ def build_parser() -> argparse.ArgumentParser:
     # The process front ends (SITL): each module declares its own subcommand and flags.
     from autopilot.service import add_parser as add_autopilot_parser
     from gcs.cli import add_parser as add_gcs_parser
-    from quadpilot import sitl
+    from quadpilot import mission_cli, sitl
     from sim.server_cli import add_parser as add_sim_parser
 
     add_sim_parser(sub)
     add_autopilot_parser(sub)
     add_gcs_parser(sub)
     sitl.add_parser(sub)
+    mission_cli.add_parser(sub)
     return p
 
 

@@ -45,7 +45,8 @@ class StatusText:
 class Telemetry:
     """One snapshot. ``mode`` is the ArduCopter name of ``custom_mode`` (protocol/modes.py);
     ``landed_state`` a MAV_LANDED_STATE (0 until EXTENDED_SYS_STATE came); ``mission_seq`` /
-    ``mission_total`` from MISSION_CURRENT; ``heartbeat_age_s`` the wall time since the last
+    ``mission_total`` from MISSION_CURRENT; ``statustexts`` the last 50 (oldest first) of the
+    ``statustext_count`` received; ``heartbeat_age_s`` the wall time since the last
     heartbeat when the snapshot was taken (inf before the first)."""
 
     sysid: int
@@ -70,6 +71,7 @@ class Telemetry:
     home: Home | None
     prearm_ok: bool | None
     statustexts: tuple[str, ...]
+    statustext_count: int
     heartbeat_age_s: float
     time_boot_ms: int
     attitude_seen: bool
@@ -118,7 +120,7 @@ class TelemetryState:
             self.alt_amsl_m, self.heading_deg, self.groundspeed_mps, self.climb_mps,
             self.roll_deg, self.pitch_deg, self.battery_v, self.mission_seq, self.mission_total,
             self.landed_state, self.gps_fix_type, self.gps_satellites, self.home, self.prearm_ok,
-            tuple(t.text for t in self.texts), time.monotonic() - self.last_heartbeat_s,
+            tuple(t.text for t in self.texts), self.text_count, time.monotonic() - self.last_heartbeat_s,
             self.time_boot_ms, self.attitude_seen,
         )  # fmt: skip
 

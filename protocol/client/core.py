@@ -76,19 +76,18 @@ class VehicleCore:
         ``heartbeat_timeout_s``, :class:`ClientTimeout` naming ``what`` at the deadline."""
         deadline = time.monotonic() + timeout_s
         cond = self._reader.cond
-        with cond:
-            while True:
-                t = self._state().snapshot()
-                if predicate(t):
-                    return t
-                if t.heartbeat_age_s > self.heartbeat_timeout_s and math.isfinite(
-                    t.heartbeat_age_s
-                ):
-                    raise LinkLostError(f"a heartbeat (while waiting for {what})",
-                                        self.heartbeat_timeout_s)  # fmt: skip
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise ClientTimeout(what, timeout_s)
+        while True:
+            t = self.telemetry()
+            if predicate(t):  # outside the lock: a slow predicate never holds up the reader
+                return t
+            age_s = t.heartbeat_age_s
+            if math.isfinite(age_s) and age_s > self.heartbeat_timeout_s:
+                raise LinkLostError(f"a heartbeat (while waiting for {what})",
+                                    self.heartbeat_timeout_s)  # fmt: skip
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise ClientTimeout(what, timeout_s)
+            with cond:
                 cond.wait(min(left, WAKE_S))
 
     def _text_mark(self) -> int:

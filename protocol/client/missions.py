@@ -99,14 +99,15 @@ class MissionsMixin(VehicleCore):
     def set_current(self, seq: int, *, timeout_s: float = 5.0) -> None:
         """Make mission item ``seq`` the current one: MAV_CMD_DO_SET_MISSION_CURRENT, or the
         MISSION_SET_CURRENT message where the vehicle does not take the command; returns once
-        MISSION_CURRENT reports ``seq``. Raises :class:`MissionError` when it reports another."""
+        MISSION_CURRENT reports ``seq``. Raises :class:`MissionError` when the vehicle refuses
+        or reports another."""
         deadline = time.monotonic() + timeout_s
         with self._reader.subscribe(lambda m: m.get_type() == "MISSION_CURRENT") as sub:
             try:
                 self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (seq,), timeout_s=timeout_s)
             except CommandError as exc:
                 if exc.result != mavlink.MAV_RESULT_UNSUPPORTED:
-                    raise
+                    raise MissionError(f"set_current({seq}) not taken: {exc}") from None
                 self.send(mavlink.MAVLink_mission_set_current_message(*self.target, seq))
             last = None
             while (m := sub.get(deadline - time.monotonic())) is not None:

@@ -146,7 +146,7 @@ def test_mission_fence_rally_round_trip_and_clear(vehicle):
     vehicle.wait_until(lambda t: t.mission_total == 8, 30.0, "MISSION_CURRENT total 8")
     vehicle.set_current(3)
     assert vehicle.telemetry().mission_seq == 3
-    with pytest.raises(MissionError, match=r"set_current\(42\) not taken: current is 3"):
+    with pytest.raises(MissionError, match=r"set_current\(42\) not taken"):
         vehicle.set_current(42)
     vehicle.clear_fence()
     assert vehicle.download_fence() == [] and len(vehicle.download_rally()) == 1

@@ -150,6 +150,7 @@ class Reader:
             self.received += 1
             if self.state is None:
                 self.state = TelemetryState(src)
+            self.state.sysid = src
             if m.get_srcComponent() == 1:  # the autopilot (MAV_COMP_ID_AUTOPILOT1)
                 self.state.update(m)
             for sub in self._subs:

@@ -45,9 +45,10 @@ class StatusText:
 class Telemetry:
     """One snapshot. ``mode`` is the ArduCopter name of ``custom_mode`` (protocol/modes.py);
     ``landed_state`` a MAV_LANDED_STATE (0 until EXTENDED_SYS_STATE came); ``mission_seq`` /
-    ``mission_total`` from MISSION_CURRENT; ``statustexts`` the last 50 (oldest first) of the
-    ``statustext_count`` received; ``heartbeat_age_s`` the wall time since the last
-    heartbeat when the snapshot was taken (inf before the first)."""
+    ``mission_total`` / ``mission_state`` (a MISSION_STATE, 0 unknown) from MISSION_CURRENT;
+    ``statustexts`` the last 50 (oldest first) of the ``statustext_count`` received;
+    ``heartbeat_age_s`` the wall time since the last heartbeat when the snapshot was taken (inf
+    before the first)."""
 
     sysid: int
     mode: str
@@ -65,6 +66,7 @@ class Telemetry:
     battery_v: float
     mission_seq: int
     mission_total: int
+    mission_state: int
     landed_state: int
     gps_fix_type: int
     gps_satellites: int
@@ -101,6 +103,7 @@ class TelemetryState:
         self.heading_deg = self.groundspeed_mps = self.climb_mps = math.nan
         self.roll_deg = self.pitch_deg = self.battery_v = math.nan
         self.mission_seq = self.mission_total = -1
+        self.mission_state = 0
         self.landed_state = 0
         self.gps_fix_type = 0
         self.gps_satellites = -1
@@ -119,9 +122,10 @@ class TelemetryState:
             self.custom_mode, self.armed, self.lat_deg, self.lon_deg, self.alt_rel_m,
             self.alt_amsl_m, self.heading_deg, self.groundspeed_mps, self.climb_mps,
             self.roll_deg, self.pitch_deg, self.battery_v, self.mission_seq, self.mission_total,
-            self.landed_state, self.gps_fix_type, self.gps_satellites, self.home, self.prearm_ok,
-            tuple(t.text for t in self.texts), self.text_count, time.monotonic() - self.last_heartbeat_s,
-            self.time_boot_ms, self.attitude_seen,
+            self.mission_state, self.landed_state, self.gps_fix_type, self.gps_satellites,
+            self.home, self.prearm_ok,
+            tuple(t.text for t in self.texts), self.text_count,
+            time.monotonic() - self.last_heartbeat_s, self.time_boot_ms, self.attitude_seen,
         )  # fmt: skip
 
     def texts_since(self, n: int) -> list[StatusText]:
@@ -174,6 +178,7 @@ class TelemetryState:
     def _mission_current(self, m: Any) -> None:
         self.mission_seq = int(m.seq)
         self.mission_total = int(getattr(m, "total", -1))
+        self.mission_state = int(getattr(m, "mission_state", 0))
 
     def _home(self, m: Any) -> None:
         self.home = Home(m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3)

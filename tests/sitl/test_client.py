@@ -120,6 +120,9 @@ def test_refusals_carry_the_vehicles_reason(vehicle):
     with pytest.raises(CommandError) as e:  # a take-off outside GUIDED
         vehicle.takeoff(10)
     assert "not GUIDED" in e.value.reason
+    with pytest.raises(CommandError) as e:  # MISSION_START needs an armed vehicle
+        vehicle.start_mission()
+    assert e.value.result == mav.MAV_RESULT_FAILED and "not armed" in e.value.reason
     assert vehicle.set_mode("STABILIZE").mode == "STABILIZE"
 
 

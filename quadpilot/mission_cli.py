@@ -46,6 +46,7 @@ TYPES = {"mission": (pm.MISSION,), "fence": (pm.FENCE,), "rally": (pm.RALLY,),
          "all": (pm.MISSION, pm.FENCE, pm.RALLY)}  # fmt: skip
 M_PER_DEG = 6378137.0 * math.pi / 180.0
 BAR_CELLS = 24
+COMPLETE = mavlink.MISSION_STATE_COMPLETE
 
 
 class Failure(Exception):
@@ -242,11 +243,11 @@ def _follow(v: Vehicle, mission: list[pm.MissionItem], out: Output, timeout_s: f
             break
         if time.monotonic() > deadline:
             raise Failure(f"timed out after {timeout_s:g} s at item {seq}/{total - 1} "
-                          f"(mode {t.mode})")  # fmt: skip
+                          f"(mode {t.mode}; the vehicle flies on)")  # fmt: skip
     if left_auto:
         raise Failure(f"landed, but not by the mission: it left AUTO for {left_auto} at item "
                       f"{furthest}/{total - 1}")  # fmt: skip
-    if furthest < total - 1:
+    if t.mission_state != COMPLETE and furthest < total - 1:
         raise Failure(f"landed at item {furthest}/{total - 1}: the mission did not finish")
     out.line(f"mission complete: landed and disarmed ({total - 1} items)")
     return 0

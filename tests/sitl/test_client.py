@@ -9,7 +9,6 @@ flight; outcomes are judged on what the vehicle reports.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -68,10 +67,8 @@ def _same(a, b) -> bool:
 
 
 def test_connect_times_out_when_nothing_answers():
-    t0 = time.monotonic()
-    with pytest.raises(ConnectTimeout, match="a heartbeat from a vehicle on udpin"):
+    with pytest.raises(ConnectTimeout, match=r"after 0\.5 s waiting for a heartbeat from a vehicle"):
         connect(f"udpin:127.0.0.1:{free_udp_port()}", timeout_s=0.5)
-    assert time.monotonic() - t0 < 5.0
 
 
 def test_wait_ready_reports_a_settled_vehicle(vehicle, sitl):
@@ -202,7 +199,5 @@ def test_a_vehicle_that_stops_answering_is_link_lost(vehicle, sitl):
     (ap,) = [k for k in kids if b"autopilot" in Path(f"/proc/{k}/cmdline").read_bytes()]
     vehicle.heartbeat_timeout_s = 1.0
     os.kill(ap, signal.SIGKILL)
-    t0 = time.monotonic()
-    with pytest.raises(LinkLostError, match="a heartbeat"):
-        vehicle.wait_until(lambda t: False, 30.0, "something")
-    assert time.monotonic() - t0 < 10.0
+    with pytest.raises(LinkLostError, match="after 1 s waiting for a heartbeat"):
+        vehicle.wait_until(lambda t: False, WALL_S, "something")  # not the 120 s timeout

@@ -33,6 +33,7 @@ from protocol.client import (
     connect,
 )
 from protocol.client.errors import mav_result_name
+from protocol.client.reader import Subscription
 from protocol.mission_files import (
     WPL_SUFFIXES,
     MissionFile,
@@ -203,7 +204,17 @@ def _distance_m(t: Telemetry, it: pm.MissionItem) -> float:
 
 
 def _follow(v: Vehicle, mission: list[pm.MissionItem], out: Output, timeout_s: float) -> int:
-    """Progress until disarmed on the ground; 0 when the mission ran to its end in AUTO."""
+    """Progress until disarmed on the ground; 0 when the mission ran to its end in AUTO. Every
+    MISSION_CURRENT is read (the vehicle sends one on each change), so an item flown faster
+    than the display refreshes (SITL at --speedup max) is still listed."""
+    with v.messages(lambda m: m.get_type() == "MISSION_CURRENT") as currents:
+        return _follow_items(v, mission, out, timeout_s, currents)
+
+
+def _follow_items(
+    v: Vehicle, mission: list[pm.MissionItem], out: Output, timeout_s: float,
+    currents: Subscription,
+) -> int:  # fmt: skip
     total = len(mission)
     deadline = time.monotonic() + timeout_s
     texts_seen = v.telemetry().statustext_count
@@ -223,16 +234,16 @@ def _follow(v: Vehicle, mission: list[pm.MissionItem], out: Output, timeout_s: f
             out.line(f"vehicle: {text}")
         texts_seen = t.statustext_count
         seq = t.mission_seq
-        if 0 < seq < total:
-            furthest = max(furthest, seq)
         if t.mode != last_mode:
             if last_mode == "AUTO" and not left_auto and not done:
                 left_auto = t.mode
             last_mode = t.mode
             out.line(f"mode {t.mode}")
-        if seq != last_seq and 0 <= seq < total:
-            last_seq = seq
-            out.line(f"item {seq}/{total - 1}: {command_label(mission[seq].command)}")
+        while (mc := currents.get(0.0)) is not None:
+            if mc.seq != last_seq and 0 <= mc.seq < total:
+                last_seq = mc.seq
+                furthest = max(furthest, mc.seq)
+                out.line(f"item {mc.seq}/{total - 1}: {command_label(mission[mc.seq].command)}")
         it = mission[seq] if 0 <= seq < total else None
         dist = _distance_m(t, it) if it is not None else math.nan
         away = f"{dist:6.1f} m away" if math.isfinite(dist) else "         -    "

@@ -8,12 +8,13 @@ import math
 import threading
 import time
 from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from protocol.client.errors import ClientTimeout, CommandError, CommandTimeout, LinkLostError
-from protocol.client.reader import Reader
+from protocol.client.reader import Reader, Subscription
 from protocol.client.telemetry import Telemetry, TelemetryState
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
@@ -54,6 +55,12 @@ class VehicleCore:
     def send(self, msg: Any) -> None:
         """Send one pymavlink message (thread-safe)."""
         self._reader.send(msg)
+
+    def messages(self, match: Callable[[Any], bool]) -> AbstractContextManager[Subscription]:
+        """Every message ``match`` accepts from now until the ``with`` block ends, queued in
+        order (``.get(timeout_s)``): what a snapshot polled now and then would miss — e.g.
+        each MISSION_CURRENT of a mission flown faster than real time."""
+        return self._reader.subscribe(match)
 
     # ---- telemetry and waits -------------------------------------------------------------
     def _state(self) -> TelemetryState:

@@ -408,14 +408,9 @@ class Auto(Land):
         t.disarm_on_land = False
         t.wants_up = False
         if ph == P_APPROACH:
-            tr = nav.track
-            tr.advance(nav.dt_s, nav.leg_speed(), nav.wp_accel)
-            hold_targets(t, tr.n, tr.e, nav.wp_speed)
-            t.vel_n_mps, t.vel_e_mps = tr.vn, tr.ve
-            t.acc_n_mps2, t.acc_e_mps2 = tr.an, tr.ae
-            self.tn, self.te = tr.n, tr.e
+            self.follow_track(t, nav.leg_speed())
             t.climb_mps = nav.climb_to(self.alt_target_m)
-            if self._arrived(tr.remaining_m):
+            if self._arrived(nav.track.remaining_m):
                 self._on_arrival()
         else:
             hold_targets(t, self.tn, self.te, nav.wp_speed)

@@ -136,15 +136,9 @@ class Rtl(Land):
                 self.phase = R_RETURN
             return
         if ph == R_RETURN:
-            tr = nav.track
-            speed = nav.rtl_speed if nav.rtl_speed > 0.0 else nav.wp_speed
-            tr.advance(nav.dt_s, speed, nav.wp_accel)
-            hold_targets(t, tr.n, tr.e, nav.wp_speed)
-            t.vel_n_mps, t.vel_e_mps = tr.vn, tr.ve
-            t.acc_n_mps2, t.acc_e_mps2 = tr.an, tr.ae
-            self.tn, self.te = tr.n, tr.e
+            done = self.follow_track(t, nav.rtl_speed if nav.rtl_speed > 0.0 else nav.wp_speed)
             self.vdn = self.vde = 0.0
-            if tr.done():
+            if done:
                 self.phase = R_LOITER
                 self._loiter_since_us = nav.t_us
             return

@@ -204,6 +204,18 @@ class PositionMode(Mode):
         t.climb_mps = climb_rate_from_stick(thr, nav.dead_band, nav.pilot_up, nav.pilot_dn)
         t.wants_up = t.climb_mps > 0.0
 
+    def follow_track(self, t: ModeTargets, speed: float) -> bool:
+        """Fly the leg in ``nav.track`` for one step at ``speed``: its moving target point, with
+        its velocity and acceleration as feed-forward. True once the point is at the end."""
+        nav = self.nav
+        tr = nav.track
+        tr.advance(nav.dt_s, speed, nav.wp_accel)
+        hold_targets(t, tr.n, tr.e, nav.wp_speed)
+        t.vel_n_mps, t.vel_e_mps = tr.vn, tr.ve
+        t.acc_n_mps2, t.acc_e_mps2 = tr.an, tr.ae
+        self.tn, self.te = tr.n, tr.e
+        return tr.done()
+
     def fly_target(self, t: ModeTargets, yaw: float) -> None:
         hold_targets(t, self.tn, self.te, self.nav.wp_speed)
         t.vel_n_mps = self.vdn

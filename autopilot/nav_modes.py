@@ -157,15 +157,10 @@ class Guided(PositionMode):
         t.yaw_rate_dps = 0.0
         t.disarm_on_land = False
         if st == G_GOTO:
-            tr = nav.track
-            tr.advance(nav.dt_s, nav.leg_speed(), nav.wp_accel)
-            hold_targets(t, tr.n, tr.e, nav.wp_speed)
-            t.vel_n_mps, t.vel_e_mps = tr.vn, tr.ve
-            t.acc_n_mps2, t.acc_e_mps2 = tr.an, tr.ae
-            self.tn, self.te = tr.n, tr.e
+            done = self.follow_track(t, nav.leg_speed())
             t.climb_mps = nav.climb_to(self.alt_target_m)
             t.wants_up = False
-            if tr.done():
+            if done:
                 self.state = G_HOLD
             return
         if st == G_VELOCITY:

@@ -9,8 +9,6 @@ a STATUSTEXT with the reason: :meth:`ParamsMixin.param_set` raises :class:`Param
 
 from __future__ import annotations
 
-import math
-import struct
 import time
 from typing import Any
 
@@ -18,39 +16,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from protocol.client.core import VehicleCore
 from protocol.client.errors import ClientTimeout, ParamError, ParamTimeout
+from protocol.params import f32, from_wire, param_name
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 RETRY_S = 1.0  # resend a read / set not answered by then
 QUIET_S = 0.5  # a full download with gaps asks for the missing ones after this long silence
-_F32 = struct.Struct("<f")
-
-
-def f32(x: float) -> float:
-    """``x`` as the float32 it travels as (±inf when it does not fit)."""
-    try:
-        return float(_F32.unpack(_F32.pack(x))[0])
-    except (OverflowError, struct.error):
-        return math.copysign(math.inf, x)
-
-
-def from_wire(x: float) -> float:
-    """The shortest decimal whose float32 is ``x``'s (NaN and inf unchanged)."""
-    if not math.isfinite(x):
-        return x
-    target = f32(x)
-    for digits in range(6, 10):
-        y = float(f"{x:.{digits}g}")
-        if f32(y) == target:
-            return y
-    return x
-
-
-def _name(raw: object) -> str:
-    if isinstance(raw, bytes | bytearray):
-        raw = raw.decode("ascii", "replace")
-    return str(raw).split("\x00", 1)[0].strip()
-
-
 class ParamsMixin(VehicleCore):
     def param_get(self, name: str, *, timeout_s: float = 5.0) -> float:
         """The vehicle's value of ``name`` (PARAM_REQUEST_READ, resent every 1 s). Raises
@@ -84,7 +54,7 @@ class ParamsMixin(VehicleCore):
         deadline = time.monotonic() + timeout_s
 
         def match(m: Any) -> bool:
-            return m.get_type() == "PARAM_VALUE" and _name(m.param_id) == name
+            return m.get_type() == "PARAM_VALUE" and param_name(m.param_id) == name
 
         with self._reader.subscribe(match) as sub:
             while (left := deadline - time.monotonic()) > 0:
@@ -117,5 +87,5 @@ class ParamsMixin(VehicleCore):
                     continue
                 count = int(m.param_count)
                 if 0 <= m.param_index < count:
-                    got[int(m.param_index)] = (_name(m.param_id), from_wire(float(m.param_value)))
+                    got[int(m.param_index)] = (param_name(m.param_id), from_wire(float(m.param_value)))
         return dict(sorted(got.values()))

@@ -74,3 +74,30 @@ def stop_mavsdk_server(drone: object) -> None:
     if server is not None and server.poll() is None:
         server.kill()
         server.wait(timeout=10)
+
+
+async def until(stream, cond, timeout_s: float):  # type: ignore[no-untyped-def]
+    """The first item of a MAVSDK telemetry stream ``cond`` accepts, within ``timeout_s``."""
+    import asyncio
+
+    async def scan():  # type: ignore[no-untyped-def]
+        async for item in stream:
+            if cond(item):
+                return item
+        return None
+
+    return await asyncio.wait_for(scan(), timeout_s)
+
+
+async def arm_with_retries(drone, action_error: type[Exception], attempts: int = 60) -> None:  # type: ignore[no-untyped-def]
+    """MAVSDK ``action.arm()`` until the vehicle accepts (its pre-arm checks pass once the
+    estimate settles), bounded in count."""
+    import asyncio
+
+    for _attempt in range(attempts):
+        try:
+            await drone.action.arm()
+            return
+        except action_error:
+            await asyncio.sleep(0.5)  # a retry interval
+    await drone.action.arm()  # the last try raises with the vehicle's reason

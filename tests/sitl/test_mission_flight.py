@@ -13,6 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from protocol import mission as pm
+from tests.sitl import clients
 from tests.sitl.clients import stop_mavsdk_server
 from tests.sitl.conftest import SITL_BASES, free_tcp_port, launch_sitl
 from tests.sitl.test_position_flight import WALL_S, Script, _ne_from
@@ -103,22 +104,11 @@ def test_mavsdk_mission_raw_upload_download_start_and_mission_progress(tmp_path)
     with launch_sitl(tmp_path, "--speedup", "max") as (_proc, instance, _kids):
         drone = mavsdk.System(port=free_tcp_port())
 
-        async def until(stream, cond, timeout_s: float = WALL_S):  # type: ignore[no-untyped-def]
-            async def scan():  # type: ignore[no-untyped-def]
-                async for item in stream:
-                    if cond(item):
-                        return item
-                return None
-
-            return await asyncio.wait_for(scan(), timeout_s)
+        def until(stream, cond, timeout_s: float = WALL_S):  # type: ignore[no-untyped-def]
+            return clients.until(stream, cond, timeout_s)
 
         async def arm() -> None:
-            for _attempt in range(60):
-                try:
-                    await drone.action.arm()
-                    return
-                except mavsdk.action.ActionError:
-                    await asyncio.sleep(0.5)  # a retry interval, bounded in count
+            await clients.arm_with_retries(drone, mavsdk.action.ActionError)
 
         async def script() -> dict[str, object]:
             await drone.connect(system_address=f"udpin://127.0.0.1:{API_BASE + 10 * instance}")

@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from protocol.hil import CMD_SIM_GPS, CMD_SIM_RC
 from protocol.link import open_link
+from tests.sitl import clients
 from tests.sitl.clients import stop_mavsdk_server
 from tests.sitl.conftest import SITL_BASES, free_tcp_port, launch_sitl
 
@@ -213,23 +214,12 @@ def test_mavsdk_arms_takes_off_goes_to_holds_returns_lands(tmp_path):
     with launch_sitl(tmp_path, "--speedup", "max") as (_proc, instance, _kids):
         drone = mavsdk.System(port=free_tcp_port())
 
-        async def until(stream, cond, timeout_s: float = WALL_S):  # type: ignore[no-untyped-def]
-            async def scan():  # type: ignore[no-untyped-def]
-                async for item in stream:
-                    if cond(item):
-                        return item
-                return None
-
-            return await asyncio.wait_for(scan(), timeout_s)
+        def until(stream, cond, timeout_s: float = WALL_S):  # type: ignore[no-untyped-def]
+            return clients.until(stream, cond, timeout_s)
 
         async def arm_and_take_off(alt_m: float) -> None:
             await drone.action.set_takeoff_altitude(alt_m)
-            for _attempt in range(60):
-                try:
-                    await drone.action.arm()
-                    break
-                except mavsdk.action.ActionError:
-                    await asyncio.sleep(0.5)  # a retry interval, bounded in count
+            await clients.arm_with_retries(drone, mavsdk.action.ActionError)
             await drone.action.takeoff()
             await until(drone.telemetry.position(), lambda p: p.relative_altitude_m > alt_m - 0.5)
 

@@ -126,6 +126,7 @@ class ArmingControl:
         v._armed_at_us = v.t_us
         v.motor_state = MOTORS_ARM_DELAY
         v.land.reset(True)
+        v.fence.breached = 0  # a new flight: the first breach of it acts
         v._landed_idle_since_us = -1
         v._reset_controllers()
         v.yaw_target_deg = v.est.yaw_rad * RAD2DEG

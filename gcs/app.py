@@ -27,6 +27,7 @@ from textual.widgets import Input
 from gcs.commands import CommandRunner
 from gcs.flight_screen import FlightScreen
 from gcs.link import GcsLink, mavlink
+from gcs.missions import MissionSync
 from gcs.modes import ModeEntry, assign_keys, table_for
 from gcs.palette import GcsCommands
 from gcs.params import ParamClient
@@ -64,6 +65,7 @@ class GcsApp(App):
         Binding("colon", "command_line", "command", key_display=":"),
         Binding("p", "params", "params"),
         Binding("t", "tuning", "tune"),
+        Binding("g", "map", "map"),
         Binding("v", "pick_vehicle", "vehicle", show=False),
         Binding("q", "quit", "quit"),
         *(Binding(str(n), f"mode_key('{n}')", show=False) for n in range(1, 10)),
@@ -75,6 +77,8 @@ class GcsApp(App):
         self.sticks = KeyboardSticks()
         self.params = ParamClient()
         self.runner = CommandRunner(self)
+        self.missions = MissionSync(link)  # a link listener: transfers run in its loop
+        self._mission_results_seen = 0
         self.logs_note = logs_note
         self._message: Text = Text(logs_note, style="dim")
         self._message_s = self.link.clock()
@@ -90,6 +94,7 @@ class GcsApp(App):
         self.set_interval(1.0 / REFRESH_HZ, self.refresh_view)
         self.set_interval(1.0 / SEND_HZ, self.send_sticks)
         self.set_interval(1.0 / PARAM_TICK_HZ, self.tick_params)
+        self.set_interval(1.0 / PARAM_TICK_HZ, self.tick_missions)
         if not self.link._thread.is_alive():
             self.link.start()
         # Textual sets no SIGHUP handler: a lost terminal (an SSH drop) would kill the process
@@ -144,6 +149,9 @@ class GcsApp(App):
             requests = self.params.tick(now)
         self.runner.send_param_requests(requests)
 
+    def tick_missions(self) -> None:
+        self.missions.tick(self.link.clock())
+
     # ------------------------------------------------------------------ model → screen
     def refresh_view(self) -> None:
         for watch in self.watchers:
@@ -152,6 +160,11 @@ class GcsApp(App):
         self._collect_results(now)
         if now - self._message_s > MESSAGE_HOLD_S:
             self._message = Text("")
+        message = self._message
+        with self.link.lock:
+            running = self.missions.progress()
+        if running is not None:
+            message = transfer_text(*running)
         try:
             screen = self.screen
         except ScreenStackError:  # quitting: the screens are gone, the timer not yet
@@ -162,14 +175,19 @@ class GcsApp(App):
         sticks = (*self.sticks.values(now), self.sticks.active)
         with self.link.lock, contextlib.suppress(NoMatches):  # a screen torn down: nothing
             update(self.link.state, self.link.url, self.link.status, sticks, now,
-                       self._message)  # fmt: skip
+                       message)  # fmt: skip
 
     def _collect_results(self, now: float) -> None:
         with self.link.lock:
             fresh, self._results_seen = self.link.new_results(self._results_seen)
+            mission, self._mission_results_seen = self.missions.new_results(
+                self._mission_results_seen
+            )
         for r in fresh:
             reason = self.runner.reason_for(r) if not r.ok else ""
             self.say(r.text + (f" — {reason}" if reason else ""), ok=r.ok)
+        for m in mission:  # their text has the vehicle's MAV_MISSION_RESULT and the item
+            self.say(m.text, ok=m.ok)
 
     def note(self, text: str) -> None:
         """A line in the messages log (not from the vehicle): stays, unlike :meth:`say`."""
@@ -302,6 +320,12 @@ class GcsApp(App):
         if not isinstance(self.screen, TuningScreen):
             self.push_screen(TuningScreen())
 
+    def action_map(self) -> None:
+        from gcs.map_screen import MapScreen
+
+        if not isinstance(self.screen, MapScreen):
+            self.push_screen(MapScreen())
+
     def action_pick_vehicle(self) -> None:
         from gcs.picker import VehiclePicker
 
@@ -317,6 +341,15 @@ class GcsApp(App):
                 self.runner.pick_vehicle(int(sysid))
 
         self.push_screen(picker, picked)
+
+
+def transfer_text(label: str, done: int, total: int, width_cells: int = 20) -> Text:
+    """``upload mission ▕██████░░░░▏ 12/40``: a transfer's progress for the message line."""
+    filled = round(width_cells * done / total) if total > 0 else 0
+    t = Text(f"{label} ", style="bold")
+    t.append("▕" + "█" * filled + "░" * (width_cells - filled) + "▏")
+    t.append(f" {done}/{total}" if total > 0 else " …")
+    return t
 
 
 def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0) -> GcsApp:

@@ -52,6 +52,8 @@ STREAMS_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_RC_CHANNELS: 5.0,
     mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.2,  # the map (ours sends these unasked, others not)
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
 }
 LEGACY_STREAMS_HZ = (
     (mavlink.MAV_DATA_STREAM_EXTENDED_STATUS, 2),
@@ -77,6 +79,7 @@ class PendingCommand:
     label: str
     sent_s: float
     attempts: int = 1
+    frame: int | None = None  # COMMAND_INT's frame (params 5, 6 then degE7); None: COMMAND_LONG
 
 
 @dataclass(frozen=True)
@@ -258,7 +261,8 @@ class GcsLink:
         target = (v.sysid, v.compid)
         for msgid, hz in STREAMS_HZ.items():
             self.send_message_interval(target, msgid, hz)
-        for msgid in (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, AVAILABLE_MODES_ID):
+        for msgid in (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, AVAILABLE_MODES_ID,
+                      mavlink.MAVLINK_MSG_ID_HOME_POSITION):  # fmt: skip
             self._send(lambda mav, m=msgid: mav.command_long_send(
                 *target, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, m, 0, 0, 0, 0, 0, 0
             ))  # fmt: skip
@@ -329,7 +333,27 @@ class GcsLink:
             self._pending.setdefault((v.sysid, cmd), deque()).append(pc)
         return self._send_command(pc, 0)
 
+    def command_int(self, frame: int, cmd: int, p1: float, p2: float, p3: float, p4: float,
+                    x_e7: int, y_e7: int, z: float, label: str = "") -> bool:  # fmt: skip
+        """COMMAND_INT (a position as degE7 in ``frame``) to the selected vehicle, tracked
+        until its ACK as :meth:`command` is."""
+        v = self.state.vehicle
+        if v is None:
+            self._result(CommandResult(label or str(cmd), cmd, -1, self.clock()))
+            return False
+        params = (float(p1), float(p2), float(p3), float(p4), float(x_e7), float(y_e7), float(z))
+        pc = PendingCommand((v.sysid, v.compid), cmd, params, label or str(cmd), self.clock(),
+                            frame=frame)  # fmt: skip
+        with self.lock:
+            self._pending.setdefault((v.sysid, cmd), deque()).append(pc)
+        return self._send_command(pc, 0)
+
     def _send_command(self, pc: PendingCommand, confirmation: int) -> bool:
+        if pc.frame is not None:
+            p = pc.params
+            return self._send(lambda mav: mav.command_int_send(
+                *pc.target, pc.frame, pc.command, 0, 0, *p[:4], int(p[4]), int(p[5]), p[6]
+            ))  # fmt: skip
         return self._send(lambda mav: mav.command_long_send(
             *pc.target, pc.command, confirmation, *pc.params
         ))  # fmt: skip

@@ -21,6 +21,7 @@ ACTIONS: tuple[tuple[str, str, str], ...] = (
     ("Centre sticks", "centre", "roll, pitch and yaw to centre (space)"),
     ("Parameters", "params", "the parameter screen (p)"),
     ("Tuning", "tuning", "the tuning screen (t)"),
+    ("Map", "map", "the mission map (g)"),
     ("Next vehicle", "pick_vehicle", "select the next vehicle on the link (v)"),
     ("Quit", "quit", "quit, releasing the sticks (q)"),
 )

@@ -6,7 +6,7 @@ every update takes ``now_s``, a monotonic wall time in seconds).
 * :class:`VehicleView` — one system: identity, armed state and mode, attitude and its setpoint,
   position/altitude, battery, motor outputs, RC, sensor health and the pre-arm state, landed
   state, the STATUSTEXT log, the recent ``PreArm:`` reasons, the standard modes it offers, and
-  short histories for the plots.
+  short histories for the plots, and what the map needs (``nav``: :class:`gcs.nav_state.NavState`).
 * :class:`GroundState` — every system heard on the link (the vehicle picker), the selected one.
 
 Attribute names carry units (``roll_deg``, ``alt_m``, ``pwm_us``); unknown values are NaN.
@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import protocol.link  # noqa: F401  (MAVLink 2, ArduPilot dialect)
 from gcs.modes import AvailableModes, c_text, mode_name
+from gcs.nav_state import NAV_MESSAGES, NavState
 from protocol.attitude import quat_to_euler_deg
 
 NAN = math.nan
@@ -166,6 +167,7 @@ class VehicleView:
     version_known: bool = False
     first_heartbeat_s: float = math.nan
     history: dict[str, History] = field(default_factory=lambda: {s: History() for s in SIGNALS})
+    nav: NavState = field(default_factory=NavState)
 
     # ---- derived ---------------------------------------------------------------------------
     @property
@@ -207,6 +209,8 @@ class VehicleView:
     def on_message(self, m: object, now_s: float) -> None:
         t = m.get_type()  # type: ignore[attr-defined]
         h = self.history
+        if t in NAV_MESSAGES:
+            self.nav.on_message(m, t, now_s)
         if t == "HEARTBEAT":
             if m.autopilot == MAV_AUTOPILOT_INVALID:  # type: ignore[attr-defined]
                 return  # a camera, gimbal, companion …: not the flight controller

@@ -1,4 +1,4 @@
-"""Snapshots of the parameter screen and the tuning screen (pytest-textual-snapshot), at 80×24
+"""Snapshots of the parameter, tuning and map screens (pytest-textual-snapshot), at 80×24
 and at 160×48, on a GCS fed by hand with frozen clocks (tests/gcs/fed_app.py, NOW_S).
 
 After a deliberate change of a screen, look at the new SVGs
@@ -16,10 +16,11 @@ from textual.pilot import Pilot
 from textual.widgets import DataTable
 
 from autopilot.params import ParamDecl, all_declarations
+from gcs.map_screen import MapScreen
 from gcs.params import PENDING, ParamClient
 from gcs.params_screen import ParamsScreen
 from gcs.tuning_screen import TuningScreen
-from tests.gcs.fed_app import NOW_S, fed_app
+from tests.gcs.fed_app import NOW_S, fed_app, fed_map_app
 
 SIZES = [(80, 24), (160, 48)]
 REAL32 = 9
@@ -162,3 +163,20 @@ def test_tuning_screen_roll_step(
     app.params = tuning_client()
     feed_roll_step(app)
     assert snap_compare(app, terminal_size=size, run_before=_open_tuning)
+
+
+async def _open_map(pilot: Pilot[Any]) -> None:
+    await pilot.press("g")
+    for _ in range(40):
+        if isinstance(pilot.app.screen, MapScreen):
+            break
+        await pilot.pause(0.05)
+    else:
+        raise AssertionError("the map screen did not open")
+    await _settle(pilot)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_map_screen(snap_compare: Any, size: tuple[int, int]) -> None:
+    """A vehicle on the leg to item 3 of a box mission inside a fence (fed_map_app)."""
+    assert snap_compare(fed_map_app(), terminal_size=size, run_before=_open_map)

@@ -96,3 +96,34 @@ def test_new_log_lines_past_the_kept_ones() -> None:
     assert [x.text for x in lines] == [f"line {i}" for i in range(390, 400)] and seen == 400
     lines, _ = g.new_log_lines(0)  # more than are kept: the kept ones
     assert len(lines) == len(g.log) < 400
+
+
+def test_what_the_map_needs() -> None:
+    """Position and a track thinned to a metre, no position at 0/0, home, the item flown to,
+    the item reached."""
+    s = GroundState()
+    s.on_message(_from(1, 1, _hb(), 0), T0)
+    lat, lon = 473977420, 85455940
+    for i, north_e7 in enumerate((0, 30, 60, 200, 400)):  # ≈ 0, 0.33, 0.67, 2.2, 4.5 m north
+        gpi = m.MAVLink_global_position_int_message(1000 + i, lat + north_e7, lon, 0, 0, 0, 0,
+                                                    0, 9000)  # fmt: skip
+        s.on_message(_from(1, 1, gpi, i + 1), T0 + i)
+    v = s.vehicle
+    assert v is not None
+    assert v.nav.position == (lat * 1e-7 + 400e-7, lon * 1e-7)
+    assert len(v.nav.track) == 3  # 0, 2.2 and 4.5 m: the points under a metre apart skipped
+    assert v.heading_deg == 90.0
+    s.on_message(_from(1, 1, m.MAVLink_global_position_int_message(2000, 0, 0, 0, 0, 0, 0, 0,
+                                                                   9000), 9), T0 + 9)  # fmt: skip
+    assert v.nav.position is None and len(v.nav.track) == 3  # no fix: no position, track kept
+    assert v.nav.home is None
+    home = m.MAVLink_home_position_message(lat, lon, 488_000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)
+    s.on_message(_from(1, 1, home, 10), T0 + 10)
+    assert v.nav.home == (lat * 1e-7, lon * 1e-7) and v.nav.home_alt_m == 488.0
+    s.on_message(_from(1, 1, m.MAVLink_mission_current_message(3, 7), 11), T0 + 11)
+    assert (v.nav.mission_seq, v.nav.mission_total) == (3, 7)
+    s.on_message(_from(1, 1, m.MAVLink_mission_item_reached_message(2), 12), T0 + 12)
+    assert (v.nav.reached_seq, v.nav.reached_s) == (2, T0 + 12)
+    other = _from(2, 1, m.MAVLink_mission_current_message(5, 9), 13)  # not a known vehicle
+    s.on_message(other, T0 + 13)
+    assert v.nav.mission_seq == 3

@@ -7,13 +7,15 @@ them against the vehicle's mode table.
 
 from __future__ import annotations
 
-import math
 import re
 import shlex
 from collections.abc import Callable
 from dataclasses import dataclass
 from difflib import get_close_matches
 from typing import Any, Literal, get_args
+
+from gcs.cmdline_args import _args, _Bad, _number
+from gcs.cmdline_nav import NAV_HELP, NAV_PARSERS, NAV_SUBWORDS, NavAction
 
 # --- actions ---------------------------------------------------------------------------------
 
@@ -163,17 +165,13 @@ class Quit:
 Action = (
     Arm | Disarm | SetMode | ListModes | ParamSet | ParamShow | ParamFetch | ParamLoad | ParamSave
     | ParamDiff | ParamUndo | Push | Wind | Takeoff | Land | Rtl | Sticks | Throttle | Rate
-    | Vehicle | Link | Tune | Step | ShowLog | Help | Quit
+    | Vehicle | Link | Tune | Step | ShowLog | Help | Quit | NavAction
 )  # fmt: skip
 
 
 @dataclass(frozen=True)
 class ParseError:
     message: str
-
-
-class _Bad(Exception):
-    pass
 
 
 # --- help ------------------------------------------------------------------------------------
@@ -188,6 +186,7 @@ HELP: dict[str, str] = {
     "takeoff": "takeoff [ALT_M] — take off to ALT_M metres",
     "land": "land — land in place",
     "rtl": "rtl — return to launch",
+    **NAV_HELP,
     "sticks": "sticks on|off|release — GCS virtual sticks (MANUAL_CONTROL)",
     "throttle": "throttle PCT — virtual stick throttle, 0..100 %",
     "rate": "rate NAME HZ — set a message's stream rate (e.g. rate ATTITUDE 50; 0 stops it)",
@@ -211,30 +210,13 @@ _SUBWORDS: dict[str, tuple[str, ...]] = {
     "arm": ("throttle", "force"),
     "disarm": ("force",),
     "help": VERBS,
+    **NAV_SUBWORDS,
 }
 _IDENT = re.compile(r"[A-Z][A-Z0-9_]*\Z")
 _PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}\Z")
 
 
 # --- helpers ---------------------------------------------------------------------------------
-
-
-def _number(usage: str, what: str, text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise _Bad(f"{usage}: {what} must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise _Bad(f"{usage}: {what} is not a number, got {text!r}")
-    return value
-
-
-def _args(usage: str, args: list[str], low: int, high: int) -> list[str]:
-    if len(args) < low:
-        raise _Bad(f"expected: {usage}")
-    if len(args) > high:
-        raise _Bad(f"{usage}: unexpected {' '.join(args[high:])!r}")
-    return args
 
 
 def _param_name(usage: str, text: str) -> str:
@@ -418,6 +400,7 @@ _PARSERS: dict[str, Callable[[list[str]], Action]] = {
     "log": _no_args("log", ShowLog),
     "help": _help,
     "quit": _no_args("quit", Quit),
+    **NAV_PARSERS,
 }
 
 

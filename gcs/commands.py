@@ -13,8 +13,10 @@ from typing import TYPE_CHECKING
 
 from autopilot.params import all_declarations
 from gcs import cmdline as c
+from gcs.cmdline_nav import NavAction
 from gcs.confirm import ConfirmScreen
 from gcs.link import CommandResult, mavlink
+from gcs.mission_commands import MissionCommands
 from gcs.modes import ModeEntry, find_mode, px4_split
 from gcs.params import RequestList, RequestRead, SetParam
 from gcs.sticks import KeyboardSticks
@@ -34,6 +36,7 @@ PX4 = mavlink.MAV_AUTOPILOT_PX4
 class CommandRunner:
     def __init__(self, app: GcsApp) -> None:
         self.app = app
+        self.nav = MissionCommands(app)  # wp, fence, guided
 
     @property
     def link(self):  # type: ignore[no-untyped-def]
@@ -176,7 +179,9 @@ class CommandRunner:
 
     def run(self, a: object) -> None:
         app = self.app
-        if isinstance(a, c.Arm):
+        if isinstance(a, NavAction):
+            self.nav.run(a)
+        elif isinstance(a, c.Arm):
             self.arm(a.force)
         elif isinstance(a, c.Disarm):
             self.disarm(a.force)

@@ -1,10 +1,12 @@
 """Fixtures for the GCS tests against test vehicles (:mod:`tests.gcs.vehicles`): a free UDP
-port for the GCS, vehicles and ground stations that are always stopped, even on a failure."""
+port for the GCS, vehicles and ground stations that are always stopped, even on a failure; and
+``sitl``, our own vehicle as real autopilot and sim processes."""
 
 from __future__ import annotations
 
 import contextlib
 import socket
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -12,7 +14,13 @@ from typing import Any
 import pytest
 
 from tests.gcs.vehicles import TestVehicle
-from tests.sitl.conftest import procs  # noqa: F401  (processes killed by PID at teardown)
+from tests.sitl.conftest import (
+    Procs,
+    free_udp_port,
+    procs,  # noqa: F401  (processes killed by PID at teardown)
+)
+
+SITL_SPEEDUP = "2"  # the vehicle clock runs twice as fast as the wall: shorter tests
 
 
 @pytest.fixture
@@ -60,3 +68,22 @@ def make_app(gcs_port: int, tmp_path: Path) -> Iterator[Callable[[], Any]]:
             app.link.stop()
         if app.link.tlog is not None:
             app.link.tlog.close()
+
+
+@pytest.fixture
+def sitl(tmp_path: Path) -> Iterator[int]:
+    """Our vehicle, real: the autopilot service and the sim as processes on free loopback
+    ports (state dir ``tmp_path``); yields the GCS port the autopilot sends to. Every process
+    is killed by PID at the end, whatever happens."""
+    started = Procs(tmp_path)
+    sim_port, gcs_port = free_udp_port(), free_udp_port()
+    py = sys.executable
+    try:
+        started.start([py, "-m", "autopilot.service", "--sim", f"udpin:127.0.0.1:{sim_port}",
+                     "--out", f"udpout:127.0.0.1:{gcs_port}", "--state-dir", str(tmp_path)],
+                    "autopilot")  # fmt: skip
+        started.start([py, "-m", "sim", "--out", f"udpout:127.0.0.1:{sim_port}",
+                     "--speedup", SITL_SPEEDUP], "sim")  # fmt: skip
+        yield gcs_port
+    finally:
+        started.kill_all()

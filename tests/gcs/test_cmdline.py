@@ -37,6 +37,16 @@ from gcs.cmdline import (
     complete,
     parse,
 )
+from gcs.cmdline_nav import (
+    FenceClear,
+    FenceList,
+    FenceLoad,
+    Guided,
+    WpClear,
+    WpList,
+    WpLoad,
+    WpSet,
+)
 
 GOOD = [
     ("arm", Arm()),
@@ -94,6 +104,17 @@ GOOD = [
     ("help param", Help("param")),
     ("quit", Quit()),
     ("  quit  ", Quit()),
+    ("wp load box.waypoints", WpLoad("box.waypoints")),
+    ('wp LOAD "my dir/box.plan"', WpLoad("my dir/box.plan")),
+    ("wp list", WpList()),
+    ("wp clear", WpClear()),
+    ("wp set 3", WpSet(3)),
+    ("wp set 0", WpSet(0)),
+    ("fence load f.waypoints", FenceLoad("f.waypoints")),
+    ("fence list", FenceList()),
+    ("fence clear", FenceClear()),
+    ("guided 47.398 8.546 20", Guided(47.398, 8.546, 20.0)),
+    ("guided -33.86 151.21 5.5", Guided(-33.86, 151.21, 5.5)),
 ]
 
 
@@ -103,6 +124,22 @@ def test_good(line: str, action: object) -> None:
 
 
 BAD = [
+    ("wp", "expected: wp load FILE | list | clear | set N"),
+    ("wp load", "expected: wp load FILE"),
+    ("wp load a b", "unexpected 'b'"),
+    ("wp list all", "unexpected 'all'"),
+    ("wp set", "expected: wp set N"),
+    ("wp set -1", "N must be a mission item number"),
+    ("wp set three", "N must be a mission item number"),
+    ("wp frob", "wp: unknown sub-command 'frob'; expected load|list|clear|set"),
+    ("fence set 1", "fence: unknown sub-command 'set'"),
+    ("fence clear now", "unexpected 'now'"),
+    ("guided 47 8", "expected: guided LAT LON ALT_M"),
+    ("guided 91 8 10", "LAT must be −90..90"),
+    ("guided 47 181 10", "LON must be −180..180"),
+    ("guided 47 8 0", "ALT_M (above home) must be > 0"),
+    ("guided 47 8 nan", "ALT_M is not a number"),
+    ("guided north 8 10", "LAT must be a number"),
     ("", "empty"),
     ("   ", "empty"),
     ("fly", "unknown command 'fly'"),
@@ -194,6 +231,8 @@ def test_actions_are_frozen() -> None:
 def test_complete_verbs() -> None:
     assert complete("pa") == ["param"]
     assert complete("t") == ["takeoff", "throttle", "tune"]
+    assert complete("wp ") == ["wp clear", "wp list", "wp load", "wp set"]
+    assert complete("fence l") == ["fence list", "fence load"]
     assert complete("") == sorted(VERBS)
     assert complete(":qu") == ["quit"]
     assert complete("zz") == []

@@ -1,5 +1,6 @@
 """The GCS flies our own vehicle: Textual Pilot against real sim + autopilot processes over
-loopback (free ports; every process killed by PID at the end, whatever happens).
+loopback (the ``sitl`` fixture of tests/gcs/conftest.py: free ports; every process killed by
+PID at the end, whatever happens).
 
 One flight, as an operator would: wait for the vehicle and its parameters, arm with the sticks
 at idle, ALT_HOLD by its mode key, climb on the throttle key and see the altitude rise, hold,
@@ -9,7 +10,6 @@ change a gain and see it confirmed by the vehicle, come down, land and disarm.
 from __future__ import annotations
 
 import asyncio
-import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -18,25 +18,6 @@ import pytest
 from gcs.app import GcsApp, build_app
 from gcs.params import CONFIRMED
 from tests.gcs import pilot_helpers
-from tests.sitl.conftest import Procs, free_udp_port
-
-SPEEDUP = "2"  # the vehicle clock runs twice as fast as the wall: a shorter test
-
-
-@pytest.fixture
-def sitl(tmp_path: Path):
-    procs = Procs(tmp_path)
-    sim_port, gcs_port = free_udp_port(), free_udp_port()
-    py = sys.executable
-    try:
-        procs.start([py, "-m", "autopilot.service", "--sim", f"udpin:127.0.0.1:{sim_port}",
-                     "--out", f"udpout:127.0.0.1:{gcs_port}", "--state-dir", str(tmp_path)],
-                    "autopilot")  # fmt: skip
-        procs.start([py, "-m", "sim", "--out", f"udpout:127.0.0.1:{sim_port}",
-                     "--speedup", SPEEDUP], "sim")  # fmt: skip
-        yield gcs_port
-    finally:
-        procs.kill_all()
 
 
 async def wait_for(pilot, cond: Callable[[], bool], what: str, timeout_s: float = 20.0) -> None:

@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING
 from gcs import cmdline_nav as n
 from gcs.link import mavlink
 from gcs.mission_list_screen import MissionListScreen, summary
-from protocol.mission import FENCE, MISSION, TYPE_NAMES, MissionItem, from_wpl
+from protocol.mission import FENCE, MISSION, TYPE_NAMES, MissionItem
+from protocol.mission_files import read_mission_file
 
 if TYPE_CHECKING:
     from gcs.app import GcsApp
@@ -19,18 +20,11 @@ if TYPE_CHECKING:
 REPOSITION_CHANGE_MODE = 1  # MAV_DO_REPOSITION_FLAGS_CHANGE_MODE: switch to GUIDED first
 
 
-def read_list_file(path: Path, mission_type: int) -> list[MissionItem]:
-    """The ``mission_type`` list in a QGC WPL ``.waypoints`` file (the format the vehicle keeps
-    its lists in, docs/architecture.md §3). Raises ValueError saying what is wrong."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read it ({exc})") from None
-    items, errors = from_wpl(text, mission_type)
-    if errors:
-        more = f" (+{len(errors) - 3} more)" if len(errors) > 3 else ""
-        raise ValueError(f"{path}: " + "; ".join(errors[:3]) + more)
-    return items
+def read_lists(path: Path) -> dict[int, list[MissionItem]]:
+    """The mission, fence and rally lists of a mission file (QGC WPL ``.waypoints`` or a
+    QGroundControl ``.plan``, :mod:`protocol.mission_files`). Raises ValueError
+    (:class:`~protocol.mission_files.MissionFileError`) naming the file, where and why."""
+    return read_mission_file(path).lists()
 
 
 class MissionCommands:
@@ -59,19 +53,23 @@ class MissionCommands:
     def load(self, mission_type: int, path_text: str) -> None:
         name = TYPE_NAMES[mission_type]
         try:
-            items = read_list_file(Path(path_text).expanduser(), mission_type)
+            lists = read_lists(Path(path_text).expanduser())
         except ValueError as exc:
             self.app.say(str(exc), ok=False)
             return
+        items = lists[mission_type]
+        others = [f"{TYPE_NAMES[t]} ({len(v)})" for t, v in lists.items() if v and t != mission_type]
         if not items:
-            self.app.say(f"{path_text}: no {name} items in it", ok=False)
+            held = f": it holds a {', '.join(others)}" if others else ""
+            self.app.say(f"{path_text}: no {name} items in it{held}", ok=False)
             return
         if not self._vehicle_or_say():
             return
         busy = self.app.missions.busy
         self.app.missions.upload(mission_type, items)
-        self.app.say(f"upload {name}: {len(items)} items from {path_text}"
-                     + (" (after the transfer running)" if busy else "") + "…")  # fmt: skip
+        also = f" (it also holds a {', '.join(others)})" if others else ""
+        self.app.say(f"upload {name}: {len(items)} items from {path_text}{also}"
+                     + (" after the transfer running" if busy else "") + "…")  # fmt: skip
 
     def show(self, mission_type: int) -> None:
         name = TYPE_NAMES[mission_type]

@@ -1,9 +1,11 @@
 """The mission, fence and go-to verbs against our real vehicle (the ``sitl`` fixture: autopilot
 and sim processes on loopback), typed on the GCS command line with Textual's Pilot as an
-operator would: the lists downloaded on connect, ``:wp load`` of a ``.waypoints`` file and the
-list the vehicle then holds, ``:wp list``, ``:wp set``, a refused upload with the vehicle's
-reason (and the old list kept), ``:fence load``, ``:wp clear``; and a GUIDED flight to a
-``:guided`` target, watched on the map. Every wait is a bounded condition."""
+operator would: the lists downloaded on connect, ``:wp load`` of a ``.waypoints`` file and of a
+``.plan`` and the list the vehicle then holds, ``:wp list``, ``:wp set``, an upload the vehicle
+refuses with its reason (and the old list kept), an item the file reader refuses before
+anything is sent (protocol.mission_files checks every item), ``:fence load``, ``:wp clear``; and
+a GUIDED flight to a ``:guided`` target, watched on the map. Every wait is a bounded
+condition."""
 
 from __future__ import annotations
 
@@ -11,17 +13,19 @@ import math
 from pathlib import Path
 from typing import Any
 
-from textual.widgets import DataTable
+from textual import events
+from textual.widgets import DataTable, Input
 
 from gcs.app import GcsApp, build_app
 from gcs.map_screen import MapScreen
 from gcs.mission_list_screen import MissionListScreen
 from gcs.widgets.map import MissionMap
 from gcs.widgets.map_geometry import M_PER_DEG
-from protocol.mission import FENCE, MISSION, RALLY, from_wpl
+from protocol.mission import FENCE, MAX_ITEMS, MISSION, RALLY, from_wpl
 from tests.gcs.pilot_helpers import run, wait_for
 
 HOME = (47.397742, 8.545594)  # the sim's default home (sim/gps.py)
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 SIZE = (80, 24)
 
 
@@ -49,6 +53,14 @@ def write_mission(path: Path, bad_item_3: bool = False) -> Path:
     return path
 
 
+def write_too_long(path: Path, n: int = MAX_ITEMS + 1) -> Path:
+    """``n`` waypoints: more than the vehicle keeps (protocol.mission.MAX_ITEMS)."""
+    lines = ["QGC WPL 110", wpl_line(0, 16, HOME, 488.0, frame=0)]
+    lines += [wpl_line(k, 16, at(k % 50, k // 50), 15.0) for k in range(1, n)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def write_fence(path: Path) -> Path:
     corners = [at(100, -70), at(100, 130), at(-70, 130), at(-70, -70)]
     lines = ["QGC WPL 110"] + [wpl_line(k, 5001, p, 0.0, param1=4) for k, p in enumerate(corners)]
@@ -66,10 +78,20 @@ def message(app: GcsApp) -> str:
     return str(app._message)
 
 
-async def command(pilot: Any, line: str) -> None:
+async def command(pilot: Any, line: str, path: Path | str | None = None) -> None:
+    """``line`` typed key by key on the ':' line, then ``path`` pasted (a key costs the Pilot
+    ~0.1 s: a long temporary path would cost seconds), then enter."""
+    app = pilot.app
     await pilot.press("colon")
+    box = app.screen.query_one("#cmdline", Input)
+    await wait_for(pilot, lambda: box.has_focus and box.has_class("open"), 5.0, ": line open")
     await pilot.press(*line)
+    if path is not None:
+        text = line + " " + str(path)
+        box.post_message(events.Paste(" " + str(path)))
+        await wait_for(pilot, lambda: box.value == text, 5.0, "the path pasted")
     await pilot.press("enter")
+    await wait_for(pilot, lambda: not box.has_class("open"), 5.0, ": line closed")
 
 
 def same_items(a: list, b: list) -> bool:
@@ -81,6 +103,7 @@ def test_wp_load_list_set_refuse_fence_clear(sitl: int, tmp_path: Path) -> None:
     app = build_app(f"udpin:127.0.0.1:{sitl}", tmp_path / "gcs")
     mission_file = write_mission(tmp_path / "box.waypoints")
     bad_file = write_mission(tmp_path / "bad.waypoints", bad_item_3=True)
+    too_long = write_too_long(tmp_path / "long.waypoints")
     fence_file = write_fence(tmp_path / "fence.waypoints")
     sent, _ = from_wpl(mission_file.read_text())
 
@@ -94,7 +117,7 @@ def test_wp_load_list_set_refuse_fence_clear(sitl: int, tmp_path: Path) -> None:
 
             # upload: the result, then the list the vehicle holds is downloaded again
             t0 = v.nav.lists_s[MISSION]
-            await command(pilot, f"wp load {mission_file}")
+            await command(pilot, "wp load", mission_file)
             await wait_for(pilot, lambda: "upload mission: 7 items accepted" in message(app),
                            30.0, "the upload accepted")  # fmt: skip
             await wait_for(pilot, lambda: v.nav.lists_s[MISSION] > t0, 30.0, "the re-download")
@@ -130,19 +153,37 @@ def test_wp_load_list_set_refuse_fence_clear(sitl: int, tmp_path: Path) -> None:
             await wait_for(pilot, lambda: all(c in app.screen.query_one(MissionMap).render().plain
                                               for c in "H2345"), 10.0, "the mission drawn")  # fmt: skip
 
-            # a refused upload: the vehicle's result and the item; the list in force kept
-            await command(pilot, f"wp load {bad_file}")
-            await wait_for(pilot, lambda: "MAV_MISSION_UNSUPPORTED: item 3" in message(app),
-                           30.0, "the refusal")  # fmt: skip
-            assert "DO_SET_SERVO" in message(app)
+            # a list longer than the vehicle keeps: refused by the vehicle, its result shown
+            await command(pilot, "wp load", too_long)
+            await wait_for(pilot, lambda: "MAV_MISSION_NO_SPACE" in message(app), 30.0,
+                           "the vehicle's refusal")  # fmt: skip
+            assert f"the vehicle refused the {MAX_ITEMS + 1}-item mission" in message(app)
+            # an item the vehicle would refuse: the file reader says so, nothing is sent
+            await command(pilot, "wp load", bad_file)
+            await wait_for(pilot, lambda: "bad.waypoints: line 5: item 3" in message(app), 10.0,
+                           "the file refused")  # fmt: skip
+            assert "MAV_MISSION_UNSUPPORTED" in message(app) and not app.missions.busy
             t1 = v.nav.lists_s[MISSION]
             with app.link.lock:
                 app.missions.download(MISSION)
             await wait_for(pilot, lambda: v.nav.lists_s[MISSION] > t1, 30.0, "a download")
             assert same_items(v.nav.lists[MISSION][1:], sent[1:])  # the old list, whole
 
+            # a QGroundControl .plan: its mission (it holds a fence and a rally point too)
+            plan = EXAMPLES / "fence.plan"
+            await command(pilot, "wp load", plan)
+            await wait_for(pilot, lambda: "upload mission: 8 items accepted" in message(app),
+                           30.0, "the .plan's mission accepted")  # fmt: skip
+            await wait_for(pilot, lambda: len(v.nav.lists[MISSION]) == 8, 30.0, "8 items held")
+            await command(pilot, "fence load", plan)
+            await wait_for(pilot, lambda: "upload fence: 5 items accepted" in message(app),
+                           30.0, "the .plan's fence accepted")  # fmt: skip
+            await wait_for(pilot, lambda: len(v.nav.lists[FENCE]) == 5, 30.0, "its fence held")
+            await command(pilot, "fence clear")
+            await wait_for(pilot, lambda: v.nav.lists[FENCE] == [], 30.0, "the fence cleared")
+
             # the fence
-            await command(pilot, f"fence load {fence_file}")
+            await command(pilot, "fence load", fence_file)
             await wait_for(pilot, lambda: "upload fence: 5 items accepted" in message(app),
                            30.0, "the fence upload")  # fmt: skip
             await wait_for(pilot, lambda: len(v.nav.lists[FENCE]) == 5, 30.0, "the fence held")
@@ -152,8 +193,8 @@ def test_wp_load_list_set_refuse_fence_clear(sitl: int, tmp_path: Path) -> None:
             await wait_for(pilot, lambda: "clear mission: done" in message(app), 30.0, "clear")
             await wait_for(pilot, lambda: v.nav.lists[MISSION] == [], 30.0, "the list empty")
             assert len(v.nav.lists[FENCE]) == 5  # the fence is its own list
-            await command(pilot, "wp load /no/such/file.waypoints")
-            await wait_for(pilot, lambda: "cannot read it" in message(app), 5.0, "no file")
+            await command(pilot, "wp load", "/no/such/file.waypoints")
+            await wait_for(pilot, lambda: "cannot read" in message(app), 5.0, "no file")
 
     run(body)
 

@@ -43,11 +43,16 @@ class MissionCommands:
         elif isinstance(a, n.Guided):
             self.guided(a)
 
-    def _vehicle_or_say(self) -> bool:
-        with self.app.link.lock:
-            v = self.app.link.state.vehicle
+    def _vehicle_or_say(self, sends: bool = True) -> bool:
+        """A vehicle to talk to (or, ``sends`` False, to read from); else say why not."""
+        link = self.app.link
+        with link.lock:
+            v = link.state.vehicle
         if v is None:
             self.app.say("no vehicle", ok=False)
+        elif sends and link.read_only:
+            self.app.say("a replay is read-only: nothing is sent", ok=False)
+            return False
         return v is not None
 
     def load(self, mission_type: int, path_text: str) -> None:
@@ -73,7 +78,7 @@ class MissionCommands:
 
     def show(self, mission_type: int) -> None:
         name = TYPE_NAMES[mission_type]
-        if not self._vehicle_or_say():
+        if not self._vehicle_or_say(sends=False):
             return
         with self.app.link.lock:
             v = self.app.link.state.vehicle
@@ -83,6 +88,9 @@ class MissionCommands:
             items = list(nav.lists[mission_type])
             seq = nav.mission_seq if mission_type == MISSION else -1
         if not known:
+            if self.app.link.read_only:
+                self.app.say(f"no {name} in this replay", ok=False)
+                return
             self.app.missions.download(mission_type)
             self.app.say(f"the {name} is not downloaded yet: fetching it (then :{_verb(name)} "
                          "list again)")  # fmt: skip

@@ -7,6 +7,9 @@ the app's timer), so nothing waits and the UI never blocks.
   three lists are downloaded; after every upload and clear that list is downloaded again, so
   the map shows what the vehicle holds, not what was sent.
 * :meth:`MissionSync.set_current` sends MISSION_SET_CURRENT until MISSION_CURRENT shows it.
+* Home: HOME_POSITION comes every few seconds at best (ours: 0.2 Hz); while the vehicle has
+  none known here, it is asked for (REQUEST_MESSAGE) after ``HOME_ASK_S``, then twice as
+  long each time up to ``HOME_ASK_MAX_S`` (a vehicle without a fix has no home to give).
 * Outcomes land in :attr:`MissionSync.results` for the app's message line; the lists in
   :class:`gcs.nav_state.NavState` of the vehicle they came from.
 """
@@ -37,6 +40,8 @@ if TYPE_CHECKING:
 VERSION_WAIT_S = 1.5  # as the app waits before the parameter download
 SET_CURRENT_TRIES = 3
 NOTICE = 5  # MAV_SEVERITY_NOTICE
+HOME_ASK_S = 2.0
+HOME_ASK_MAX_S = 16.0
 
 
 @dataclass(frozen=True)
@@ -75,6 +80,7 @@ class MissionSync:
         self.result_count = 0
         self.synced: set[int] = set()  # vehicles whose lists were asked for on connect
         self._set_current: _SetCurrent | None = None
+        self._home_ask: tuple[int, float, float] = (-1, 0.0, HOME_ASK_S)  # sysid, when, wait
         link.listeners.append(self.on_message)
 
     # ------------------------------------------------------------------ asking
@@ -165,6 +171,20 @@ class MissionSync:
                     self._done(job, now_s)
             self._start_next(now_s)
             self._tick_set_current(now_s)
+            self._ask_home(now_s)
+
+    def _ask_home(self, now_s: float) -> None:
+        v = self.link.state.vehicle
+        if v is None or v.nav.home is not None:
+            return
+        sysid, asked_s, wait_s = self._home_ask
+        if sysid == v.sysid and now_s - asked_s < wait_s:
+            return
+        wait_s = HOME_ASK_S if sysid != v.sysid else min(HOME_ASK_MAX_S, 2.0 * wait_s)
+        self._home_ask = (v.sysid, now_s, wait_s)
+        self._send([mavlink.MAVLink_command_long_message(
+            v.sysid, v.compid, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+            mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)])  # fmt: skip
 
     def _sync_new_vehicle(self, now_s: float) -> None:
         v = self.link.state.vehicle

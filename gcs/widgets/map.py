@@ -82,7 +82,9 @@ class Viewport:
 
 
 def _fit_things(scene: MapScene) -> tuple[list[LatLon], list[tuple[LatLon, float]]]:
-    """Every position worth seeing, and the circles (centre, radius_m)."""
+    """Every position worth seeing, and the circles (centre, radius_m). The FENCE_RADIUS
+    circle (300 m by default) only when there is no mission or fence list: fitting it would
+    make a small mission a speck."""
     shapes = fence_shapes(scene.fence)
     points: list[LatLon] = [p for p in (scene.vehicle, scene.home, scene.guided_target)
                             if p is not None]  # fmt: skip
@@ -90,8 +92,10 @@ def _fit_things(scene: MapScene) -> tuple[list[LatLon], list[tuple[LatLon, float
     points += [v for _, poly in shapes.polygons for v in poly] + list(shapes.returns)
     points += [(r.lat_deg, r.lon_deg) for r in scene.rally]
     circles = [(c, r) for _, c, r in shapes.circles]
-    if known(scene.home) and math.isfinite(scene.fence_radius_m) and scene.fence_radius_m > 0:
-        circles.append((scene.home, scene.fence_radius_m))  # type: ignore[arg-type]
+    lists = waypoints(scene.mission) or shapes.polygons or shapes.circles
+    radius = scene.fence_radius_m
+    if not lists and known(scene.home) and math.isfinite(radius) and radius > 0:
+        circles.append((scene.home, radius))  # type: ignore[arg-type]
     return [p for p in points if known(p)], circles
 
 
@@ -182,7 +186,8 @@ def _overlays(canvas: Canvas, scene: MapScene, scale_m_per_cell: float) -> None:
         metres, cells = bar
         label = " " + distance_label(metres)
         if cells + len(label) <= w:
-            canvas.put(0, h - 1, "├" + "─" * (cells - 2) + "┤" + label, WORDS)
+            pad = " " if cells + len(label) < w else ""  # the label apart from what is behind
+            canvas.put(0, h - 1, "├" + "─" * (cells - 2) + "┤" + label + pad, WORDS)
             return
 
 

@@ -302,3 +302,16 @@ def test_20_by_8_shows_the_mission() -> None:
     assert_exact_size(text, 20, 8)
     for mark in "↑H234":
         assert mark in text.plain, (mark, text.plain)
+
+
+def test_the_fence_radius_is_fitted_only_when_there_is_nothing_else() -> None:
+    """FENCE_RADIUS (300 m by default) around home alone: the view shows it; with a mission
+    the view fits the mission (the circle is drawn, clipped)."""
+    alone = MapScene(home=HOME, fence_radius_m=300.0)
+    view = choose_viewport(alone, True, None, W, H)
+    assert view is not None and view.scale_m_per_cell == 20.0  # 300 m: 7.5 rows at 20 m
+    with_mission = replace(alone, mission=MISSION_ITEMS)
+    view = choose_viewport(with_mission, True, None, 80, H)
+    assert view is not None and view.scale_m_per_cell == 10.0
+    text = render_map(80, H, with_mission, view)
+    assert is_dots(glyph(text, 40 + 30, CY)) and is_dots(glyph(text, 40 - 30, CY))  # 300 m

@@ -1,5 +1,6 @@
 """End to end in a real terminal: ``quadpilot sitl`` (sim + autopilot + the GCS) in tmux at
-80×24, keys sent with ``send-keys``, the screen read with ``capture-pane``. A private tmux server
+80×24, keys sent with ``send-keys``, the screen read with ``capture-pane`` (the map opened on
+its key, too). A private tmux server
 (``-L``) per test, killed at the end with everything in it; every process of the pane (the
 launcher and its children, seen while the test ran) is then killed by its PID if still alive.
 """
@@ -84,6 +85,11 @@ def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
         assert "arm: ACCEPTED" in screen
         tm.keys("D")  # on the ground: disarms without a question
         tm.wait_for(lambda s: "DISARMED" in s, "disarmed")
+        tm.keys("g")  # the map: north up, home (the vehicle on it), a scale bar; g: back
+        tm.wait_for(lambda s: "N↑" in s and "┤" in s and "m/col" in s, "the map")
+        tm.wait_for(lambda s: "home 0 m" in s and "H" in s, "home on the map")
+        tm.keys("g")
+        tm.wait_for(lambda s: "why not ready?" in s, "the flight screen again")
         tm.keys(":")  # the command line; what is typed there is not a hotkey
         tm.wait_for(lambda s: ": command (help" in s, "the command line open")
         tm.keys("-l", "mode ALT_HOLD")

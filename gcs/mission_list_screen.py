@@ -24,17 +24,20 @@ def _p(x: float) -> str:
     return "—" if math.isnan(x) else f"{x:g}"
 
 
-def item_row(it: MissionItem, current_seq: int) -> tuple[str, ...]:
-    """One line of the table: mark, seq, command, position (or blank), the four params."""
+def item_row(it: MissionItem, current_seq: int, home_first: bool = True) -> tuple[str, ...]:
+    """One line of the table: mark, seq, command (``home`` for a mission's item 0), position
+    (or blank), altitude (0.1 m) and frame, the four params."""
     mark = "▶" if it.seq == current_seq else ""
+    z = f"{round(it.z, 1):g}"
     if it.frame in GLOBAL_FRAMES and (it.x or it.y):
         lat, lon = f"{it.lat_deg:.7f}", f"{it.lon_deg:.7f}"
-        alt = f"{it.z:g} {FRAME_NAMES.get(it.frame, '')}".strip()
+        alt = f"{z} {FRAME_NAMES.get(it.frame, '')}".strip()
     else:
         lat = lon = ""
-        alt = f"{it.z:g}" if it.z else ""
+        alt = z if it.z else ""
     params = " ".join(_p(p) for p in (it.param1, it.param2, it.param3, it.param4))
-    return (mark, str(it.seq), command_name(it.command), lat, lon, alt, params)
+    name = "home" if home_first and it.seq == 0 else command_name(it.command)
+    return (mark, str(it.seq), name, lat, lon, alt, params)
 
 
 def summary(name: str, items: list[MissionItem], current_seq: int) -> str:
@@ -76,7 +79,8 @@ class MissionListScreen(ModalScreen[None]):
         table = self.query_one(DataTable)
         table.add_columns(*COLUMNS)
         for it in self.items:
-            table.add_row(*item_row(it, self.current_seq), key=str(it.seq))
+            table.add_row(*item_row(it, self.current_seq, self.list_name == "mission"),
+                          key=str(it.seq))  # fmt: skip
         table.focus()
         if 0 <= self.current_seq < len(self.items):
             table.move_cursor(row=self.current_seq)

@@ -103,6 +103,7 @@ def test_the_command_line_and_wp_list_on_the_map() -> None:
             row3 = table.get_row_at(3)
             assert row3[0] == "▶" and row3[2] == "NAV_WAYPOINT"  # flying to 3
             assert table.get_row_at(1)[2] == "NAV_TAKEOFF" and table.get_row_at(1)[3] == ""
+            assert table.get_row_at(0)[2] == "home" and table.get_row_at(2)[5] == "15 rel"
             await pilot.press("escape")
             await wait_for(pilot, lambda: isinstance(app.screen, MapScreen), what="map again")
             assert "mission: 6 items after home, flying to 3" in str(app._message)
@@ -164,3 +165,19 @@ def test_a_20_by_8_terminal_still_shows_a_map() -> None:
             assert "→" in shown(app) or m.size.height < 3
 
     run(body)
+
+
+def test_list_rows() -> None:
+    """Item 0 of a mission is home; of a fence, just its first item; altitudes to 0.1 m."""
+    from dataclasses import replace
+
+    from gcs.mission_list_screen import item_row, summary
+
+    mission, fence = mission_items()
+    home = replace(mission[0], z=487.5071)
+    assert item_row(home, 3) == ("", "0", "home", "47.3977420", "8.5455940", "487.5 rel",
+                                 "0 0 0 0")  # fmt: skip
+    assert item_row(mission[3], 3)[:3] == ("▶", "3", "NAV_WAYPOINT")
+    assert item_row(fence[0], -1, home_first=False)[2] == "NAV_FENCE_POLYGON_VERTEX_INCLUSION"
+    assert summary("fence", fence, -1) == "fence: 5 items"
+    assert summary("mission", [], -1) == "mission: empty"

@@ -23,8 +23,10 @@ REPOSITION_CHANGE_MODE = 1  # MAV_DO_REPOSITION_FLAGS_CHANGE_MODE: switch to GUI
 def read_lists(path: Path) -> dict[int, list[MissionItem]]:
     """The mission, fence and rally lists of a mission file (QGC WPL ``.waypoints`` or a
     QGroundControl ``.plan``, :mod:`protocol.mission_files`). Raises ValueError
-    (:class:`~protocol.mission_files.MissionFileError`) naming the file, where and why."""
-    return read_mission_file(path).lists()
+    (:class:`~protocol.mission_files.MissionFileError`) naming the file, where and why, for a
+    file that cannot be read; what the items ask is the vehicle's to refuse (a GCS may fly any
+    MAVLink vehicle), and its MISSION_ACK says why."""
+    return read_mission_file(path, vehicle_checks=False).lists()
 
 
 class MissionCommands:

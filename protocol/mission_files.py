@@ -52,9 +52,11 @@ class MissionFileError(ValueError):
 
 
 # --- reading --------------------------------------------------------------------------------
-def read_mission_file(path: Path | str) -> MissionFile:
+def read_mission_file(path: Path | str, vehicle_checks: bool = True) -> MissionFile:
     """The lists in ``path``: a QGC WPL text file or a QGroundControl ``.plan``, told apart by
-    their content (not the suffix). Raises :class:`MissionFileError`."""
+    their content (not the suffix). Raises :class:`MissionFileError` — also, with
+    ``vehicle_checks``, for an item this vehicle would refuse (the GCS passes False: any
+    MAVLink vehicle may be on the other end, and it answers for itself)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8-sig")
@@ -62,11 +64,11 @@ def read_mission_file(path: Path | str) -> MissionFile:
         raise MissionFileError(path, "", f"cannot read: {exc}") from None
     head = text.lstrip()
     if head.startswith("QGC WPL"):
-        return _read_wpl(path, text)
+        return _read_wpl(path, text, vehicle_checks)
     if head.startswith("{"):
         from protocol.qgc_plan import read_plan
 
-        return read_plan(path, text)
+        return read_plan(path, text, vehicle_checks)
     raise MissionFileError(path, "line 1", "neither a QGC WPL file ('QGC WPL 110') nor a .plan")
 
 
@@ -90,7 +92,7 @@ def _list_kind(items: list[MissionItem]) -> int:
     return MISSION
 
 
-def _read_wpl(path: Path, text: str) -> MissionFile:
+def _read_wpl(path: Path, text: str, vehicle_checks: bool) -> MissionFile:
     header = text.lstrip().splitlines()[0].split()
     if len(header) < 3 or header[2] != "110":
         raise MissionFileError(path, "line 1", f"'{' '.join(header)}': only QGC WPL 110 is read")
@@ -102,7 +104,8 @@ def _read_wpl(path: Path, text: str) -> MissionFile:
     kind = _list_kind(items)
     items = [replace(it, mission_type=kind) for it in items]
     for it, line in zip(items, lines, strict=True):
-        check(path, f"line {line}", it, kind)
+        if vehicle_checks:
+            check(path, f"line {line}", it, kind)
     f = MissionFile()
     f.lists()[kind].extend(items)
     return f

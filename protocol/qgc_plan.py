@@ -52,6 +52,7 @@ class _Json:
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        self.vehicle_checks = True  # also refuse what this vehicle cannot fly
 
     def fail(self, where: str, why: str) -> MissionFileError:
         return MissionFileError(self.path, where, why)
@@ -112,13 +113,14 @@ def _kind(v: Any) -> str:
         "list", "array").replace("str", "string")  # fmt: skip
 
 
-def read_plan(path: Path, text: str) -> MissionFile:
+def read_plan(path: Path, text: str, vehicle_checks: bool = True) -> MissionFile:
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise MissionFileError(path, f"line {exc.lineno} column {exc.colno}",
                                f"not valid JSON: {exc.msg}") from None  # fmt: skip
     j = _Json(path)
+    j.vehicle_checks = vehicle_checks
     doc = j.obj(doc, "(top level)")
     if doc.get("fileType") != "Plan":
         raise j.fail("fileType", f"expected \"Plan\", got {doc.get('fileType')!r}")
@@ -177,7 +179,8 @@ def _plan_mission(j: _Json, m: dict[str, Any]) -> list[MissionItem]:
                 raise j.fail(where, f"DO_JUMP to doJumpId {it.param1:g}: no item has it")
             items[it.seq] = replace(it, param1=float(target))
     for i, it in enumerate(items[1:]):
-        check(j.path, f"mission.items[{i}]", it, MISSION)
+        if j.vehicle_checks:
+            check(j.path, f"mission.items[{i}]", it, MISSION)
     return items
 
 
@@ -187,7 +190,8 @@ def _plan_fence(j: _Json, g: dict[str, Any]) -> list[MissionItem]:
     def add(cmd: int, xy: tuple[int, int], p1: float, where: str, frame: int = C.MAV_FRAME_GLOBAL,
             z: float = 0.0) -> None:  # fmt: skip
         it = MissionItem(len(out), frame, cmd, 0, 1, p1, 0.0, 0.0, 0.0, *xy, z, FENCE)
-        check(j.path, where, it, FENCE)
+        if j.vehicle_checks:
+            check(j.path, where, it, FENCE)
         out.append(it)
 
     for i, poly in enumerate(j.arr(g.get("polygons", []), "geoFence.polygons")):
@@ -234,7 +238,8 @@ def _plan_rally(j: _Json, r: dict[str, Any]) -> list[MissionItem]:
         x, y = j.latlon(a, w, 3)
         it = MissionItem(len(out), frame, C.MAV_CMD_NAV_RALLY_POINT, 0, 1, x=x, y=y,
                          z=j.num(a[2], f"{w}[2]", null_ok=False), mission_type=RALLY)  # fmt: skip
-        check(j.path, w, it, RALLY)
+        if j.vehicle_checks:
+            check(j.path, w, it, RALLY)
         out.append(it)
     return out
 

@@ -2,8 +2,8 @@
 and sim processes on loopback), typed on the GCS command line with Textual's Pilot as an
 operator would: the lists downloaded on connect, ``:wp load`` of a ``.waypoints`` file and of a
 ``.plan`` and the list the vehicle then holds, ``:wp list``, ``:wp set``, an upload the vehicle
-refuses with its reason (and the old list kept), an item the file reader refuses before
-anything is sent (protocol.mission_files checks every item), ``:fence load``, ``:wp clear``; and
+refuses with its reason (and the old list kept) — too many items, an item it cannot fly —
+``:fence load``, ``:wp clear``; and
 a GUIDED flight to a ``:guided`` target, watched on the map. Every wait is a bounded
 condition."""
 
@@ -158,11 +158,11 @@ def test_wp_load_list_set_refuse_fence_clear(sitl: int, tmp_path: Path) -> None:
             await wait_for(pilot, lambda: "MAV_MISSION_NO_SPACE" in message(app), 30.0,
                            "the vehicle's refusal")  # fmt: skip
             assert f"the vehicle refused the {MAX_ITEMS + 1}-item mission" in message(app)
-            # an item the vehicle would refuse: the file reader says so, nothing is sent
+            # an item this vehicle cannot fly: sent (the vehicle answers for itself), refused
             await command(pilot, "wp load", bad_file)
-            await wait_for(pilot, lambda: "bad.waypoints: line 5: item 3" in message(app), 10.0,
-                           "the file refused")  # fmt: skip
-            assert "MAV_MISSION_UNSUPPORTED" in message(app) and not app.missions.busy
+            await wait_for(pilot, lambda: "MAV_MISSION_UNSUPPORTED" in message(app), 30.0,
+                           "the vehicle's refusal of item 3")  # fmt: skip
+            assert "item 3" in message(app) and not app.missions.busy, message(app)
             t1 = v.nav.lists_s[MISSION]
             with app.link.lock:
                 app.missions.download(MISSION)

@@ -327,3 +327,15 @@ def test_empty_mission_round_trips_as_empty(tmp_path):
     write_mission_file(tmp_path / "e.waypoints", MissionFile())
     assert read_mission_file(tmp_path / "e.waypoints") == MissionFile()
     assert MissionFile().lists() == {MISSION: [], FENCE: [], RALLY: []}
+
+
+def test_without_vehicle_checks_an_item_this_vehicle_cannot_fly_is_read(tmp_path) -> None:
+    from protocol.mission_files import MissionFileError, read_mission_file
+
+    f = tmp_path / "servo.waypoints"
+    f.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47.39774\t8.54559\t488\t1\n"
+                 "1\t0\t2\t183\t9\t1500\t0\t0\t0\t0\t0\t1\n")  # fmt: skip
+    with pytest.raises(MissionFileError, match="line 3: item 1: command 183 not supported"):
+        read_mission_file(f)
+    items = read_mission_file(f, vehicle_checks=False).mission
+    assert [it.command for it in items] == [16, 183]

@@ -1,6 +1,6 @@
 """``quadpilot gcs``: the terminal ground station (Textual).
 
-The app owns a :class:`gcs.link.GcsLink` (the link thread), the keyboard sticks and the
+The app owns a :class:`protocol.ground.link.GcsLink` (the link thread), the keyboard sticks and the
 parameter client, and refreshes the screens from the link's state on a timer (``REFRESH_HZ``);
 no widget ever waits for the link. Keys are the app's, so they work on every screen; the ":"
 command line (:mod:`gcs.cmdline`) and Textual's command palette (ctrl+p) reach every action.
@@ -26,13 +26,13 @@ from textual.widgets import Input
 
 from gcs.commands import CommandRunner
 from gcs.flight_screen import FlightScreen
-from gcs.link import GcsLink, mavlink
-from gcs.missions import MissionSync
-from gcs.modes import ModeEntry, assign_keys, table_for
 from gcs.palette import GcsCommands
-from gcs.params import ParamClient
-from gcs.state import StatusLine
 from gcs.sticks import SEND_HZ, KeyboardSticks
+from protocol.ground.link import GcsLink, mavlink
+from protocol.ground.mission_sync import MissionSync
+from protocol.ground.mode_tables import ModeEntry, assign_keys, table_for
+from protocol.ground.param_client import ParamClient
+from protocol.ground.state import StatusLine
 
 REFRESH_HZ = 10.0
 PARAM_TICK_HZ = 10.0
@@ -354,7 +354,7 @@ def transfer_text(label: str, done: int, total: int, width_cells: int = 20) -> T
 
 def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0) -> GcsApp:
     """The GCS on ``url`` (or replaying ``replay``), recording a .tlog unless replaying."""
-    from gcs.tlog import TlogReplay, TlogWriter
+    from protocol.ground.tlog import TlogReplay, TlogWriter
 
     if replay is not None:
         link = GcsLink(url=f"replay {replay}", replay=TlogReplay(replay, speed))

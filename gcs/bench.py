@@ -1,7 +1,7 @@
 """GCS speed figures for ``quadpilot bench`` (medians; the machine is shared and noisy).
 
 * ``gcs_ingest_msgs_per_s`` — messages one core parses and applies to the state (pymavlink
-  parse + :meth:`gcs.state.GroundState.on_message`), a telemetry mix, in-process.
+  parse + :meth:`protocol.ground.state.GroundState.on_message`), a telemetry mix, in-process.
 * ``gcs_key_to_command_ms`` — a key press (``A``) to its COMMAND_LONG arriving at the vehicle's
   socket while the vehicle floods the GCS at ``FLOOD_HZ`` messages/s (the UI stays responsive).
 * ``gcs_refresh_hz_flooded`` — screen refreshes per second achieved during that flood (asked:
@@ -78,7 +78,7 @@ def _mix(rates_hz: Mapping[str, float]) -> list[bytes]:
 
 
 def ingest_msgs_per_s(n: int = 20000) -> float:
-    from gcs.state import GroundState
+    from protocol.ground.state import GroundState
 
     frames = _mix(DEFAULT_MIX_HZ)
     parser = m.MAVLink(None)

@@ -1,7 +1,7 @@
 """What the operator's actions send: arming (with confirmations where the vehicle could fall),
 modes, parameters, sticks, sim disturbances, and the ":" command line (:mod:`gcs.cmdline`).
 
-Everything goes through the app's :class:`gcs.link.GcsLink`; commands are tracked until their
+Everything goes through the app's :class:`protocol.ground.link.GcsLink`; commands are tracked until their
 ACK there, and a refusal is shown with the vehicle's own reason (the STATUSTEXT it sent just
 before the ACK, e.g. ``PreArm: …``)."""
 
@@ -14,17 +14,17 @@ from typing import TYPE_CHECKING
 from gcs import cmdline as c
 from gcs.cmdline_nav import NavAction
 from gcs.confirm import ConfirmScreen
-from gcs.link import CommandResult, mavlink
 from gcs.mission_commands import MissionCommands
-from gcs.modes import ModeEntry, find_mode, px4_split
-from gcs.params import RequestList, RequestRead, SetParam
 from gcs.sticks import KeyboardSticks
+from protocol.ground.link import CommandResult, mavlink
+from protocol.ground.mode_tables import ModeEntry, find_mode, px4_split
+from protocol.ground.param_client import RequestList, RequestRead, SetParam
 from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
 from protocol.params import declarations
 
 if TYPE_CHECKING:
     from gcs.app import GcsApp
-    from gcs.state import VehicleView
+    from protocol.ground.state import VehicleView
 
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 FORCE_MAGIC = 21196.0

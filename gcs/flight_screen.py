@@ -1,5 +1,5 @@
 """The operator's main screen: link, attitude, flight data, motors, sticks, the STATUSTEXT log
-and "why not ready?". Everything is read from :class:`gcs.state.GroundState` on a timer; nothing
+and "why not ready?". Everything is read from :class:`protocol.ground.state.GroundState` on a timer; nothing
 here waits for the link."""
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Input, RichLog
 
-from gcs.state import GroundState, StatusLine, VehicleView
 from gcs.widgets.gauges import age_text, battery_text
 from gcs.widgets.horizon import Horizon
 from gcs.widgets.motors import Motors
 from gcs.widgets.panel import TextPanel
 from gcs.widgets.sticks import Sticks
+from protocol.ground.state import GroundState, StatusLine, VehicleView
 
 SEVERITY_STYLE = {
     0: "bold white on red", 1: "bold red", 2: "bold red", 3: "red", 4: "yellow", 5: "cyan",

@@ -18,14 +18,14 @@ from textual.screen import Screen
 from textual.widgets import Footer, Input
 
 from gcs.flight_screen import armed_badge, link_line
-from gcs.state import GroundState, VehicleView
 from gcs.widgets.map import MapScene, MissionMap, Viewport
 from gcs.widgets.map_geometry import Projection, distance_label, known, waypoints
 from gcs.widgets.panel import TextPanel
+from protocol.ground.state import GroundState, VehicleView
 from protocol.mission import FENCE, MISSION, RALLY
 
 if TYPE_CHECKING:
-    from gcs.params import ParamClient
+    from protocol.ground.param_client import ParamClient
 
 FENCE_TYPE_ALT_MAX = 1  # FENCE_TYPE bits (ArduPilot's): 1 ceiling, 2 circle, 4 polygons
 FENCE_TYPE_CIRCLE = 2

@@ -1,5 +1,5 @@
 """What the mission, fence and go-to verbs (:mod:`gcs.cmdline_nav`) do: read a file, start a
-transfer (:class:`gcs.missions.MissionSync`; its progress and result show on the message
+transfer (:class:`protocol.ground.mission_sync.MissionSync`; its progress and result show on the message
 line), show a list, or send the command. Nothing here waits."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs import cmdline_nav as n
-from gcs.link import mavlink
 from gcs.mission_list_screen import MissionListScreen, summary
+from protocol.ground.link import mavlink
 from protocol.mission import FENCE, MISSION, TYPE_NAMES, MissionItem
 from protocol.mission_files import read_mission_file
 

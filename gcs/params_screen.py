@@ -16,10 +16,18 @@ from textual.containers import Horizontal
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Input, ProgressBar, Static
 
-from gcs.params import CONFIRMED, PENDING, REFUSED, TIMED_OUT, ParamClient, ParamInfo, matches
+from protocol.ground.param_client import (
+    CONFIRMED,
+    PENDING,
+    REFUSED,
+    TIMED_OUT,
+    ParamClient,
+    ParamInfo,
+    matches,
+)
 
 if TYPE_CHECKING:
-    from gcs.state import GroundState
+    from protocol.ground.state import GroundState
 
 STATE_STYLE = {PENDING: "yellow", CONFIRMED: "green", REFUSED: "bold red", TIMED_OUT: "red"}
 

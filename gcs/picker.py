@@ -14,8 +14,8 @@ from textual.widgets import OptionList, Static
 from textual.widgets.option_list import Option
 
 if TYPE_CHECKING:
-    from gcs.modes import ModeEntry
-    from gcs.state import GroundState
+    from protocol.ground.mode_tables import ModeEntry
+    from protocol.ground.state import GroundState
 
 AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic"}
 

@@ -22,7 +22,7 @@ from typing import Literal
 
 from rich.text import Text
 
-from gcs.params import CONFIRMED, PENDING, REFUSED, TIMED_OUT, PendingChange
+from protocol.ground.param_client import CONFIRMED, PENDING, REFUSED, TIMED_OUT, PendingChange
 from sim.metrics import step_metrics, wrap_deg
 
 AXES = ("roll", "pitch", "yaw")
@@ -93,7 +93,7 @@ def _value(got: object) -> float | None:
 def max_angle_deg(params_get: Callable[[str], object]) -> float | None:
     """The lean angle of a full stick in degrees, or None when the vehicle does not say.
 
-    ``params_get(name)`` returns a :class:`gcs.params.ParamInfo` (or a number) or None.
+    ``params_get(name)`` returns a :class:`protocol.ground.param_client.ParamInfo` (or a number) or None.
     ``ANGLE_MAX`` is in degrees on our vehicle and in centidegrees on ArduPilot (told apart by
     ArduPilot's ``ATC_`` gains, or a value above 90 that can only be centidegrees)."""
     px4 = _value(params_get("MPC_MAN_TILT_MAX"))
@@ -302,7 +302,7 @@ def gain_panel(
     selected: int,
 ) -> Text:  # fmt: skip
     """The gain list: ``▶`` and reverse video on the ``selected`` one, each gain's value as the
-    vehicle reported it and its last change (``changes``: gcs.params.PendingChange, oldest
+    vehicle reported it and its last change (``changes``: protocol.ground.param_client.PendingChange, oldest
     first): → requested while pending, ✓ confirmed, ✗ kept (refused), no echo (timed out)."""
     t = Text()
     if not names:

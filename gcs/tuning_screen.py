@@ -2,7 +2,7 @@
 gains with ``+``/``-`` steps, and step tests whose figures are shown beside the previous run's.
 
 While the screen is open ATTITUDE and ATTITUDE_TARGET are asked for at ``PLOT_STREAM_HZ``
-(SET_MESSAGE_INTERVAL); closing it restores :data:`gcs.link.STREAMS_HZ`. The plot is redrawn by
+(SET_MESSAGE_INTERVAL); closing it restores :data:`protocol.ground.link.STREAMS_HZ`. The plot is redrawn by
 the screen's own timer (``PLOT_HZ``); the text panels by the app's ``update_view`` (10 Hz).
 
 Keys: ``[``/``]`` axis, ``g`` angle/rate, ``j``/``k`` pick a gain, ``+``/``=``/``-`` step it,
@@ -25,10 +25,10 @@ from textual_plotext import PlotextPlot
 
 from gcs import tuning as tn
 from gcs.flight_screen import armed_badge
-from gcs.link import STREAMS_HZ, mavlink
-from gcs.params import PENDING
-from gcs.state import GroundState, VehicleView
 from gcs.tuning import StepResult, StepTest
+from protocol.ground.link import STREAMS_HZ, mavlink
+from protocol.ground.param_client import PENDING
+from protocol.ground.state import GroundState, VehicleView
 from protocol.hil import CMD_SIM_PUSH
 
 if TYPE_CHECKING:

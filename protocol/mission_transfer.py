@@ -36,7 +36,7 @@ RETRY_S = 1.5  # the mission service's default item timeout (docs/architecture.m
 RETRIES = 5  # re-sends before giving up, as the vehicle's side does
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
 CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
-OWN_IDS = (255, 190)  # a ground station's (sysid, compid), as gcs.link uses
+OWN_IDS = (255, 190)  # a ground station's (sysid, compid), as protocol.ground.link uses
 
 
 def result_name(result: int) -> str:

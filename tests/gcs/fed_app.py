@@ -5,7 +5,7 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import all as m
 
 from gcs.app import GcsApp
-from gcs.link import GcsLink
+from protocol.ground.link import GcsLink
 
 NOW_S = 1000.0
 MAV = m.MAVLink(None, srcSystem=1, srcComponent=1)

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from gcs.app import GcsApp, build_app
-from gcs.params import CONFIRMED
+from protocol.ground.param_client import CONFIRMED
 from tests.gcs import pilot_helpers
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.link import RECONNECT_S, GcsLink, mavlink
+from protocol.ground.link import RECONNECT_S, GcsLink, mavlink
 from tests.gcs.vehicles import TestVehicle
 from tests.sitl.conftest import (
     ROOT,

@@ -10,8 +10,8 @@ from typing import Any
 
 from pymavlink.dialects.v20 import all as mav
 
-from gcs.modes import assign_keys, find_mode
-from gcs.state import VehicleView
+from protocol.ground.mode_tables import assign_keys, find_mode
+from protocol.ground.state import VehicleView
 from protocol.modes import FlightMode
 from tests.gcs.pilot_helpers import run, wait_for
 from tests.gcs.vehicles import TestVehicle

@@ -1,4 +1,4 @@
-"""gcs.modes: ArduCopter / PX4 tables, names, AVAILABLE_MODES collection, hotkeys."""
+"""protocol.ground.mode_tables: ArduCopter / PX4 tables, names, AVAILABLE_MODES collection, hotkeys."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from gcs.modes import (
+from protocol.ground.mode_tables import (
     ARDUCOPTER_MODES,
     PX4_MODES,
     AvailableModes,

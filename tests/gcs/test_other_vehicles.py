@@ -19,10 +19,10 @@ from textual.pilot import Pilot
 from textual.widgets import Input, Static
 
 from gcs.confirm import ConfirmScreen
-from gcs.modes import assign_keys, find_mode, table_for
-from gcs.params import CONFIRMED, REFUSED
 from gcs.picker import VehiclePicker
-from gcs.state import VehicleView
+from protocol.ground.mode_tables import assign_keys, find_mode, table_for
+from protocol.ground.param_client import CONFIRMED, REFUSED
+from protocol.ground.state import VehicleView
 from tests.gcs.pilot_helpers import poll, run, settle, wait_for
 from tests.gcs.vehicles import PREARM_TEXT, TestVehicle, f32
 

@@ -15,7 +15,7 @@ import pytest
 import protocol.link  # noqa: F401  (MAVLink 2 environment before pymavlink)
 from autopilot.params import ParamDecl, all_declarations
 from autopilot.service.param_server import f32
-from gcs.params import (
+from protocol.ground.param_client import (
     CONFIRMED,
     PENDING,
     REFUSED,

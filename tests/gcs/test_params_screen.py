@@ -18,8 +18,8 @@ from textual.widgets import DataTable, Input, ProgressBar, Static
 
 from autopilot.params import all_declarations
 from gcs.flight_screen import FlightScreen
-from gcs.params import CONFIRMED, REFUSED, ParamClient
 from gcs.params_screen import ParamsScreen
+from protocol.ground.param_client import CONFIRMED, REFUSED, ParamClient
 from tests.gcs.fed_app import NOW_S, fed_app
 from tests.gcs.pilot_helpers import poll, run, settle, wait_for
 from tests.gcs.vehicles import TestVehicle, f32

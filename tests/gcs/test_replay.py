@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from gcs.app import build_app
-from gcs.tlog import TlogWriter
+from protocol.ground.tlog import TlogWriter
 from tests.gcs.fed_app import MAV, vehicle_messages
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -17,9 +17,9 @@ from textual.widgets import DataTable
 
 from autopilot.params import ParamDecl, all_declarations
 from gcs.map_screen import MapScreen
-from gcs.params import PENDING, ParamClient
 from gcs.params_screen import ParamsScreen
 from gcs.tuning_screen import TuningScreen
+from protocol.ground.param_client import PENDING, ParamClient
 from tests.gcs.fed_app import NOW_S, fed_app, fed_map_app
 
 SIZES = [(80, 24), (160, 48)]

@@ -12,8 +12,8 @@ import threading
 import tty
 from pathlib import Path
 
-from gcs.link import GcsLink, mavlink
-from gcs.params import ParamClient
+from protocol.ground.link import GcsLink, mavlink
+from protocol.ground.param_client import ParamClient
 from tests.sitl.conftest import Procs, free_udp_port, wait_until
 
 

@@ -6,7 +6,7 @@ import math
 
 from pymavlink.dialects.v20 import all as m
 
-from gcs.state import GroundState, LinkHealth
+from protocol.ground.state import GroundState, LinkHealth
 
 T0 = 100.0
 

@@ -1,4 +1,4 @@
-"""gcs.tlog: the standard MAVLink telemetry log (8-byte BE µs timestamp + raw frame)."""
+"""protocol.ground.tlog: the standard MAVLink telemetry log (8-byte BE µs timestamp + raw frame)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.tlog import TlogReplay, TlogWriter, frame_length, read_tlog
+from protocol.ground.tlog import TlogReplay, TlogWriter, frame_length, read_tlog
 from protocol.link import mavutil  # MAVLink 2, ardupilotmega dialect
 
 mavlink2 = mavutil.mavlink

@@ -11,8 +11,6 @@ import pytest
 from pymavlink.dialects.v20 import all as m
 
 from gcs.app import GcsApp
-from gcs.link import GcsLink
-from gcs.params import CONFIRMED, PENDING, REFUSED, PendingChange
 from gcs.tuning import (
     GAIN_SETS,
     StepResult,
@@ -30,6 +28,8 @@ from gcs.tuning import (
     step_refusal,
 )
 from gcs.tuning_screen import TuningScreen
+from protocol.ground.link import GcsLink
+from protocol.ground.param_client import CONFIRMED, PENDING, REFUSED, PendingChange
 from tests.gcs.pilot_helpers import poll
 
 # --------------------------------------------------------------------- gain sets
@@ -358,7 +358,7 @@ def test_streams_raised_while_open_and_restored() -> None:
             await pilot.press("escape")
             await pilot.pause(0.1)
             restored = {(a[4], a[5]) for a in mav.sent if a[2] == 511}
-            assert restored == {(30, 1e6 / 20.0), (83, 1e6 / 10.0)}  # gcs.link.STREAMS_HZ
+            assert restored == {(30, 1e6 / 20.0), (83, 1e6 / 10.0)}  # protocol.ground.link.STREAMS_HZ
             await pilot.press("t")
 
     asyncio.run(run())

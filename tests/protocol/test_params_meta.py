@@ -20,7 +20,7 @@ def test_param_meta_json_is_generated_from_the_declarations() -> None:
 
 def test_the_gcs_imports_no_part_of_the_flight_core() -> None:
     code = (
-        "import sys, gcs.app, gcs.cli, gcs.params, gcs.commands; "
+        "import sys, gcs.app, gcs.cli, protocol.ground.param_client, gcs.commands; "
         "print(sorted(m for m in sys.modules if m == 'autopilot' or m.startswith('autopilot.')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

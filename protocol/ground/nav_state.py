@@ -1,7 +1,7 @@
-"""What the map knows of one vehicle (pure; part of :class:`gcs.state.VehicleView` as ``nav``):
+"""What the map knows of one vehicle (pure; part of :class:`protocol.ground.state.VehicleView` as ``nav``):
 its position (GLOBAL_POSITION_INT), a short track, home (HOME_POSITION), the mission item it
 flies to (MISSION_CURRENT) and the last one it reached (MISSION_ITEM_REACHED), and the mission,
-fence and rally lists as last downloaded from it (:mod:`gcs.missions` fills those in).
+fence and rally lists as last downloaded from it (:mod:`protocol.ground.mission_sync` fills those in).
 
 A vehicle without a fix reports latitude and longitude 0 (ours does before its position
 estimate has an origin, docs/architecture.md §3): that is "no position", not the Gulf of

@@ -6,7 +6,7 @@ every update takes ``now_s``, a monotonic wall time in seconds).
 * :class:`VehicleView` — one system: identity, armed state and mode, attitude and its setpoint,
   position/altitude, battery, motor outputs, RC, sensor health and the pre-arm state, landed
   state, the STATUSTEXT log, the recent ``PreArm:`` reasons, the standard modes it offers, and
-  short histories for the plots, and what the map needs (``nav``: :class:`gcs.nav_state.NavState`).
+  short histories for the plots, and what the map needs (``nav``: :class:`protocol.ground.nav_state.NavState`).
 * :class:`GroundState` — every system heard on the link (the vehicle picker), the selected one.
 
 Attribute names carry units (``roll_deg``, ``alt_m``, ``pwm_us``); unknown values are NaN.
@@ -19,9 +19,9 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import protocol.link  # noqa: F401  (MAVLink 2, ArduPilot dialect)
-from gcs.modes import AvailableModes, c_text, mode_name
-from gcs.nav_state import NAV_MESSAGES, NavState
 from protocol.attitude import quat_to_euler_deg
+from protocol.ground.mode_tables import AvailableModes, c_text, mode_name
+from protocol.ground.nav_state import NAV_MESSAGES, NavState
 
 NAN = math.nan
 RAD2DEG = 180.0 / math.pi

@@ -1,5 +1,5 @@
 """The ground station's link: a background thread that reads one MAVLink connection (or replays
-a ``.tlog``), records every frame, and keeps :class:`gcs.state.GroundState` up to date.
+a ``.tlog``), records every frame, and keeps :class:`protocol.ground.state.GroundState` up to date.
 
 * Connects with :func:`protocol.link.open_link` (any pymavlink connection string: ``udpin:``,
   ``udpout:``, ``tcp:``, serial ``DEV,BAUD``); on an error it closes and reconnects every
@@ -27,8 +27,8 @@ from typing import Any
 
 from pymavlink.dialects.v20 import all as mavlink
 
-from gcs.state import GroundState, VehicleView
-from gcs.tlog import TlogWriter
+from protocol.ground.state import GroundState, VehicleView
+from protocol.ground.tlog import TlogWriter
 from protocol.link import mavutil, open_link
 
 DIALECT = "all"  # ArduPilot's messages and the newer common ones (AVAILABLE_MODES …)
@@ -110,7 +110,7 @@ class _StreamSetup:
 
 @dataclass
 class GcsLink:
-    """One connection (``url``) or one replay (``replay`` = a :class:`gcs.tlog.TlogReplay`)."""
+    """One connection (``url``) or one replay (``replay`` = a :class:`protocol.ground.tlog.TlogReplay`)."""
 
     url: str
     state: GroundState = field(default_factory=GroundState)

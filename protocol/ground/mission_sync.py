@@ -11,7 +11,7 @@ the app's timer), so nothing waits and the UI never blocks.
   none known here, it is asked for (REQUEST_MESSAGE) after ``HOME_ASK_S``, then twice as
   long each time up to ``HOME_ASK_MAX_S`` (a vehicle without a fix has no home to give).
 * Outcomes land in :attr:`MissionSync.results` for the app's message line; the lists in
-  :class:`gcs.nav_state.NavState` of the vehicle they came from.
+  :class:`protocol.ground.nav_state.NavState` of the vehicle they came from.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.state import StatusLine
+from protocol.ground.state import StatusLine
 from protocol.mission import FENCE, MISSION, RALLY, TYPE_NAMES, MissionItem
 from protocol.mission_transfer import (
     CANCELLED,
@@ -35,7 +35,7 @@ from protocol.mission_transfer import (
 )
 
 if TYPE_CHECKING:
-    from gcs.link import GcsLink
+    from protocol.ground.link import GcsLink
 
 VERSION_WAIT_S = 1.5  # as the app waits before the parameter download
 SET_CURRENT_TRIES = 3

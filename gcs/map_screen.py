@@ -146,6 +146,18 @@ class MapScreen(Screen):
         self.query_one("#mapinfo", TextPanel).update(map_info(v, scene, m.follow, m.viewport()))
         self.query_one("#message", TextPanel).update(message)
 
+    def on_mission_map_picked(self, event: MissionMap.Picked) -> None:
+        """A click on the map: a ``:guided`` to that point, at the height flown now (10 m on
+        the ground), typed on the command line for the operator to check and send (Enter)."""
+        link = self.app.link  # type: ignore[attr-defined]
+        with link.lock:
+            v = link.state.vehicle
+            alt_m = v.alt_m if v is not None else math.nan
+        alt = alt_m if math.isfinite(alt_m) and alt_m > 2.0 else 10.0
+        self.app.open_command_line(  # type: ignore[attr-defined]
+            f"guided {event.lat_deg:.7f} {event.lon_deg:.7f} {alt:.0f}"
+        )
+
     def action_zoom(self, steps: int) -> None:
         self.map.zoom(steps)
 

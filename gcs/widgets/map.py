@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 from rich.style import Style
 from rich.text import Text
+from textual import events
+from textual.message import Message
 from textual.widget import Widget
 
 from protocol.mission import MissionItem
@@ -252,3 +254,25 @@ class MissionMap(Widget):
     def render(self) -> Text:
         size = self.size
         return render_map(size.width, size.height, self.scene, self.viewport())
+
+    class Picked(Message):
+        """A point picked on the map with the mouse (lat, lon degrees)."""
+
+        def __init__(self, lat_deg: float, lon_deg: float) -> None:
+            super().__init__()
+            self.lat_deg = lat_deg
+            self.lon_deg = lon_deg
+
+    def point_at(self, x: int, y: int) -> LatLon | None:
+        """The lat/lon at the middle of cell (x, y), or None while there is no view."""
+        view = self.viewport()
+        if view is None or not known(view.centre):
+            return None
+        size = self.size
+        proj = Projection(view.centre, view.scale_m_per_cell, size.width, size.height)
+        return proj.latlon(x + 0.5, y + 0.5)
+
+    def on_click(self, event: events.Click) -> None:
+        p = self.point_at(event.x, event.y)
+        if p is not None:
+            self.post_message(self.Picked(p[0], p[1]))

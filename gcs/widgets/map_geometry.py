@@ -84,6 +84,14 @@ class Projection:
         return (self.width // 2 + 0.5 + east / self.scale_m_per_cell,
                 self.height // 2 + 0.5 - north / (2.0 * self.scale_m_per_cell))  # fmt: skip
 
+    def latlon(self, col: float, row: float) -> LatLon:
+        """The point at fractional (column, row): :meth:`cell_xy` inverted."""
+        lat0, lon0 = self.centre
+        east = (col - (self.width // 2 + 0.5)) * self.scale_m_per_cell
+        north = -(row - (self.height // 2 + 0.5)) * 2.0 * self.scale_m_per_cell
+        return (lat0 + north / M_PER_DEG,
+                lon0 + east / (M_PER_DEG * math.cos(math.radians(lat0))))  # fmt: skip
+
     def cell(self, p: LatLon) -> tuple[int, int]:
         col, row = self.cell_xy(p)
         return math.floor(col), math.floor(row)

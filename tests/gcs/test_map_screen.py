@@ -5,6 +5,7 @@ small terminals."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from textual.widgets import DataTable, Input
@@ -181,3 +182,28 @@ def test_list_rows() -> None:
     assert item_row(fence[0], -1, home_first=False)[2] == "NAV_FENCE_POLYGON_VERTEX_INCLUSION"
     assert summary("fence", fence, -1) == "fence: 5 items"
     assert summary("mission", [], -1) == "mission: empty"
+
+
+def test_a_click_on_the_map_types_a_guided_go_to_there_for_the_operator_to_send() -> None:
+    app = fed_map_app()
+
+    async def body() -> None:
+        async with app.run_test(size=SIZE) as pilot:
+            m = await open_map(pilot)
+            await pilot.press("f")  # centred on home: the middle cell is home
+            await pilot.pause(0.1)
+            view = m.viewport()
+            assert view is not None
+            col, row = m.size.width // 2, m.size.height // 2
+            await pilot.click(MissionMap, offset=(col + 10, row))  # 10 cells east of home
+            box = app.screen.query_one("#cmdline", Input)
+            await wait_for(pilot, lambda: box.value.startswith("guided "), what="the go-to typed")
+            _, lat, lon, alt = box.value.split()
+            assert abs(float(lat) - HOME_E7[0] * 1e-7) < 1e-6  # same row: home's latitude
+            m_per_deg_lon = 111319.49 * math.cos(math.radians(HOME_E7[0] * 1e-7))
+            east_m = (float(lon) - HOME_E7[1] * 1e-7) * m_per_deg_lon
+            assert abs(east_m - 10 * view.scale_m_per_cell) < 0.05 * view.scale_m_per_cell + 1
+            assert float(alt) > 2.0
+            assert app.focused is box  # Enter sends it, esc drops it: nothing sent yet
+
+    run(body)

@@ -64,20 +64,36 @@ class Tmux:
         raise AssertionError(f"timed out waiting for {what}; screen:\n{text}")
 
 
-def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
-    rng = random.Random(os.getpid())  # seeded: a free instance, reproducible per process
+@contextlib.contextmanager
+def sitl_in_tmux(tmp_path: Path, *flags: str):  # type: ignore[no-untyped-def]
+    """``quadpilot sitl`` with the GCS in a private tmux server at 80×24: yields (tmux, the
+    pane's PIDs seen); everything in it is killed at the end, by PID too."""
+    rng = random.Random(os.getpid() + len(flags))  # seeded: a free instance per process
     instance = next(n for n in (rng.randrange(100, 201) for _ in range(50)) if sitl_ports_free(n))
-    tm = Tmux(f"qp-test-{os.getpid()}")
+    tm = Tmux(f"qp-test-{os.getpid()}-{len(flags)}")
     cmd = (f"cd {ROOT} && exec {sys.executable} -m quadpilot.cli sitl -I {instance} "
-           f"--state-dir {tmp_path}")  # fmt: skip
+           f"--state-dir {tmp_path} {' '.join(flags)}")  # fmt: skip
     seen: set[int] = set()  # every PID of the pane's tree: killed at the end if still alive
     pane: list[str] = []
     try:
         tm.run("new-session", "-d", "-s", "qp", "-x", "80", "-y", "24", cmd)
         pane = tm.run("list-panes", "-t", "qp", "-F", "#{pane_pid}").split()
-        sysid = 1 + instance
-        tm.wait_for(lambda s: f"#{sysid} quad" in s, "the vehicle on the link line")
+        tm.wait_for(lambda s: f"#{1 + instance} quad" in s, "the vehicle on the link line")
         seen.update(q for p in pane for q in _tree(int(p)))  # the launcher's children are up
+        yield tm, seen
+    finally:
+        seen.update(q for p in pane for q in _tree(int(p)))  # as now, if the test failed early
+        tm.run("kill-server")
+        for pid in seen:
+            if alive(pid):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+        sock_dir = Path(os.environ.get("TMUX_TMPDIR", "/tmp")) / f"tmux-{os.getuid()}"
+        (sock_dir / tm.name).unlink(missing_ok=True)  # the dead server's socket file
+
+
+def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
+    with sitl_in_tmux(tmp_path) as (tm, _seen):
         tm.keys("s")  # sticks active at idle throttle: the vehicle has pilot input
         tm.wait_for(lambda s: "ready to arm" in s, "ready to arm")
         tm.keys("A")
@@ -104,12 +120,37 @@ def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
             time.sleep(0.1)  # the session ends when the launcher has stopped its children
         assert not tm.run("list-panes", "-a", "-F", "#{pane_pid}").strip()
         assert list(tmp_path.rglob("*.tlog"))
-    finally:
-        seen.update(q for p in pane for q in _tree(int(p)))  # as now, if the test failed early
-        tm.run("kill-server")
-        for pid in seen:
-            if alive(pid):
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, signal.SIGKILL)
-        sock_dir = Path(os.environ.get("TMUX_TMPDIR", "/tmp")) / f"tmux-{os.getuid()}"
-        (sock_dir / tm.name).unlink(missing_ok=True)  # the dead server's socket file
+
+
+def test_a_mission_flown_from_the_gcs_watched_on_the_map(tmp_path: Path) -> None:
+    """:wp load the example square, GUIDED, arm, :mode AUTO; the map shows the legs, the
+    vehicle and the waypoint flown to; the mission ends landed and disarmed."""
+    with sitl_in_tmux(tmp_path, "--speedup", "4") as (tm, _seen):
+        tm.wait_for(lambda s: "Home set" in s, "a home", 60.0)
+        tm.keys(":")
+        tm.wait_for(lambda s: ": command (help" in s, "the command line open")
+        tm.keys("-l", f"wp load {ROOT / 'examples' / 'square.waypoints'}")
+        tm.keys("Enter")
+        tm.wait_for(lambda s: "items accepted" in s, "the upload accepted", 30.0)
+        # at --speedup 4 the landed auto-disarm (10 s of vehicle time) is 2.5 s of ours: off
+        tm.keys(":")
+        tm.wait_for(lambda s: ": command (help" in s, "the command line open")
+        tm.keys("-l", "param set DISARM_DELAY 0")
+        tm.keys("Enter")
+        tm.wait_for(lambda s: "DISARM_DELAY" in s and "0" in s, "DISARM_DELAY 0 confirmed")
+        tm.keys("6")  # GUIDED
+        tm.wait_for(lambda s: "GUIDED" in s, "GUIDED")
+        tm.keys("A")
+        tm.wait_for(lambda s: "ARMED " in s and "DISARMED" not in s, "armed")
+        tm.keys(":")
+        tm.wait_for(lambda s: ": command (help" in s, "the command line open")
+        tm.keys("-l", "mode AUTO")
+        tm.keys("Enter")
+        tm.wait_for(lambda s: "Mode AUTO" in s, "AUTO", 30.0)
+        tm.keys("g")
+        screen = tm.wait_for(lambda s: "AUTO" in s and "→ wp 3" in s, "AUTO flying to wp 3", 60.0)
+        assert all(mark in screen for mark in ("N↑", "2", "3", "┤")), screen
+        tm.wait_for(lambda s: "→ wp 7" in s, "the landing item", 90.0)
+        tm.keys("g")
+        tm.wait_for(lambda s: "Mission complete: landed" in s and "DISARMED" in s,
+                    "landed and disarmed", 90.0)  # fmt: skip

@@ -13,6 +13,11 @@
   without a position). The RTL it starts flies at most ``FENCE_MARGIN`` under the ceiling.
 * Rally points (MAV_CMD_NAV_RALLY_POINT) are where RTL goes when one is nearer than home.
 
+It ships off, as ArduCopter's: the stopping point of a vehicle climbing hard in a manual mode
+is far above it (the height hold brakes a climb at ``PILOT_ACCEL_Z``), so an always-on ceiling
+would take the sticks from a pilot punching out at 30 m. ``FENCE_ENABLE 1`` when flying to the
+legal ceiling is wanted.
+
 Pure: items come in as :class:`protocol.mission_item.MissionItem`; they are turned into local
 north/east metres once the position estimate has an origin.
 """
@@ -96,6 +101,8 @@ class Geofence:
         self.zones: list[Zone] = []
         self.rally_ne: list[tuple[float, float]] = []
         self._local = False  # zones/rally converted for the estimator's origin
+        self._angle_deg = -1.0
+        self._lean_accel = 0.0
         self.breached = 0  # the bits breached now
         self.breaches = 0  # breaches acted on
 
@@ -178,7 +185,10 @@ class Geofence:
         brake_mps2: float, angle_max_deg: float, climb_brake_mps2: float,
     ) -> tuple[float, float, float]:  # fmt: skip
         """Where the vehicle stops if it brakes now (after ``REACTION_S``)."""
-        a = min(brake_mps2, math.tan(math.radians(angle_max_deg)) * G_MPS2 * 0.9)
+        if angle_max_deg != self._angle_deg:  # tan() once per ANGLE_MAX, not every step
+            self._angle_deg = angle_max_deg
+            self._lean_accel = math.tan(math.radians(angle_max_deg)) * G_MPS2 * 0.9
+        a = brake_mps2 if brake_mps2 < self._lean_accel else self._lean_accel
         v = math.sqrt(vn * vn + ve * ve)
         k = (REACTION_S + 0.5 * v / a) if a > 0.0 else REACTION_S
         up = climb_mps if climb_mps > 0.0 else 0.0

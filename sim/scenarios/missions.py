@@ -106,14 +106,16 @@ def mission(cfg: ScenarioConfig) -> ScenarioResult:
 
 
 def fence(cfg: ScenarioConfig) -> ScenarioResult:
-    """The geofence on (FENCE_ENABLE 1, FENCE_ACTION RTL, the ceiling FENCE_ALT_MAX and the
-    circle FENCE_RADIUS as set): LOITER with the throttle full up until the fence turns the
+    """The geofence on with its ceiling and circle (FENCE_ENABLE 1, FENCE_TYPE |= 3, FENCE_ACTION
+    RTL, FENCE_ALT_MAX and FENCE_RADIUS as set): LOITER with the throttle full up until the fence turns the
     vehicle back, then (at that height) full forward stick north until it turns it back again,
     then RTL home. How far past the ceiling and past the radius it got (true state; negative:
     it stopped short)."""
     loop = open_loop(cfg, None)
     if loop.param("FENCE_ENABLE") < 0.5:
         loop.set_param("FENCE_ENABLE", 1.0)
+    if int(loop.param("FENCE_TYPE")) & 3 != 3:  # the ceiling and the circle at least
+        loop.set_param("FENCE_TYPE", float(int(loop.param("FENCE_TYPE")) | 3))
     ceiling_m = loop.param("FENCE_ALT_MAX")
     radius_m = loop.param("FENCE_RADIUS")
     loop.run_until(loop.position_ready, 30.0, "a position estimate (GPS)")

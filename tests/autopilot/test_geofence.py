@@ -32,7 +32,7 @@ def _square(n0: float, e0: float, side: float, command: int, seq0: int = 0) -> l
 
 
 def _loop(gps: GpsSpec | None = None, **params: float) -> ClosedLoop:
-    loop = ClosedLoop(ScenarioConfig(params={"FENCE_ENABLE": 1.0, **params}),
+    loop = ClosedLoop(ScenarioConfig(params={"FENCE_ENABLE": 1.0, "FENCE_TYPE": 7.0, **params}),
                       SimConfig(gps=gps or GpsSpec()))  # fmt: skip
     loop.record_every = 0
     return loop
@@ -190,3 +190,16 @@ def test_rtl_goes_to_the_nearest_rally_point_when_it_is_nearer_than_home() -> No
     loop.run_until(lambda: not loop.armed(), 120.0, "RTL to land")
     s = loop.sim.truth()
     assert math.hypot(s.x_m - 40.0, s.y_m - 30.0) < 0.6, (s.x_m, s.y_m)
+
+
+def test_the_ceiling_alone_needs_no_gps_to_arm_and_lands_without_one() -> None:
+    loop = _loop(FENCE_TYPE=1.0, gps=GpsSpec(loss_at_s=0.0))  # never a fix
+    v = loop.vehicle
+    assert v.params["FENCE_ALT_MAX"] == 120.0  # the legal frame's ceiling, by default
+    loop.run_for(3.0)
+    assert not [f for f in v.prearm_failures() if "Fence" in f.message]
+    loop.set_mode(ALT_HOLD)
+    loop.arm()
+    loop.sticks(0.0, 0.0, 0.0, 1.0)  # full climb, no GPS: at 120 m it lands
+    loop.run_until(lambda: v.mode != ALT_HOLD, 120.0, "the ceiling")
+    assert v.mode == nm.LAND and loop.true_alt_m() < 121.0

@@ -25,6 +25,7 @@ COMPILED = [
     "autopilot/estimator.py",
     "autopilot/failsafe.py",
     "autopilot/geofence.py",
+    "autopilot/mission_walk.py",
     "autopilot/mixer.py",
     "autopilot/landing_modes.py",
     "autopilot/modes.py",

@@ -32,10 +32,24 @@ import math
 from collections.abc import Mapping
 
 from autopilot.landing_modes import R_LAND, Land, Rtl
+from autopilot.mission_walk import (
+    COMMAND_NAMES,
+    LAND_CMD,
+    LOITER_TIME,
+    LOITER_UNLIM,
+    NAV_COMMANDS,
+    NAV_DELAY,
+    RELATIVE_FRAMES,
+    RETURN_TO_LAUNCH,
+    TAKEOFF,
+    WAYPOINT,
+    MissionWalker,
+    wrap180,
+)
 from autopilot.modes import ModeTargets
 from autopilot.nav import AUTO, NO_POSITION, TAKEOFF_DONE_M, Nav, hold_targets
 from autopilot.params import ParamDecl
-from autopilot.types import SEVERITY_INFO, SEVERITY_WARNING
+from autopilot.types import SEVERITY_INFO
 from protocol.mission_item import MissionItem
 
 PARAMS = (
@@ -44,27 +58,6 @@ PARAMS = (
     ParamDecl("MIS_RESTART", 0.0, 0.0, 1.0, "", "entering AUTO: 0 resume at the current item, "
               "1 restart from item 1"),
 )  # fmt: skip
-
-# MAV_CMD numbers (the core does not import the dialect)
-WAYPOINT = 16
-LOITER_UNLIM = 17
-LOITER_TIME = 19
-RETURN_TO_LAUNCH = 20
-LAND_CMD = 21
-TAKEOFF = 22
-NAV_DELAY = 93
-CONDITION_DELAY = 112
-CONDITION_YAW = 115
-DO_JUMP = 177
-DO_CHANGE_SPEED = 178
-NAV_COMMANDS = frozenset(
-    {WAYPOINT, LOITER_UNLIM, LOITER_TIME, RETURN_TO_LAUNCH, LAND_CMD, TAKEOFF, NAV_DELAY}
-)
-COMMAND_NAMES = {
-    WAYPOINT: "WP", LOITER_UNLIM: "LOITER_UNLIM", LOITER_TIME: "LOITER_TIME",
-    RETURN_TO_LAUNCH: "RTL", LAND_CMD: "LAND", TAKEOFF: "TAKEOFF", NAV_DELAY: "DELAY",
-}  # fmt: skip
-RELATIVE_FRAMES = (3, 6)  # MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT); 0 and 5 are AMSL
 
 # MISSION_CURRENT.mission_state
 MS_NO_MISSION = 1
@@ -81,17 +74,8 @@ P_LAND = 3
 P_RTL = 4
 P_DONE = 5
 
-YAW_DONE_DEG = 2.0  # CONDITION_YAW is satisfied within this
 YAW_SLEW_DPS = 60.0  # default heading change rate
 FACE_LEG_MIN_M = 2.0  # shorter legs keep the heading
-DO_PER_STEP = 8  # do commands started per control step at most
-
-
-def _wrap180(a: float) -> float:
-    a = math.fmod(a + 180.0, 360.0)
-    if a < 0.0:
-        a += 360.0
-    return a - 180.0
 
 
 class Auto(Land):
@@ -110,11 +94,8 @@ class Auto(Land):
         self.active = False
         self.yaw_behavior = 2
         self.restart = False
-        self._jumps: list[int] = []
         self._nav_i = -1
-        self._do_i = -1
-        self._do_started = False
-        self._cond_until_us = -1
+        self.walk = MissionWalker(nav)
         self._phase = P_DONE
         self._hold_us = 0
         self._hold_until_us = -1
@@ -137,7 +118,7 @@ class Auto(Land):
         item number (if there is one), else holds; otherwise it starts at item 1."""
         self.items = list(items)
         n = len(self.items)
-        self._jumps = [0] * n
+        self.walk.load(self.items)
         has_nav = self.has_nav()
         if self.active and self.state == MS_ACTIVE:
             if has_nav and 0 < self.current < n:
@@ -176,7 +157,7 @@ class Auto(Land):
         if not self.has_nav():
             return "no mission"
         if nav.armed and nav.landed:
-            i = self._walk_nav(self.start_index(), False)
+            i = self.walk.next_nav(self.start_index(), False)
             if i < 0 or self.items[i].command != TAKEOFF:
                 return "mission does not start with a take-off (on the ground)"
         return ""
@@ -204,46 +185,20 @@ class Auto(Land):
         nav = self.nav
         p = nav.pos
         if self.state == MS_COMPLETE or i <= 1:
-            self._jumps = [0] * len(self.items)
+            self.walk.reset_jumps()
         self.tn, self.te = p.pn_m, p.pe_m
         self.vdn = self.vde = 0.0
         self._tgt_n, self._tgt_e = p.pn_m, p.pe_m
         self._tgt_alt = nav.est.alt_m
         self.alt_target_m = nav.est.alt_m
-        self._begin_nav(self._walk_nav(i, True))
-        self._do_i = i  # the do commands before the first nav command run now
-        self._do_started = False
-
-    def _walk_nav(self, i: int, take_jumps: bool) -> int:
-        """Index of the nav command flown from ``i`` on (following DO_JUMP), −1 at the end."""
-        items = self.items
-        n = len(items)
-        jumps = self._jumps if take_jumps else list(self._jumps)
-        for _ in range(4 * n + 4):
-            if i < 1:
-                i = 1
-            if i >= n:
-                return -1
-            it = items[i]
-            if it.command in NAV_COMMANDS:
-                return i
-            if it.command == DO_JUMP:
-                repeat = int(it.param2)
-                if repeat < 0 or jumps[i] < repeat:
-                    jumps[i] += 1
-                    target = int(it.param1)
-                    i = target if 0 < target < n else i + 1
-                    continue
-            i += 1
-        self.nav.say(SEVERITY_WARNING, "Mission: DO_JUMP loop without a nav command")
-        return -1
+        self._begin_nav(self.walk.next_nav(i, True))
+        self.walk.start_block(i)  # the do commands before the first nav command run now
 
     def _next(self) -> None:
         """The nav command flown is done: on to the next one (its do commands follow it)."""
-        i = self._walk_nav(self._nav_i + 1, True)
+        i = self.walk.next_nav(self._nav_i + 1, True)
         self._begin_nav(i)
-        self._do_i = i + 1 if i >= 0 else -1
-        self._do_started = False
+        self.walk.start_block(i + 1 if i >= 0 else -1)
 
     def _locate(self, it: MissionItem) -> tuple[float, float, float]:
         """The item's point: local north/east (m) and altitude (estimator frame, m)."""
@@ -320,7 +275,7 @@ class Auto(Land):
 
     def _face(self, heading_deg: float) -> None:
         self._yaw_fixed = True
-        self._heading_deg = _wrap180(heading_deg)
+        self._heading_deg = wrap180(heading_deg)
 
     def _hold(self, seconds: float) -> None:
         self._phase = P_HOLD
@@ -330,67 +285,20 @@ class Auto(Land):
         self.state = MS_COMPLETE
         self._phase = P_DONE
         self._nav_i = -1
-        self._do_i = -1
+        self.walk.start_block(-1)
         self.nav.say(SEVERITY_INFO, f"Mission complete{': ' + why if why else ''}")
-
-    # ------------------------------------------------------------------ do commands
-    def _run_do(self) -> None:
-        items = self.items
-        n = len(items)
-        nav = self.nav
-        for _ in range(DO_PER_STEP):
-            i = self._do_i
-            if i < 0:
-                return
-            if i >= n:
-                self._do_i = -1
-                return
-            if i == self._nav_i:
-                self._do_i = i + 1
-                continue
-            it = items[i]
-            cmd = it.command
-            if cmd in NAV_COMMANDS or cmd == DO_JUMP:
-                self._do_i = -1  # the block ends at the next nav command (or a jump)
-                return
-            if not self._do_started:
-                self._do_started = True
-                if cmd == DO_CHANGE_SPEED:
-                    speed = it.param2
-                    if speed == -2.0:
-                        nav.speed_override_mps = 0.0
-                    elif 0.2 <= speed <= 20.0:
-                        nav.speed_override_mps = speed
-                        nav.say(SEVERITY_INFO, f"Speed {speed:.1f} m/s")
-                elif cmd == CONDITION_DELAY:
-                    self._cond_until_us = nav.t_us + int(max(it.param1, 0.0) * 1e6)
-                elif cmd == CONDITION_YAW:
-                    self._condition_yaw(it)
-            done = True
-            if cmd == CONDITION_DELAY:
-                done = nav.t_us >= self._cond_until_us
-            elif cmd == CONDITION_YAW:
-                err = _wrap180(self._heading_deg - math.degrees(nav.est.yaw_rad))
-                done = abs(err) <= YAW_DONE_DEG
-            if not done:
-                return
-            self._do_i = i + 1
-            self._do_started = False
-
-    def _condition_yaw(self, it: MissionItem) -> None:
-        angle = it.param1
-        if it.param4 >= 0.5:  # relative to the heading now
-            direction = -1.0 if it.param3 < 0.0 else 1.0
-            angle = math.degrees(self.nav.est.yaw_rad) + direction * angle
-        self._face(angle)
-        if it.param2 > 0.0:
-            self._yaw_slew_dps = it.param2
 
     # ------------------------------------------------------------------ every step
     def targets(self, t: ModeTargets, roll: float, pitch: float, yaw: float, thr: float) -> None:
         nav = self.nav
-        if self._do_i >= 0:
-            self._run_do()
+        w = self.walk
+        if w.do_i >= 0:
+            w.run_do(self._nav_i)
+            if w.yaw_request:  # a CONDITION_YAW: the heading (and rate) to turn to
+                w.yaw_request = False
+                self._face(w.yaw_deg)
+                if w.yaw_rate_dps > 0.0:
+                    self._yaw_slew_dps = w.yaw_rate_dps
         ph = self._phase
         if ph == P_RTL:
             self.rtl.targets(t, 0.0, 0.0, 0.0, thr)
@@ -453,7 +361,7 @@ class Auto(Land):
     def _yaw_rate(self) -> float:
         if not self._yaw_fixed:
             return 0.0
-        err = _wrap180(self._heading_deg - math.degrees(self.nav.est.yaw_rad))
+        err = wrap180(self._heading_deg - math.degrees(self.nav.est.yaw_rad))
         rate = 2.0 * err
         lim = self._yaw_slew_dps
         return lim if rate > lim else -lim if rate < -lim else rate

@@ -44,10 +44,9 @@ from autopilot.mission_walk import (
     TAKEOFF,
     WAYPOINT,
     MissionWalker,
-    wrap180,
 )
 from autopilot.modes import ModeTargets
-from autopilot.nav import AUTO, NO_POSITION, TAKEOFF_DONE_M, Nav, hold_targets
+from autopilot.nav import AUTO, NO_POSITION, TAKEOFF_DONE_M, Nav, hold_targets, wrap180
 from autopilot.params import ParamDecl
 from autopilot.types import SEVERITY_INFO
 from protocol.mission_item import MissionItem

@@ -19,7 +19,7 @@ from autopilot.estimator import Estimator
 from autopilot.failsafe import FailsafeMonitor
 from autopilot.geofence import ACTION_BRAKE, ACTION_REPORT, ACTION_RTL, Geofence
 from autopilot.mixer import Mixer
-from autopilot.nav import PositionMode
+from autopilot.nav import PositionMode, wrap180
 from autopilot.nav_modes import Guided, Nav
 from autopilot.position_control import PositionController
 from autopilot.position_estimator import PositionEstimator
@@ -33,13 +33,6 @@ MAX_ALT_M = 1000.0  # GUIDED targets: at most this far above/below home
 MAX_RANGE_M = 10_000.0  # and this far from it
 MAX_SPEED_MPS = 20.0
 NO_POSITION = nm.NO_POSITION
-
-
-def _wrap_deg(a: float) -> float:
-    a = math.fmod(a + 180.0, 360.0)
-    if a < 0.0:
-        a += 360.0
-    return a - 180.0
 
 
 class VehicleCommands:
@@ -324,7 +317,7 @@ class VehicleCommands:
     def set_heading_target(self, heading_deg: float) -> None:
         """Hold this heading in STABILIZE/ALT_HOLD (as MAV_CMD_CONDITION_YAW does)."""
         if math.isfinite(heading_deg):
-            self.yaw_target_deg = _wrap_deg(heading_deg)
+            self.yaw_target_deg = wrap180(heading_deg)
 
     # ------------------------------------------------------------------ helpers
     def _reset_controllers(self) -> None:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.nav import Nav
+from autopilot.nav import Nav, wrap180
 from autopilot.types import SEVERITY_INFO, SEVERITY_WARNING
 from protocol.mission_item import MissionItem
 
@@ -34,13 +34,6 @@ RELATIVE_FRAMES = (3, 6)  # MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT); 0 and 5 are AMS
 
 YAW_DONE_DEG = 2.0  # CONDITION_YAW is satisfied within this
 DO_PER_STEP = 8  # do commands started per control step at most
-
-
-def wrap180(a: float) -> float:
-    a = math.fmod(a + 180.0, 360.0)
-    if a < 0.0:
-        a += 360.0
-    return a - 180.0
 
 
 class MissionWalker:

@@ -7,7 +7,7 @@ BRAKE, GUIDED) and :mod:`autopilot.landing_modes` (LAND, RTL); docs/architecture
 from __future__ import annotations
 
 from collections.abc import Mapping
-from math import cos, sin, sqrt
+from math import cos, fmod, sin, sqrt
 
 from autopilot.estimator import Estimator
 from autopilot.geofence import Geofence
@@ -40,6 +40,14 @@ PARAMS = (
     ParamDecl("LAND_SPEED", 50.0, 30.0, 200.0, "cm/s", "LAND: final descent speed"),
     ParamDecl("LAND_ALT_LOW", 1000.0, 100.0, 10000.0, "cm", "LAND: slow descent below this"),
 )
+
+
+def wrap180(a_deg: float) -> float:
+    """An angle in degrees brought into [−180, 180)."""
+    a = fmod(a_deg + 180.0, 360.0)
+    if a < 0.0:
+        a += 360.0
+    return a - 180.0
 
 
 class Nav:

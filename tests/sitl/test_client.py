@@ -139,8 +139,12 @@ def test_mission_fence_rally_round_trip_and_clear(vehicle):
     got = vehicle.download_mission()
     assert len(got) == 8 and all(_same(a, b) for a, b in zip(got[1:], plan.mission[1:],
                                                                strict=True))  # fmt: skip
-    home = vehicle.telemetry().home
-    assert got[0].lat_deg == pytest.approx(home.lat_deg, abs=1e-6)  # item 0: the vehicle's home
+    # item 0 is the vehicle's home now: ask for HOME_POSITION (the last one streamed may be
+    # older than a re-arm that moved home, other tests of the module arm)
+    vehicle.command(mav.MAV_CMD_REQUEST_MESSAGE, (mav.MAVLINK_MSG_ID_HOME_POSITION,))
+    vehicle.wait_until(lambda t: t.home is not None and abs(t.home.lat_deg - got[0].lat_deg) < 1e-6
+                       and abs(t.home.lon_deg - got[0].lon_deg) < 1e-6, 10.0,
+                       "HOME_POSITION at item 0's point")  # fmt: skip
     assert all(_same(a, b) for a, b in zip(vehicle.download_fence(), plan.fence, strict=True))
     assert all(_same(a, b) for a, b in zip(vehicle.download_rally(), plan.rally, strict=True))
     vehicle.wait_until(lambda t: t.mission_total == 8, 30.0, "MISSION_CURRENT total 8")

@@ -4,8 +4,10 @@ Geometry (screen rows grow downwards, columns to the right; a terminal cell is
 about twice as tall as wide, so one column is ``CELL_ASPECT`` = 0.5 row-heights):
 
 * The aircraft symbol is fixed at the centre; the world moves around it.
-* Positive roll (right wing down) tilts the horizon so its LEFT end is HIGHER
-  than its right end, exactly as seen in a real attitude indicator.
+* Positive roll (right wing down) tilts the horizon so its RIGHT end is HIGHER
+  than its left end: the ground rises on the side the vehicle banks to, as in a
+  real attitude indicator and in QGroundControl's (its horizon is turned by −roll).
+  The horizon is the line ``y·cos(roll) + x·sin(roll) = offset`` (x right, y down).
 * Positive pitch (nose up) moves the horizon DOWN, perpendicular to itself, by
   ``pitch_deg * height / (2 * pitch_span_deg)`` rows (default: the full height
   spans ±30°).
@@ -79,7 +81,7 @@ def _line_rows(width: int, height: int, roll_deg: float, offset_rows: float) -> 
     rows: list[float] = []
     for col in range(width):
         x = (col + 0.5 - width / 2.0) * CELL_ASPECT  # in row-heights, right positive
-        y = (offset_rows + x * sin_r) / cos_r  # downwards from the centre
+        y = (offset_rows - x * sin_r) / cos_r  # downwards from the centre
         rows.append(min(_ROW_LIMIT, max(-_ROW_LIMIT, cy + y)))
     return rows
 
@@ -93,8 +95,8 @@ def horizon_rows(
 ) -> list[float]:
     """Sky/ground boundary for each column, in rows from the top edge (fractional).
 
-    Smaller = higher on screen. With roll +20° the left entries are smaller than
-    the right ones; pitch +10° increases every entry (horizon moves down).
+    Smaller = higher on screen. With roll +20° the right entries are smaller than
+    the left ones; pitch +10° increases every entry (horizon moves down).
     """
     offset = pitch_deg * rows_per_deg(height, pitch_span_deg)
     return _line_rows(width, height, roll_deg, offset)
@@ -133,7 +135,7 @@ def _draw_ladder(
     cx, cy = width / 2.0, _center_row(height)
     for mark_deg in (10, -10, 20, -20):
         d_rows = (pitch_deg - mark_deg) * scale  # perpendicular offset, downwards
-        col_c = cx - d_rows * math.sin(roll) / CELL_ASPECT
+        col_c = cx + d_rows * math.sin(roll) / CELL_ASPECT  # along the line's normal
         row = math.floor(cy + d_rows * math.cos(roll))
         if row in used_rows or not 0 <= row < height:
             continue

@@ -70,13 +70,39 @@ def test_horizon_exact_size(
     assert_exact_size(render_horizon(width, height, roll, pitch, heading), width, height)
 
 
-def test_horizon_roll_right_raises_left_side() -> None:
-    """Roll +20° (right wing down): the horizon's left end is HIGHER (smaller row)."""
+def test_horizon_roll_right_raises_the_right_side() -> None:
+    """Roll +20° (right wing down): the horizon's RIGHT end is HIGHER (smaller row) — the
+    ground rises on the side the vehicle banks to, as a real attitude indicator and
+    QGroundControl's (horizon turned by −roll) draw it."""
     rows = horizon_rows(60, 18, roll_deg=20.0, pitch_deg=0.0)
-    assert rows[0] < rows[-1]
-    assert all(a <= b for a, b in itertools.pairwise(rows))
+    assert rows[-1] < rows[0]
+    assert all(a >= b for a, b in itertools.pairwise(rows))
     mirrored = horizon_rows(60, 18, roll_deg=-20.0, pitch_deg=0.0)
-    assert mirrored[0] > mirrored[-1]
+    assert mirrored[-1] > mirrored[0]
+
+
+@pytest.mark.parametrize(
+    ("roll", "pitch"),
+    [(10.0, 0.0), (20.0, 5.0), (-30.0, -10.0), (45.0, 0.0), (-5.0, 15.0), (160.0, 0.0),
+     (-150.0, 5.0), (180.0, 10.0)],
+)  # fmt: skip
+def test_horizon_matches_an_indicator_turned_by_minus_roll(roll: float, pitch: float) -> None:
+    """Each column's boundary where the horizon of an instrument rotated by −roll (screen
+    y down, so the picture turns counter-clockwise in a right bank) and moved down by the
+    pitch along its normal crosses it: the right end rises in a right bank, falls when
+    (nearly) inverted, and nose-up moves the line towards the ground side."""
+    width, height = 40, 12
+    rows = horizon_rows(width, height, roll, pitch)
+    r = math.radians(roll)
+    offset = pitch * height / (2.0 * 30.0)  # the default ±30° over the full height
+    left, right = rows[0], rows[-1]
+    slope = (right - left) / ((width - 1) * 0.5)  # rows per row-height of x (a column: 0.5)
+    assert slope == pytest.approx(-math.tan(r), abs=0.02)
+    level = horizon_rows(width, height, roll, 0.0)
+    shift = [a - b for a, b in zip(rows, level, strict=True)]
+    assert all(x == pytest.approx(offset / math.cos(r), abs=1e-6) for x in shift)
+    if abs(roll) > 90.0:
+        assert (right < left) == (math.tan(r) > 0.0)  # e.g. roll 160°: right end lower
 
 
 def _ground_top_row(text: Text, col: int) -> int:
@@ -90,7 +116,7 @@ def _ground_top_row(text: Text, col: int) -> int:
 
 def test_horizon_roll_sign_in_rendered_colours() -> None:
     text = render_horizon(60, 18, roll_deg=20.0, pitch_deg=0.0)
-    assert _ground_top_row(text, 2) < _ground_top_row(text, 57)
+    assert _ground_top_row(text, 57) < _ground_top_row(text, 2)  # right bank: ground up right
 
 
 def test_horizon_pitch_up_moves_boundary_down() -> None:

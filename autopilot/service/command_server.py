@@ -28,6 +28,10 @@ send back to the requester (extra replies first, the ACK last). Results:
 * sim push/wind/transmitter (31010/31011/31012): relayed to the sim, ACCEPTED when a sim is attached, else DENIED.
 * anything else: UNSUPPORTED.
 
+Every DENIED or FAILED command (but the protocol queries a client polls: intervals,
+REQUEST_MESSAGE, capabilities) is followed by a STATUSTEXT that says why — the core's own
+reason where it gives one, else ``<COMMAND>: refused, <why>``.
+
 A retry (``confirmation`` > 0) of the command last acted on for that sender is ACKed with the
 same result without acting again.
 
@@ -49,7 +53,7 @@ from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
 from autopilot.vehicle import Vehicle
 from protocol.hil import SIM_COMMANDS
-from protocol.modes import FlightMode
+from protocol.modes import FlightMode, mode_name
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -82,6 +86,17 @@ FORCE_CODES = (21196.0, 2989.0)
 SET_MODE_MSG = 11  # ArduPilot ACKs the SET_MODE message with command = its message id
 
 
+# Protocol queries (a client polls them): refused without a STATUSTEXT, as ArduPilot does.
+QUERIES = frozenset({CMD_GET_INTERVAL, CMD_SET_INTERVAL, CMD_REQUEST_MESSAGE, CMD_CAPABILITIES})
+
+
+def command_name(command: int) -> str:
+    """``CONDITION_YAW`` for 115; ``command 31999`` for one the dialect does not name."""
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    name = entry.name if entry is not None else ""
+    return name.removeprefix("MAV_CMD_") if name.startswith("MAV_CMD_") else f"command {command}"
+
+
 def _num(x: float, default: float = 0.0) -> float:
     return x if isinstance(x, int | float) and math.isfinite(x) else default
 
@@ -107,6 +122,8 @@ class CommandServer:
         self.sim_attached = sim_attached
         self.relay = relay
         self.last: dict[Hashable, tuple[int, int]] = {}  # sender → (command, result)
+        self._why = ""  # a refusal's reason, set where it is found (see handle)
+        self._frame: int | None = None
         self.handled = 0
         scheduler.watch(sch.CURRENT_MODE, lambda: vehicle.mode)
 
@@ -120,7 +137,18 @@ class CommandServer:
         if confirmation > 0 and prev is not None and prev[0] == command:
             return prev[1], []
         self._frame = frame
+        self._why = ""
+        events = len(self.vehicle.events)
         result, replies = self._dispatch(command, params)
+        if (
+            result in (DENIED, FAILED)
+            and command not in QUERIES
+            and len(self.vehicle.events) == events
+        ):
+            # Every refused command says why (the core's own reasons are events already).
+            self.vehicle.statustext_refusal(
+                f"{command_name(command)}: refused{', ' + self._why if self._why else ''}"
+            )
         self.last[sender] = (command, result)
         self.handled += 1
         return result, replies
@@ -143,10 +171,12 @@ class CommandServer:
                 return (ACCEPTED if v.arm(force=force).ok else FAILED), []
             if _num(p[0], -1) == 0.0:
                 return (ACCEPTED if v.disarm(force=force).ok else FAILED), []
+            self._why = f"param1 {p[0]:g} (1 arm, 0 disarm)"
             return DENIED, []
         if command == CMD_SET_MODE:
             mode = p[1]
             if not (math.isfinite(mode) and mode == int(mode) and 0 <= mode < 256):
+                self._why = f"mode {mode:g} is not a mode number"
                 return DENIED, []
             ok, _ = v.set_mode(int(mode))
             return (ACCEPTED if ok else DENIED), []
@@ -193,6 +223,7 @@ class CommandServer:
             return self._reposition(p), []
         if command in SIM_COMMANDS:
             if not self.sim_attached():
+                self._why = "no sim attached"
                 return DENIED, []
             self.relay(command, [_num(x) for x in p])
             return ACCEPTED, []
@@ -201,7 +232,14 @@ class CommandServer:
     def _condition_yaw(self, p: list[float]) -> int:
         v = self.vehicle
         angle_deg = p[0]
-        if not (v.armed and v.mode in HEADING_HOLD_MODES and math.isfinite(angle_deg)):
+        if not v.armed:
+            self._why = "not armed"
+            return DENIED
+        if v.mode not in HEADING_HOLD_MODES:
+            self._why = f"mode {mode_name(v.mode)} does not hold a heading"
+            return DENIED
+        if not math.isfinite(angle_deg):
+            self._why = f"angle {angle_deg}"
             return DENIED
         frame = _num(p[3])
         if frame == 0.0:
@@ -210,6 +248,7 @@ class CommandServer:
             sign = -1.0 if _num(p[2]) < 0 else 1.0
             v.set_heading_target(v.yaw_target_deg + sign * angle_deg)
         else:
+            self._why = f"param4 {p[3]:g} (0 absolute, 1 relative)"
             return DENIED
         return ACCEPTED
 
@@ -230,6 +269,7 @@ class CommandServer:
         v = self.vehicle
         if v.mode != int(FlightMode.GUIDED):
             if not int(_num(p[1])) & mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
+                self._why = f"mode {mode_name(v.mode)} is not GUIDED (param2 bit 0 switches)"
                 return DENIED
             if not v.set_mode(int(FlightMode.GUIDED))[0]:
                 return DENIED

@@ -147,6 +147,35 @@ def test_command_server_requests_and_condition_yaw_refusals() -> None:
     assert s.due(2500).count(sch.CURRENT_MODE) == 1  # the mode change, by command
 
 
+def test_every_refused_command_says_why_and_polled_queries_stay_quiet() -> None:
+    v = Vehicle(make_registry())
+    cs = CommandServer(v, sch.Scheduler(), lambda m: None, lambda: False, lambda c, p: None)
+    v.pop_events()
+    refusals = [  # (command, params, what the STATUSTEXT says)
+        (400, [7], "COMPONENT_ARM_DISARM: refused, param1 7 (1 arm, 0 disarm)"),
+        (176, [1, 3.5], "DO_SET_MODE: refused, mode 3.5 is not a mode number"),
+        (176, [1, 7], "Mode change to MODE(7) refused: not available"),
+        (115, [90, 0, 1, 0], "CONDITION_YAW: refused, not armed"),
+        (22, [0, 0, 0, 0, 0, 0, 10], "Takeoff: refused, mode STABILIZE is not GUIDED"),
+        (300, [0, 0], "Mission start: refused, not armed"),
+        (224, [9], "Set mission item: refused, no item 9"),
+        (
+            192,
+            [-1, 0, 0, NAN, 0, 0, 10],
+            "DO_REPOSITION: refused, mode STABILIZE is not GUIDED (param2 bit 0 switches)",
+        ),
+        (31010, [1, 0, 0, 0.5], "USER_1: refused, no sim attached"),
+    ]
+    for command, params, text in refusals:
+        result, _ = cs.handle((255, 190), command, params + [0.0] * (7 - len(params)))
+        assert result in (DENIED, mavlink.MAV_RESULT_FAILED), (command, result)
+        said = [e.text for e in v.pop_events()]
+        assert said == [text], (command, said)
+    for command, params in ((512, [9999]), (511, [9999, 1000]), (510, [9999])):
+        assert cs.handle((255, 190), command, params + [0.0] * (7 - len(params)))[0] == DENIED
+        assert v.pop_events() == []  # a client polls these: no STATUSTEXT for each
+
+
 # ---------------------------------------------------------------------------- the rig
 class Client:
     """A GCS on a raw UDP socket with an ``all``-dialect parser (knows 435/436/437)."""

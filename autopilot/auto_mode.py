@@ -52,8 +52,8 @@ from autopilot.types import SEVERITY_INFO
 from protocol.mission_item import MissionItem
 
 PARAMS = (
-    ParamDecl("WP_YAW_BEHAVIOR", 2.0, 0.0, 2.0, "", "AUTO heading: 0 keep, 1 face the next "
-              "waypoint, 2 face the next waypoint except in RTL (a waypoint's p4 overrides)"),
+    ParamDecl("WP_YAW_BEHAVIOR", 2.0, 0.0, 2.0, "", "AUTO heading: 0 keep, 1 or 2 face the next "
+              "waypoint (RTL keeps its heading; a waypoint's p4 overrides)"),
     ParamDecl("MIS_RESTART", 0.0, 0.0, 1.0, "", "entering AUTO: 0 resume at the current item, "
               "1 restart from item 1"),
 )  # fmt: skip

@@ -18,6 +18,9 @@ from typing import Any, Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from protocol.mission import MISSION, TYPE_NAMES, MissionItem, item_from_message, item_int_message
+from protocol.names import result_name
+
+__all__ = ["MissionError", "MissionTimeout", "result_name"]  # and the functions below
 
 RETRY_S = 1.0  # resend what the vehicle did not answer (it retries its requests every 1.5 s)
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
@@ -35,12 +38,6 @@ class MissionError(RuntimeError):
 
 class MissionTimeout(MissionError, TimeoutError):
     """No answer within the transfer's timeout; the text says what was waited for."""
-
-
-def result_name(result: int) -> str:
-    """``MAV_MISSION_UNSUPPORTED`` for 3, and so on."""
-    entry = mavlink.enums["MAV_MISSION_RESULT"].get(result)
-    return entry.name if entry is not None else f"MAV_MISSION_RESULT {result}"
 
 
 class MissionPort(Protocol):

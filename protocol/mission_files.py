@@ -20,10 +20,9 @@ import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from protocol import mission as pm
 from protocol.mission import FENCE, MISSION, RALLY, MissionItem
+from protocol.names import result_name
 
 WPL_SUFFIXES = (".waypoints", ".txt")
 PLAN_SUFFIX = ".plan"
@@ -76,12 +75,7 @@ def check(path: Path, where: str, it: MissionItem, mission_type: int) -> None:
     """Raise :class:`MissionFileError` at ``where`` when the vehicle would refuse ``it``."""
     why = pm.check_item(it, mission_type)
     if why is not None:
-        raise MissionFileError(path, where, f"{why[1]} ({_result_name(why[0])})")
-
-
-def _result_name(result: int) -> str:
-    entry = mavlink.enums["MAV_MISSION_RESULT"].get(result)
-    return entry.name if entry is not None else str(result)
+        raise MissionFileError(path, where, f"{why[1]} ({result_name(why[0])})")
 
 
 def _list_kind(items: list[MissionItem]) -> int:

@@ -31,24 +31,13 @@ from protocol.mission import (
     item_from_message,
     item_int_message,
 )
+from protocol.names import command_name, result_name
 
 RETRY_S = 1.5  # the mission service's default item timeout (docs/architecture.md §3)
 RETRIES = 5  # re-sends before giving up, as the vehicle's side does
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
 CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
 OWN_IDS = (255, 190)  # a ground station's (sysid, compid), as protocol.ground.link uses
-
-
-def result_name(result: int) -> str:
-    """``MAV_MISSION_UNSUPPORTED`` for 3 (the number itself when unknown)."""
-    entry = mavlink.enums["MAV_MISSION_RESULT"].get(result)
-    return entry.name if entry is not None else f"MAV_MISSION_RESULT {result}"
-
-
-def command_name(command: int) -> str:
-    """``DO_SET_SERVO`` for 183 (``command 12345`` when unknown)."""
-    entry = mavlink.enums["MAV_CMD"].get(command)
-    return entry.name.removeprefix("MAV_CMD_") if entry is not None else f"command {command}"
 
 
 @dataclass(frozen=True)

@@ -54,6 +54,7 @@ from autopilot.service import telemetry as tm
 from autopilot.vehicle import Vehicle
 from protocol.hil import SIM_COMMANDS
 from protocol.modes import FlightMode, mode_name
+from protocol.names import command_name
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -88,13 +89,6 @@ SET_MODE_MSG = 11  # ArduPilot ACKs the SET_MODE message with command = its mess
 
 # Protocol queries (a client polls them): refused without a STATUSTEXT, as ArduPilot does.
 QUERIES = frozenset({CMD_GET_INTERVAL, CMD_SET_INTERVAL, CMD_REQUEST_MESSAGE, CMD_CAPABILITIES})
-
-
-def command_name(command: int) -> str:
-    """``CONDITION_YAW`` for 115; ``command 31999`` for one the dialect does not name."""
-    entry = mavlink.enums["MAV_CMD"].get(command)
-    name = entry.name if entry is not None else ""
-    return name.removeprefix("MAV_CMD_") if name.startswith("MAV_CMD_") else f"command {command}"
 
 
 def _num(x: float, default: float = 0.0) -> float:

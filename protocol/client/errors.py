@@ -9,7 +9,8 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from protocol.mission_client import MissionError, MissionTimeout, result_name
+from protocol.mission_client import MissionError, MissionTimeout
+from protocol.names import mav_result_name, result_name
 
 __all__ = [
     "ClientTimeout", "CommandError", "CommandTimeout", "ConnectTimeout", "LinkLostError",
@@ -22,12 +23,6 @@ def command_name(command: int) -> str:
     """``MAV_CMD_NAV_TAKEOFF`` for 22 (the number when the dialect does not name it)."""
     entry = mavlink.enums["MAV_CMD"].get(command)
     return entry.name if entry is not None else f"command {command}"
-
-
-def mav_result_name(result: int) -> str:
-    """``MAV_RESULT_DENIED`` for 2, and so on."""
-    entry = mavlink.enums["MAV_RESULT"].get(result)
-    return entry.name if entry is not None else f"MAV_RESULT {result}"
 
 
 class ClientTimeout(TimeoutError):

@@ -129,7 +129,6 @@ def test_an_upload_shows_its_progress_on_the_map() -> None:
             with app.link.lock:
                 assert app.missions.upload(MISSION, mission)
             app.refresh_view()
-            await pilot.pause(0.05)
             message = str(app.screen.query_one("#message").text)
             assert message.startswith("upload mission ▕░") and message.endswith(" 0/7")
             with app.link.lock:
@@ -137,13 +136,11 @@ def test_an_upload_shows_its_progress_on_the_map() -> None:
                     app.missions.on_message(heard(mav.MAVLink_mission_request_int_message(
                         255, 190, seq, 0)), NOW_S)  # fmt: skip
             app.refresh_view()
-            await pilot.pause(0.05)
             assert str(app.screen.query_one("#message").text).endswith(" 3/7")
             with app.link.lock:
                 app.missions.on_message(heard(mav.MAVLink_mission_ack_message(
                     255, 190, mav.MAV_MISSION_UNSUPPORTED, 0)), NOW_S)  # fmt: skip
             app.refresh_view()
-            await pilot.pause(0.05)
             message = str(app.screen.query_one("#message").text)
             # item 3 was the last asked for: the one refused; the download after it is not run
             assert message == "MAV_MISSION_UNSUPPORTED: item 3 (NAV_WAYPOINT, frame 6) refused"

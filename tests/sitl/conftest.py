@@ -125,6 +125,13 @@ def sitl(tmp_path):  # type: ignore[no-untyped-def]
         yield launched
 
 
+@pytest.fixture(scope="module")
+def module_sitl(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    """One ``quadpilot sitl --no-gcs --speedup max`` shared by a whole test module."""
+    with launch_sitl(tmp_path_factory.mktemp("state"), "--speedup", "max") as launched:
+        yield launched
+
+
 @dataclass
 class VehicleWindow:
     """A window of ``seconds`` on the vehicle's clock, read off the ``time_boot_ms`` of the

@@ -28,7 +28,7 @@ from protocol.client import (
 )
 from protocol.mission_files import read_mission_file
 from sim.gps import DEFAULT_HOME
-from tests.sitl.conftest import SITL_BASES, free_udp_port, launch_sitl
+from tests.sitl.conftest import SITL_BASES, free_udp_port
 
 _SIM, _GCS, API_BASE = SITL_BASES
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -37,9 +37,8 @@ M_PER_DEG = 6378137.0 * math.pi / 180.0
 
 
 @pytest.fixture(scope="module")
-def sitl(tmp_path_factory: pytest.TempPathFactory):
-    with launch_sitl(tmp_path_factory.mktemp("state"), "--speedup", "max") as launched:
-        yield launched
+def sitl(module_sitl):  # type: ignore[no-untyped-def]
+    return module_sitl  # one vehicle for the module (tests/sitl/conftest.py)
 
 
 @pytest.fixture(scope="module")

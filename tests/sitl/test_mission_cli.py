@@ -26,7 +26,7 @@ from protocol.link import open_link
 from protocol.mission import MissionItem, to_wpl
 from protocol.mission_files import read_mission_file
 from quadpilot.cli import main
-from tests.sitl.conftest import SITL_BASES, free_udp_port, launch_sitl
+from tests.sitl.conftest import SITL_BASES, free_udp_port
 
 _SIM, GCS_BASE, API_BASE = SITL_BASES
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -37,9 +37,8 @@ WPNAV_RADIUS_M = 2.0  # the default: a waypoint with radius 0 is reached within 
 
 
 @pytest.fixture(scope="module")
-def sitl(tmp_path_factory: pytest.TempPathFactory):
-    with launch_sitl(tmp_path_factory.mktemp("state"), "--speedup", "max") as launched:
-        yield launched
+def sitl(module_sitl):  # type: ignore[no-untyped-def]
+    return module_sitl  # one vehicle for the module (tests/sitl/conftest.py)
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,6 @@
 """The mission protocol, client side: upload, download and clear a mission, fence or rally list.
-Synchronous, every wait bounded, what is resent is resent on a timer (the vehicle's side:
+Synchronous, every wait bounded: the blocking form of the state machines in
+:mod:`protocol.mission_transfer` (what is resent is resent on their timer; the vehicle's side:
 docs/architecture.md §3 "Missions").
 
 The transfers run over a :class:`MissionPort` — something that sends a message and receives
@@ -17,12 +18,16 @@ from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from protocol.mission import MISSION, TYPE_NAMES, MissionItem, item_from_message, item_int_message
+from protocol import mission_transfer as mt
+from protocol.mission import MISSION, TYPE_NAMES, MissionItem
 from protocol.names import result_name
 
 __all__ = ["MissionError", "MissionTimeout", "result_name"]  # and the functions below
 
 RETRY_S = 1.0  # resend what the vehicle did not answer (it retries its requests every 1.5 s)
+NO_GIVING_UP = 1_000_000  # re-sends: the caller's timeout_s ends a blocking transfer
+TYPES = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_COUNT",
+         "MISSION_ITEM_INT", "MISSION_ITEM")  # fmt: skip
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
 Progress = Callable[[int, int], None]  # (items done, items in all)
 
@@ -61,20 +66,35 @@ class LinkPort:
         return self.link.recv_match(type=list(types), blocking=True, timeout=max(timeout_s, 0.0))
 
 
-def _recv(port: MissionPort, types: Sequence[str], deadline: float, mission_type: int,
-          until: float) -> Any | None:  # fmt: skip
-    """The next message of ``types`` for ``mission_type`` before ``min(until, deadline)``."""
-    end = min(until, deadline)
-    while (left := end - time.monotonic()) > 0:
-        m = port.recv(types, min(left, 0.2))
-        if m is not None and int(getattr(m, "mission_type", MISSION)) == mission_type:
-            return m
-    return None
+def _own(port: MissionPort) -> tuple[int, int]:
+    """Who we are on the link (replies addressed to others are not ours)."""
+    mav = getattr(getattr(port, "link", None), "mav", None)
+    if mav is None:
+        sub = getattr(port, "sub", None)  # protocol.client's QueuePort: its reader's link
+        mav = getattr(getattr(getattr(sub, "reader", None), "link", None), "mav", None)
+    return (int(mav.srcSystem), int(mav.srcComponent)) if mav is not None else mt.OWN_IDS
 
 
-def _expired(deadline: float, what: str) -> None:
-    if time.monotonic() >= deadline:
-        raise MissionTimeout(f"no {what} from the vehicle")
+def _run(port: MissionPort, t: mt.Transfer, timeout_s: float, what: str,
+         progress: Progress | None = None) -> mt.TransferResult:  # fmt: skip
+    """Drive one :mod:`protocol.mission_transfer` state machine over ``port`` until it ends;
+    raises :class:`MissionTimeout` naming ``what`` after ``timeout_s`` of silence in all."""
+    deadline = time.monotonic() + timeout_s
+    for m in t.start(time.monotonic()):
+        port.send(m)
+    done = -1
+    while t.result is None:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise MissionTimeout(f"no {what} from the vehicle")
+        m = port.recv(TYPES, min(left, 0.2))
+        now = time.monotonic()
+        for r in (t.on_message(m, now) if m is not None else []) + t.tick(now):
+            port.send(r)
+        if progress is not None and t.done != done and t.total > 0 and t.result is None:
+            done = t.done
+            progress(done, t.total)
+    return t.result
 
 
 def upload_items(
@@ -83,35 +103,12 @@ def upload_items(
 ) -> int:  # fmt: skip
     """Send ``items`` (renumbered in order) as the ``mission_type`` list; the vehicle's
     MAV_MISSION_RESULT (0 = accepted). Raises :class:`MissionTimeout` after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    types = ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"]
-    asked = False
-    last: object | None = None
-    port.send(mavlink.MAVLink_mission_count_message(*target, len(items), mission_type))
-    while True:
-        m = _recv(port, types, deadline, mission_type, time.monotonic() + RETRY_S)
-        if m is None:
-            _expired(deadline, f"MISSION_REQUEST/ACK for the {TYPE_NAMES.get(mission_type)} upload")
-            if not asked:  # the count was lost: start again
-                port.send(mavlink.MAVLink_mission_count_message(*target, len(items), mission_type))
-            elif last is not None:  # our item was lost: the vehicle asks again for a repeat
-                port.send(last)
-            continue
-        if m.get_type() == "MISSION_ACK":
-            if progress is not None and int(m.type) == ACCEPTED:
-                progress(len(items), len(items))
-            return int(m.type)
-        asked = True
-        if 0 <= m.seq < len(items):
-            it = items[m.seq]
-            last = item_int_message(
-                MissionItem(m.seq, it.frame, it.command, it.current, it.autocontinue, it.param1,
-                            it.param2, it.param3, it.param4, it.x, it.y, it.z, mission_type),
-                target,
-            )  # fmt: skip
-            port.send(last)
-            if progress is not None:
-                progress(m.seq, len(items))
+    t = mt.Upload(target, mission_type, _own(port), RETRY_S, NO_GIVING_UP, items=items)
+    name = TYPE_NAMES.get(mission_type)
+    res = _run(port, t, timeout_s, f"MISSION_REQUEST/ACK for the {name} upload", progress)
+    if progress is not None and res.ok:
+        progress(len(items), len(items))
+    return res.result
 
 
 def download_items(
@@ -120,41 +117,14 @@ def download_items(
 ) -> list[MissionItem]:  # fmt: skip
     """The vehicle's ``mission_type`` list (item 0 of a mission is its home). Raises
     :class:`MissionError` when it refuses, :class:`MissionTimeout` after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
+    t = mt.Download(target, mission_type, _own(port), RETRY_S, NO_GIVING_UP)
     name = TYPE_NAMES.get(mission_type, str(mission_type))
-    count = None
-    while count is None:
-        port.send(mavlink.MAVLink_mission_request_list_message(*target, mission_type))
-        m = _recv(port, ["MISSION_COUNT", "MISSION_ACK"], deadline, mission_type,
-                  time.monotonic() + RETRY_S)  # fmt: skip
-        if m is not None and m.get_type() == "MISSION_ACK":
-            raise MissionError(f"{name} download refused: {result_name(m.type)}", int(m.type))
-        count = None if m is None else int(m.count)
-        if count is None:
-            _expired(deadline, f"MISSION_COUNT for the {name} download")
-    items: list[MissionItem] = []
-    for seq in range(count):
-        m = None
-        while m is None:
-            port.send(mavlink.MAVLink_mission_request_int_message(*target, seq, mission_type))
-            until = time.monotonic() + RETRY_S
-            while (m := _recv(port, ["MISSION_ITEM_INT", "MISSION_ACK"], deadline,
-                              mission_type, until)) is not None:  # fmt: skip
-                if m.get_type() == "MISSION_ACK":
-                    raise MissionError(f"{name} download refused at item {seq}: "
-                                       f"{result_name(m.type)}", int(m.type))  # fmt: skip
-                if m.seq == seq:
-                    break
-            if m is None:
-                _expired(deadline, f"{name} item {seq} of {count}")
-        it = item_from_message(m)
-        if it is None:
-            raise MissionError(f"{name} item {seq} unreadable")
-        items.append(it)
-        if progress is not None:
-            progress(seq + 1, count)
-    port.send(mavlink.MAVLink_mission_ack_message(*target, ACCEPTED, mission_type))
-    return items
+    res = _run(port, t, timeout_s, f"MISSION_COUNT or items for the {name} download", progress)
+    if not res.ok:
+        raise MissionError(res.text, res.result)
+    if progress is not None:
+        progress(len(t.items), t.total)
+    return t.items
 
 
 def clear_items(
@@ -162,13 +132,9 @@ def clear_items(
     timeout_s: float = 5.0,
 ) -> int:  # fmt: skip
     """MISSION_CLEAR_ALL for one list (or MAV_MISSION_TYPE_ALL); the vehicle's result."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        port.send(mavlink.MAVLink_mission_clear_all_message(*target, mission_type))
-        m = _recv(port, ["MISSION_ACK"], deadline, mission_type, time.monotonic() + RETRY_S)
-        if m is not None:
-            return int(m.type)
-        _expired(deadline, f"MISSION_ACK for clearing the {TYPE_NAMES.get(mission_type, 'all')}")
+    t = mt.Clear(target, mission_type, _own(port), RETRY_S, NO_GIVING_UP)
+    what = f"MISSION_ACK for clearing the {TYPE_NAMES.get(mission_type, 'all')}"
+    return _run(port, t, timeout_s, what).result
 
 
 # --- on a bare pymavlink link (the tests, the bench) -----------------------------------------

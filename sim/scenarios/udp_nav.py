@@ -53,14 +53,21 @@ class UdpNavigation:
         return int(hb.custom_mode)  # type: ignore[attr-defined]
 
     def _home(self) -> object | None:
-        """HOME_POSITION, or None while the vehicle has none (its REQUEST_MESSAGE is DENIED)."""
+        """HOME_POSITION, or None while the vehicle has none (its REQUEST_MESSAGE is DENIED).
+
+        Only a refusal ends the wait: the ACCEPTED ack of an earlier REQUEST_MESSAGE (``_request``
+        returns on the message, its ack may still be on the way) must not read as "no home"."""
         self._replies.clear()
         self.ground.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 242,
                                           0, 0, 0, 0, 0, 0)  # fmt: skip
         m = self._await(
             lambda m: (
                 m.get_type() == "HOME_POSITION"
-                or (m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_REQUEST_MESSAGE)
+                or (
+                    m.get_type() == "COMMAND_ACK"
+                    and m.command == mavlink.MAV_CMD_REQUEST_MESSAGE
+                    and m.result != RESULT_ACCEPTED
+                )
             )
         )
         if m is None:

@@ -239,7 +239,7 @@ def gcs_figures(quick: bool = False) -> dict[str, float]:
     """The figures above (``quick``: fewer key presses, shorter CPU window)."""
     from gcs.app import build_app
 
-    window_s = 2.0 if quick else CPU_WINDOW_S
+    window_s = 1.0 if quick else CPU_WINDOW_S
     figures: dict[str, float] = {
         "gcs_ingest_msgs_per_s": ingest_msgs_per_s(5000 if quick else 20000)
     }

@@ -86,10 +86,10 @@ GOALS = {"rtf_udp_400hz": (">=", 40.0), "rtf_udp_1khz": (">=", 12.0)}
 
 
 def launcher_figures(quick: bool = False) -> dict[str, float]:
-    """Medians of 3 windows of 5 s each (``quick``: one of 2 s)."""
+    """Medians of 3 windows of 5 s each (``quick``: one of 1 s)."""
     import statistics
 
-    n, window_s = (1, 2.0) if quick else (3, 5.0)
+    n, window_s = (1, 1.0) if quick else (3, 5.0)
     return {
         f"rtf_udp_{name}": round(
             statistics.median(launcher_rtf(rate, window_s) for _ in range(n)), 3

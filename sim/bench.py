@@ -81,7 +81,7 @@ def _rtf(rate_hz: float, sim_seconds: float) -> float:
 
 def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
     n = 2_000 if quick else 20_000
-    sim_s = 2.0 if quick else 20.0
+    sim_s = 1.0 if quick else 20.0
     repeats = max(1, repeats if not quick else 1)  # quick: a smoke test of every figure
     samples: dict[str, list[float]] = {
         "vehicle_step_us": [],
@@ -106,7 +106,7 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
     figures: dict[str, float | bool] = {
         k: round(statistics.median(v), 3) for k, v in samples.items()
     }
-    figures.update(bench_sitl.paced_figures(1.0 if quick else 5.0, min(repeats, 3)))
+    figures.update(bench_sitl.paced_figures(0.5 if quick else 5.0, min(repeats, 3)))
     figures.update(bench_sitl.ground_figures(repeats=1 if quick else 5))
     figures["repeats"] = repeats
     figures["core_compiled"] = autopilot.COMPILED

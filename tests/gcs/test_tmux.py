@@ -125,14 +125,14 @@ def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
 def test_a_mission_flown_from_the_gcs_watched_on_the_map(tmp_path: Path) -> None:
     """:wp load the example square, GUIDED, arm, :mode AUTO; the map shows the legs, the
     vehicle and the waypoint flown to; the mission ends landed and disarmed."""
-    with sitl_in_tmux(tmp_path, "--speedup", "4") as (tm, _seen):
+    with sitl_in_tmux(tmp_path, "--speedup", "8") as (tm, _seen):
         tm.wait_for(lambda s: "Home set" in s, "a home", 60.0)
         tm.keys(":")
         tm.wait_for(lambda s: ": command (help" in s, "the command line open")
         tm.keys("-l", f"wp load {ROOT / 'examples' / 'square.waypoints'}")
         tm.keys("Enter")
         tm.wait_for(lambda s: "items accepted" in s, "the upload accepted", 30.0)
-        # at --speedup 4 the landed auto-disarm (10 s of vehicle time) is 2.5 s of ours: off
+        # at --speedup 8 the landed auto-disarm (10 s of vehicle time) is 1.25 s of ours: off
         tm.keys(":")
         tm.wait_for(lambda s: ": command (help" in s, "the command line open")
         tm.keys("-l", "param set DISARM_DELAY 0")

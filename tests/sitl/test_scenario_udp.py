@@ -48,12 +48,12 @@ def test_udp_figures_agree_with_in_process(name: str) -> None:
 
 def test_udp_battery_small_pack_lands_on_critical() -> None:
     """Battery critical is seen over MAVLink (BATTERY_STATUS charge state), the vehicle lands
-    and disarms; the hover time matches in-process (a 600 mAh pack keeps it short)."""
-    cfg = ScenarioConfig(battery_mah=600.0)
+    and disarms; the hover time matches in-process (a 450 mAh pack keeps it short: under a minute of hover)."""
+    cfg = ScenarioConfig(battery_mah=450.0)
     inproc = run("battery", cfg).figures
     udp = run("battery", replace(cfg, transport="udp")).figures
-    key = "hover_time_600mah_min"
-    assert udp[key] > 1.0
+    key = "hover_time_450mah_min"
+    assert udp[key] > 0.5
     assert abs(udp[key] - inproc[key]) <= 0.02 * inproc[key] + 0.01, (inproc, udp)
 
 

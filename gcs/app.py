@@ -4,6 +4,7 @@ The app owns a :class:`protocol.ground.link.GcsLink` (the link thread), the keyb
 parameter client, and refreshes the screens from the link's state on a timer (``REFRESH_HZ``);
 no widget ever waits for the link. Keys are the app's, so they work on every screen; the ":"
 command line (:mod:`gcs.cmdline`) and Textual's command palette (ctrl+p) reach every action.
+A replay (``--replay FILE``) is read-only and has its own keys (:mod:`gcs.replay`).
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from textual.widgets import Input
 from gcs.commands import CommandRunner
 from gcs.flight_screen import FlightScreen
 from gcs.palette import GcsCommands
+from gcs.replay import BINDINGS as REPLAY_BINDINGS
+from gcs.replay import ReplayControls, refused_keys
 from gcs.sticks import SEND_HZ, KeyboardSticks
 from protocol.ground.link import GcsLink, mavlink
 from protocol.ground.mission_sync import MissionSync
@@ -43,12 +46,13 @@ VERSION_WAIT_S = 1.5  # wait this long for AUTOPILOT_VERSION before the paramete
 ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 
 
-class GcsApp(App):
+class GcsApp(ReplayControls, App):
     """The ground station (see module)."""
 
     TITLE = "quadpilot gcs"
     COMMANDS = App.COMMANDS | {GcsCommands}
     BINDINGS: ClassVar[list[BindingType]] = [
+        *REPLAY_BINDINGS,  # shown and active only in a replay (first: they lead the footer)
         Binding("A", "arm", "arm", key_display="A"),
         Binding("D", "disarm", "disarm", key_display="D"),
         Binding("w", "throttle(1)", "throttle", key_display="w/s"),
@@ -81,12 +85,15 @@ class GcsApp(App):
         self._mission_results_seen = 0
         self.logs_note = logs_note
         self._message: Text = Text(logs_note, style="dim")
-        self._message_s = self.link.clock()
+        # the message line's hold runs on the wall clock in a replay (paused, 10×, seeks)
+        self.ui_clock: Callable[[], float] = time.monotonic if link.read_only else link.clock
+        self._message_s = self.ui_clock()
         self._results_seen = 0
         self._sticks_sent_active = False
         self._param_vehicle: int | None = None
         self.watchers: list[Callable[[], None]] = []  # called on the refresh timer
         link.listeners.append(self._on_link_message)
+        link.reset_listeners.append(self._on_link_reset)
 
     # ------------------------------------------------------------------ lifecycle
     def on_mount(self) -> None:
@@ -133,7 +140,13 @@ class GcsApp(App):
         self.params.on_param_value(m.param_id, m.param_value, m.param_type, m.param_count,  # type: ignore[attr-defined]
                                    m.param_index, now_s)  # type: ignore[attr-defined]  # fmt: skip
 
+    def _on_link_reset(self) -> None:
+        """In the link thread (lock held): a replay went back; its parameters come again."""
+        self.params = ParamClient()
+
     def tick_params(self) -> None:
+        if self.link.read_only:
+            return  # a replay asks nothing: its parameters are the recorded PARAM_VALUEs
         now = self.link.clock()
         with self.link.lock:
             v = self.link.state.vehicle
@@ -158,7 +171,7 @@ class GcsApp(App):
             watch()
         now = self.link.clock()
         self._collect_results(now)
-        if now - self._message_s > MESSAGE_HOLD_S:
+        if self.ui_clock() - self._message_s > MESSAGE_HOLD_S:
             self._message = Text("")
         message = self._message
         with self.link.lock:
@@ -174,8 +187,8 @@ class GcsApp(App):
             return
         sticks = (*self.sticks.values(now), self.sticks.active)
         with self.link.lock, contextlib.suppress(NoMatches):  # a screen torn down: nothing
-            update(self.link.state, self.link.url, self.link.status, sticks, now,
-                       message)  # fmt: skip
+            update(self.link.state, self.replay_text() or self.link.url, self.link.status,
+                   sticks, now, message)  # fmt: skip
 
     def _collect_results(self, now: float) -> None:
         with self.link.lock:
@@ -197,7 +210,7 @@ class GcsApp(App):
     def say(self, text: str, ok: bool | None = None) -> None:
         style = "green" if ok else ("bold red" if ok is False else "default")
         self._message = Text(text, style=style)
-        self._message_s = self.link.clock()
+        self._message_s = self.ui_clock()
 
     # ------------------------------------------------------------------ sticks
     def send_sticks(self) -> None:
@@ -293,6 +306,10 @@ class GcsApp(App):
             self.runner.run_line(line)
 
     def on_key(self, event) -> None:  # type: ignore[no-untyped-def]
+        if (self.link.read_only and event.key in REFUSED_KEYS
+                and event.key not in self.screen.active_bindings):  # fmt: skip
+            self.refuse_in_replay(REFUSED_KEYS[event.key])  # a flight key: unbound in a replay
+            return
         if event.key == "escape":
             boxes = self.screen.query("#cmdline")
             box = boxes.first(Input) if boxes else None
@@ -343,6 +360,9 @@ class GcsApp(App):
         self.push_screen(picker, picked)
 
 
+REFUSED_KEYS = refused_keys(GcsApp.BINDINGS)
+
+
 def transfer_text(label: str, done: int, total: int, width_cells: int = 20) -> Text:
     """``upload mission ▕██████░░░░▏ 12/40``: a transfer's progress for the message line."""
     filled = round(width_cells * done / total) if total > 0 else 0
@@ -354,11 +374,12 @@ def transfer_text(label: str, done: int, total: int, width_cells: int = 20) -> T
 
 def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0) -> GcsApp:
     """The GCS on ``url`` (or replaying ``replay``), recording a .tlog unless replaying."""
-    from protocol.ground.tlog import TlogReplay, TlogWriter
+    from protocol.ground.replay import ReplayPlayer
+    from protocol.ground.tlog import TlogWriter
 
     if replay is not None:
-        link = GcsLink(url=f"replay {replay}", replay=TlogReplay(replay, speed))
-        note = f"replaying {replay} (read-only)"
+        link = GcsLink(url=f"replay {replay}", replay=ReplayPlayer(replay, speed))
+        note = f"replaying {replay} (read-only: P pause, < > seek, {{ }} speed, :seek TIME)"
     else:
         tlog = TlogWriter.open(Path(state_dir) / "logs" / time.strftime("%Y-%m-%d"), prefix="")
         link = GcsLink(url=url, tlog=tlog)

@@ -16,6 +16,7 @@ from typing import Any, Literal, get_args
 
 from gcs.cmdline_args import _args, _Bad, _number
 from gcs.cmdline_nav import NAV_HELP, NAV_PARSERS, NAV_SUBWORDS, NavAction
+from gcs.cmdline_replay import REPLAY_HELP, REPLAY_PARSERS, REPLAY_SUBWORDS, ReplayAction
 
 # --- actions ---------------------------------------------------------------------------------
 
@@ -165,7 +166,7 @@ class Quit:
 Action = (
     Arm | Disarm | SetMode | ListModes | ParamSet | ParamShow | ParamFetch | ParamLoad | ParamSave
     | ParamDiff | ParamUndo | Push | Wind | Takeoff | Land | Rtl | Sticks | Throttle | Rate
-    | Vehicle | Link | Tune | Step | ShowLog | Help | Quit | NavAction
+    | Vehicle | Link | Tune | Step | ShowLog | Help | Quit | NavAction | ReplayAction
 )  # fmt: skip
 
 
@@ -195,6 +196,7 @@ HELP: dict[str, str] = {
     "tune": "tune AXIS — tuning view for roll|pitch|yaw",
     "step": "step [SIZE_DEG] — command an attitude step on the tuned axis",
     "log": "log — show the telemetry log path",
+    **REPLAY_HELP,
     "help": "help [VERB] — list commands or explain one",
     "quit": "quit — leave the ground station",
 }
@@ -211,6 +213,7 @@ _SUBWORDS: dict[str, tuple[str, ...]] = {
     "disarm": ("force",),
     "help": VERBS,
     **NAV_SUBWORDS,
+    **REPLAY_SUBWORDS,
 }
 _IDENT = re.compile(r"[A-Z][A-Z0-9_]*\Z")
 _PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}\Z")
@@ -401,6 +404,7 @@ _PARSERS: dict[str, Callable[[list[str]], Action]] = {
     "help": _help,
     "quit": _no_args("quit", Quit),
     **NAV_PARSERS,
+    **REPLAY_PARSERS,
 }
 
 

@@ -12,7 +12,8 @@ import math
 from typing import TYPE_CHECKING
 
 from gcs import cmdline as c
-from gcs.cmdline_nav import NavAction
+from gcs.cmdline_nav import FenceList, NavAction, WpList
+from gcs.cmdline_replay import Pause, Seek, Speed
 from gcs.confirm import ConfirmScreen
 from gcs.mission_commands import MissionCommands
 from gcs.sticks import KeyboardSticks
@@ -31,6 +32,9 @@ FORCE_MAGIC = 21196.0
 QUADPILOT_UID_TAG = 0x5150  # AUTOPILOT_VERSION.uid >> 16 of our vehicle ("QP")
 REASON_WINDOW_S = 2.0
 PX4 = mavlink.MAV_AUTOPILOT_PX4
+# what the command line may do in a replay (read-only: nothing here sends); the rest is refused
+READ_ONLY_ACTIONS = (c.ParamShow, c.ParamSave, c.ParamDiff, c.Vehicle, c.Link, c.Tune, c.ShowLog,
+                     c.Help, c.Quit, WpList, FenceList, Seek, Speed, Pause)  # fmt: skip
 
 
 class CommandRunner:
@@ -47,6 +51,8 @@ class CommandRunner:
 
     # ------------------------------------------------------------------ arming
     def arm(self, force: bool = False) -> None:
+        if self.app.refuse_in_replay("arm"):
+            return
         if self._vehicle() is None:
             self.app.say("no vehicle", ok=False)
             return
@@ -54,6 +60,8 @@ class CommandRunner:
         self.app.say("arming…")
 
     def disarm(self, force: bool = False) -> None:
+        if self.app.refuse_in_replay("disarm"):
+            return
         v = self._vehicle()
         if v is None:
             self.app.say("no vehicle", ok=False)
@@ -91,6 +99,8 @@ class CommandRunner:
 
     # ------------------------------------------------------------------ modes
     def set_mode(self, entry: ModeEntry) -> None:
+        if self.app.refuse_in_replay(f"mode {entry.name}"):
+            return
         v = self._vehicle()
         if v is None:
             self.app.say("no vehicle", ok=False)
@@ -142,6 +152,8 @@ class CommandRunner:
                 ))  # fmt: skip
 
     def param_set(self, name: str, value: float) -> bool:
+        if self.app.refuse_in_replay(f"param set {name}"):
+            return False
         with self.link.lock:
             requests, reason = self.app.params.set(name, value, self.link.clock())
         if reason:
@@ -175,11 +187,15 @@ class CommandRunner:
         if isinstance(action, c.ParseError):
             self.app.say(action.message, ok=False)
             return
-        self.run(action)
+        self.run(action, line.strip().removeprefix(":").strip())
 
-    def run(self, a: object) -> None:
+    def run(self, a: object, line: str = "") -> None:
         app = self.app
-        if isinstance(a, NavAction):
+        if not isinstance(a, READ_ONLY_ACTIONS) and app.refuse_in_replay(line):
+            return
+        if isinstance(a, Seek | Speed | Pause):
+            app.replay_command(a)
+        elif isinstance(a, NavAction):
             self.nav.run(a)
         elif isinstance(a, c.Arm):
             self.arm(a.force)

@@ -40,12 +40,16 @@ def _num(x: float, fmt: str, unit: str = "") -> str:
     return f"{x:{fmt}}{unit}" if isinstance(x, float | int) and math.isfinite(x) else "—"
 
 
-def link_line(state: GroundState, url: str, status: str, now_s: float) -> Text:
-    """The top line: connection, heartbeat age, rate, loss, identity."""
+def link_line(state: GroundState, url: str | Text, status: str, now_s: float) -> Text:
+    """The top line: connection (a replay: its bar, :mod:`gcs.replay`), heartbeat age, rate,
+    loss, identity."""
     lk = state.link
     v = state.vehicle
     t = Text()
-    t.append(f" {url} ", style="bold")
+    if isinstance(url, Text):
+        t.append_text(url)
+    else:
+        t.append(f" {url} ", style="bold")
     if v is None:
         t.append(f" {status} · no vehicle yet", style="yellow")
     else:
@@ -117,6 +121,11 @@ def wall_stamp(t_s: float) -> str:
     return time.strftime("%H:%M:%S", time.localtime(time.time() - (time.monotonic() - t_s)))
 
 
+def recorded_stamp(t_s: float) -> str:
+    """Local time (HH:MM:SS) of a time since the epoch (a replay's recorded clock)."""
+    return time.strftime("%H:%M:%S", time.localtime(t_s))
+
+
 def status_line(line: StatusLine, stamp: Callable[[float], str] = wall_stamp) -> Text:
     t = Text(f"{stamp(line.t_s)} ", style="dim")
     t.append(line.text, style=SEVERITY_STYLE.get(line.severity, "default"))
@@ -128,6 +137,7 @@ class FlightScreen(Screen):
 
     AUTO_FOCUS = ""  # nothing focused: every key goes to the app's flight bindings
     _log_seen = 0
+    _log_state: GroundState | None = None  # a replay's seek back gives the link a new state
 
     DEFAULT_CSS = """
     FlightScreen { layout: vertical; }
@@ -171,6 +181,9 @@ class FlightScreen(Screen):
         self.query_one("#log").border_title = "messages"
         self.query_one("#ready").border_title = "why not ready?"
         self._log_seen = 0
+        link = getattr(self.app, "link", None)
+        if link is not None and link.replay is not None:
+            self.stamp = recorded_stamp  # the times the messages were recorded at
 
     stamp: Callable[[float], str] = staticmethod(wall_stamp)  # tests freeze it
 
@@ -190,8 +203,12 @@ class FlightScreen(Screen):
         st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks
         self.query_one("#flight", TextPanel).update(flight_text(v))
         self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s))
-        lines, self._log_seen = state.new_log_lines(self._log_seen)
         log = self.query_one(RichLog)
+        if state is not self._log_state:  # a replay rebuilt its state: show the new log
+            if self._log_state is not None:
+                log.clear()
+            self._log_state, self._log_seen = state, 0
+        lines, self._log_seen = state.new_log_lines(self._log_seen)
         for line in lines:
             log.write(status_line(line, self.stamp))
         self.query_one("#message", TextPanel).update(message)

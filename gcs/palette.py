@@ -31,7 +31,7 @@ class GcsCommands(Provider):
     def _entries(self) -> list[tuple[str, Callable[[], object], str]]:
         app: GcsApp = self.app  # type: ignore[assignment]
         out: list[tuple[str, Callable[[], object], str]] = [
-            (name, partial(app.run_action, action), text) for name, action, text in ACTIONS
+            (name, partial(app.run_palette_action, action), text) for name, action, text in ACTIONS
         ]
         for e in app.mode_entries():
             out.append((f"Mode {e.name}", partial(app.runner.set_mode, e),

@@ -190,7 +190,7 @@ class ParamsScreen(Screen):
 
     def action_edit(self) -> None:
         name = self.selected_name()
-        if name is None:
+        if name is None or self.app.refuse_in_replay(f"param set {name}"):  # type: ignore[attr-defined]
             return
         p = self.app.params.get(name)  # type: ignore[attr-defined]
         box = self.query_one("#pedit", Input)

@@ -199,6 +199,8 @@ class TuningScreen(Screen):
         if v is None:
             t.append(f" {url}: {status} · no vehicle yet", style="yellow")
             return t
+        if isinstance(url, Text):  # a replay's bar (gcs.replay)
+            t.append_text(url)
         t.append_text(armed_badge(v.armed))
         t.append(f" {v.mode_name} ", style="bold")
         t.append(f"· {self.axis.upper()} {self.view} ", style="bold cyan")
@@ -305,7 +307,7 @@ class TuningScreen(Screen):
     def action_stick_step(self) -> None:
         app = self.gcs
         link = app.link
-        if self._busy():
+        if app.refuse_in_replay("step test") or self._busy():
             return
         now = self.gcs.link.clock()
         with link.lock:
@@ -341,7 +343,7 @@ class TuningScreen(Screen):
         """A torque kick of PUSH_TORQUE_NM on the axis (the sim's disturbance command)."""
         app = self.gcs
         link = app.link
-        if self._busy():
+        if app.refuse_in_replay("push") or self._busy():
             return
         with link.lock:
             v = link.state.vehicle

@@ -1,6 +1,8 @@
 """The ground station's link: a background thread that reads one MAVLink connection (or replays
 a ``.tlog``), records every frame, and keeps :class:`protocol.ground.state.GroundState` up to date.
 
+* Records every frame both ways in the ``.tlog`` (``tlog``; the GCS's own messages too, as
+  MAVProxy's logs do), with their times.
 * Connects with :func:`protocol.link.open_link` (any pymavlink connection string: ``udpin:``,
   ``udpout:``, ``tcp:``, serial ``DEV,BAUD``); on an error it closes and reconnects every
   ``RECONNECT_S`` (TCP included), saying so in :attr:`GcsLink.status`.
@@ -12,6 +14,8 @@ a ``.tlog``), records every frame, and keeps :class:`protocol.ground.state.Groun
   ``confirmation`` + 1 after ``COMMAND_RETRY_S``, at most ``COMMAND_ATTEMPTS`` times; the outcome
   (result name, or "no answer") lands in :attr:`GcsLink.results`.
 * The UI reads the state under :attr:`GcsLink.lock` at its own pace; it never waits for the link.
+* A replay (``replay``: a :class:`protocol.ground.replay.ReplayPlayer`) is read-only: nothing is
+  sent, no command is tracked, and :attr:`GcsLink.clock` is the recorded time.
 """
 
 from __future__ import annotations
@@ -110,7 +114,7 @@ class _StreamSetup:
 
 @dataclass
 class GcsLink:
-    """One connection (``url``) or one replay (``replay`` = a :class:`protocol.ground.tlog.TlogReplay`)."""
+    """One connection (``url``) or one replay (``replay``: a :class:`protocol.ground.replay.ReplayPlayer`)."""
 
     url: str
     state: GroundState = field(default_factory=GroundState)
@@ -135,6 +139,10 @@ class GcsLink:
         self._thread = threading.Thread(target=self._run, name="gcs-link", daemon=True)
         self._next_hb = 0.0
         self.read_only = self.replay is not None
+        self.reset_listeners: list[Callable[[], None]] = []  # after a replay's seek back
+        self.replay_gcs_frames = 0  # the ground station's own messages passed over in a replay
+        if self.replay is not None:
+            self.clock = self.replay.now_s  # type: ignore[attr-defined]  # the recorded time
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> GcsLink:
@@ -159,13 +167,16 @@ class GcsLink:
     # ------------------------------------------------------------------ the thread
     def _run(self) -> None:
         if self.replay is not None:
-            self._run_replay()
+            from protocol.ground.replay import serve_replay
+
+            serve_replay(self, self.replay, self._stop)  # type: ignore[arg-type]
             return
         while not self._stop.is_set():
             try:
                 extra = {"retries": 1} if self.url.startswith("tcp") else {}  # we retry here
                 self._conn = open_link(self.url, GCS_SYSID, GCS_COMPID, dialect=DIALECT, **extra)
                 self._conn.mav.robust_parsing = True
+                self._conn.mav.set_send_callback(self._on_sent)
             except Exception as exc:
                 self.status = f"cannot open {self.url}: {exc}"
                 self._stop.wait(RECONNECT_S)
@@ -194,26 +205,26 @@ class GcsLink:
             if fd is None:
                 self._stop.wait(0.01)
 
-    def _run_replay(self) -> None:
-        parser = mavlink.MAVLink(None)
-        parser.robust_parsing = True
-        self.status = "replay"
-        self.connected = True
-        for frame in self.replay.frames(sleep=self._stop.wait):  # type: ignore[attr-defined]
-            if self._stop.is_set():
-                return
-            try:
-                msgs = parser.parse_buffer(frame) or ()
-            except Exception:
-                with self.lock:
-                    self.state.link.on_bad()
-                continue
-            for m in msgs:
-                self._on_message(m, record=False)
-        self.status = "replay finished"
+    def feed(self, msg: object, now_s: float) -> None:
+        """One message of a replay, at its recorded time ``now_s`` (not recorded again)."""
+        self._on_message(msg, record=False, now_s=now_s)
 
-    def _on_message(self, msg: object, record: bool = True) -> None:
-        now = self.clock()
+    def reset_state(self) -> None:
+        """Start the state afresh (a replay seeking back rebuilds it from the log's start)."""
+        with self.lock:
+            self.state = GroundState()
+            self._pending.clear()
+            self._streams.clear()
+            for listener in self.reset_listeners:
+                listener()
+
+    def _on_sent(self, msg: object) -> None:
+        """pymavlink's send callback (the sender holds the lock): the frame goes in the log."""
+        if self.tlog is not None:
+            self.tlog.write(bytes(msg.get_msgbuf()))  # type: ignore[attr-defined]
+
+    def _on_message(self, msg: object, record: bool = True, now_s: float | None = None) -> None:
+        now = self.clock() if now_s is None else now_s
         kind = msg.get_type()  # type: ignore[attr-defined]
         with self.lock:
             if kind == "BAD_DATA":
@@ -237,6 +248,8 @@ class GcsLink:
                 mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
             ))  # fmt: skip
         with self.lock:
+            if self.tlog is not None:
+                self.tlog.flush_due()
             for key, queue in list(self._pending.items()):
                 for pc in list(queue):
                     if now - pc.sent_s < COMMAND_RETRY_S:
@@ -322,8 +335,11 @@ class GcsLink:
         ))  # fmt: skip
 
     def command(self, cmd: int, *params: float, label: str = "") -> bool:
-        """COMMAND_LONG to the selected vehicle, tracked until its ACK (see module)."""
+        """COMMAND_LONG to the selected vehicle, tracked until its ACK (see module). In a
+        replay nothing is sent or tracked (a recorded ACK answers nothing): False."""
         v = self.state.vehicle
+        if self.read_only:
+            return False
         if v is None:
             self._result(CommandResult(label or str(cmd), cmd, -1, self.clock()))
             return False
@@ -336,8 +352,10 @@ class GcsLink:
     def command_int(self, frame: int, cmd: int, p1: float, p2: float, p3: float, p4: float,
                     x_e7: int, y_e7: int, z: float, label: str = "") -> bool:  # fmt: skip
         """COMMAND_INT (a position as degE7 in ``frame``) to the selected vehicle, tracked
-        until its ACK as :meth:`command` is."""
+        until its ACK as :meth:`command` is (in a replay: nothing, False)."""
         v = self.state.vehicle
+        if self.read_only:
+            return False
         if v is None:
             self._result(CommandResult(label or str(cmd), cmd, -1, self.clock()))
             return False

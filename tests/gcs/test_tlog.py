@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from protocol.ground.tlog import TlogReplay, TlogWriter, frame_length, read_tlog
+from protocol.ground.replay import ReplayPlayer
+from protocol.ground.tlog import TlogWriter, frame_ids, frame_length, read_records, read_tlog
 from protocol.link import mavutil  # MAVLink 2, ardupilotmega dialect
 
 mavlink2 = mavutil.mavlink
@@ -47,7 +48,7 @@ def _signed_frame() -> bytes:
 def test_round_trip_and_counters(tmp_path: Path) -> None:
     frames = _frames()
     w = TlogWriter.open(tmp_path / "logs", prefix="")
-    assert w.path.parent.is_dir() and w.path.suffix == ".tlog"
+    assert w.path.suffix == ".tlog"
     for i, fr in enumerate(frames):
         w.write(fr, T0_US + i)
     w.flush()
@@ -83,8 +84,9 @@ def test_write_after_close_is_ignored(tmp_path: Path) -> None:
 
 def test_names_are_unique(tmp_path: Path) -> None:
     paths = set()
-    for _ in range(3):
-        w = TlogWriter.open(tmp_path, prefix="gcs")
+    writers = [TlogWriter.open(tmp_path, prefix="gcs") for _ in range(3)]  # same second
+    for w in writers:
+        w.write(_frames(1)[0])  # the file is made now: a name taken meanwhile is skipped
         paths.add(w.path)
         w.close()
     assert len(paths) == 3
@@ -136,7 +138,7 @@ def test_missing_file_names_the_path(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match=r"flight\.tlog"):
         list(read_tlog(missing))
     with pytest.raises(FileNotFoundError, match=str(missing.parent.name)):
-        _ = TlogReplay(missing).count
+        ReplayPlayer(missing)
 
 
 def test_pymavlink_reads_our_file(tmp_path: Path) -> None:
@@ -154,89 +156,58 @@ def test_pymavlink_reads_our_file(tmp_path: Path) -> None:
     assert got[3].roll == pytest.approx(0.1)
 
 
-class FakeClock:
-    def __init__(self) -> None:
-        self.now_s = 100.0
-        self.sleeps: list[float] = []
-
-    def __call__(self) -> float:
-        return self.now_s
-
-    def sleep(self, dt_s: float) -> None:
-        self.sleeps.append(dt_s)
-        self.now_s += dt_s
-
-
-def test_replay_pacing_with_fake_clock(tmp_path: Path) -> None:
-    frames = _frames(3)
-    path = _write(tmp_path, frames, dt_us=200_000)
-    replay = TlogReplay(path, speed=2.0)
-    assert replay.count == 6
-    assert replay.duration_s == pytest.approx(1.0)
-    clk = FakeClock()
-    times = []
-    for fr in replay.frames(clock=clk, sleep=clk.sleep):
-        times.append(clk.now_s - 100.0)
-        assert fr in frames
-    assert times == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4, 0.5])
-    assert sum(clk.sleeps) == pytest.approx(0.5)
-
-
-def test_replay_as_fast_as_possible_never_sleeps(tmp_path: Path) -> None:
+def test_records_carry_their_offsets(tmp_path: Path) -> None:
     frames = _frames(3)
     path = _write(tmp_path, frames)
-    clk = FakeClock()
-    assert list(TlogReplay(path, speed=0).frames(clock=clk, sleep=clk.sleep)) == frames
-    assert clk.sleeps == []
+    recs = list(read_records(path))
+    assert [f for _, _, f in recs] == frames
+    offsets = [o for o, _, _ in recs]
+    assert offsets[0] == 0 and offsets[1] == 8 + len(frames[0])
+    assert [f for _, _, f in read_records(path, offsets[3])] == frames[3:]  # read from there
+    assert frame_ids(frames[1]) == (1, 1, 30)  # sysid, compid, ATTITUDE
 
 
-def test_replay_slow_consumer_does_not_sleep(tmp_path: Path) -> None:
-    path = _write(tmp_path, _frames(2), dt_us=100_000)
-    clk = FakeClock()
-    for _ in TlogReplay(path, speed=1.0).frames(clock=clk, sleep=clk.sleep):
-        clk.now_s += 1.0  # the consumer is slower than the recording
-    assert clk.sleeps == []
+# ---------------------------------------------------------------------------- the writer
+def test_no_file_until_the_first_record(tmp_path: Path) -> None:
+    """A session that never heard or sent a message (a failed start) leaves no empty log."""
+    logs = tmp_path / "logs" / "2026-12-13"
+    w = TlogWriter.open(logs, prefix="")
+    w.flush()
+    w.close()
+    assert not logs.exists() and not w.created
+    w = TlogWriter.open(logs, prefix="")
+    w.write(_frames(1)[0], T0_US)
+    assert w.path.is_file() and w.created
+    w.close()
+    assert [t for t, _ in read_tlog(w.path)] == [T0_US]
 
 
-def test_replay_pause_does_not_count(tmp_path: Path) -> None:
-    path = _write(tmp_path, _frames(1), dt_us=1_000_000)
-    replay = TlogReplay(path, speed=1.0, pause_poll_s=0.5)
-    clk = FakeClock()
-    gen = replay.frames(clock=clk, sleep=clk.sleep)
-    next(gen)
-    replay.pause()
-    polls = 0
+class Clock:
+    def __init__(self) -> None:
+        self.t_s = 100.0
 
-    def sleeper(dt_s: float) -> None:
-        nonlocal polls
-        clk.sleep(dt_s)
-        if replay.paused:
-            polls += 1
-            if polls == 4:
-                replay.resume()
-
-    gen = replay.frames(clock=clk, sleep=sleeper)
-    replay.resume()
-    next(gen)
-    replay.pause()
-    start = clk.now_s
-    next(gen)  # paused 2 s (4 polls), then 1 s of recorded pace
-    assert polls == 4
-    assert clk.now_s - start == pytest.approx(3.0)
+    def __call__(self) -> float:
+        return self.t_s
 
 
-def test_replay_rejects_negative_speed(tmp_path: Path) -> None:
-    with pytest.raises(ValueError):
-        TlogReplay(tmp_path / "x.tlog", speed=-1.0)
-
-
-def test_replay_stops_when_sleep_returns_true(tmp_path: Path) -> None:
-    import threading
-
-    path = _write(tmp_path, _frames(3), dt_us=100_000)
-    stop = threading.Event()
-    stop.set()
-    assert len(list(TlogReplay(path).frames(sleep=stop.wait))) == 1
-    replay = TlogReplay(path)
-    replay.pause()
-    assert list(replay.frames(sleep=stop.wait)) == []
+def test_records_reach_the_file_within_flush_s(tmp_path: Path) -> None:
+    """Buffered, but never for more than ``flush_s`` (a crash loses at most that): flushed on
+    the next write or the owner's ``flush_due`` once a record has waited that long."""
+    clock = Clock()
+    w = TlogWriter.open(tmp_path, prefix="", flush_s=0.5, clock=clock)
+    frames = _frames(3)
+    w.write(frames[0], T0_US)
+    clock.t_s += 0.3
+    w.write(frames[1], T0_US + 1)
+    assert w.path.stat().st_size == 0  # still in the buffer (0.3 s old)
+    assert not w.flush_due()
+    clock.t_s += 0.2
+    assert w.flush_due()  # the first record is 0.5 s old: out it goes, with the second
+    assert w.path.stat().st_size == w.bytes_written
+    clock.t_s += 5.0
+    assert not w.flush_due()  # nothing waiting
+    w.write(frames[2], T0_US + 2)
+    clock.t_s += 0.6
+    w.write(frames[3], T0_US + 3)  # a write after flush_s flushes too
+    assert w.path.stat().st_size == w.bytes_written
+    w.close()

@@ -2,7 +2,8 @@
 a ``.tlog``), records every frame, and keeps :class:`protocol.ground.state.GroundState` up to date.
 
 * Records every frame both ways in the ``.tlog`` (``tlog``; the GCS's own messages too, as
-  MAVProxy's logs do), with their times.
+  MAVProxy's logs do, once anything was heard), with their times; the file is made on the first
+  record and flushed within :data:`protocol.ground.tlog.FLUSH_S`.
 * Connects with :func:`protocol.link.open_link` (any pymavlink connection string: ``udpin:``,
   ``udpout:``, ``tcp:``, serial ``DEV,BAUD``); on an error it closes and reconnects every
   ``RECONNECT_S`` (TCP included), saying so in :attr:`GcsLink.status`.
@@ -219,8 +220,10 @@ class GcsLink:
                 listener()
 
     def _on_sent(self, msg: object) -> None:
-        """pymavlink's send callback (the sender holds the lock): the frame goes in the log."""
-        if self.tlog is not None:
+        """pymavlink's send callback (the sender holds the lock): the frame goes in the log,
+        once anything was heard (a GCS that never heard a vehicle leaves no log of its own
+        heartbeats, which a ``udpin:`` link sends to nobody until then)."""
+        if self.tlog is not None and self.state.link.received:
             self.tlog.write(bytes(msg.get_msgbuf()))  # type: ignore[attr-defined]
 
     def _on_message(self, msg: object, record: bool = True, now_s: float | None = None) -> None:

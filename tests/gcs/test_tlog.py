@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import struct
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
+from protocol.ground.link import GcsLink
 from protocol.ground.replay import ReplayPlayer
 from protocol.ground.tlog import TlogWriter, frame_ids, frame_length, read_records, read_tlog
 from protocol.link import mavutil  # MAVLink 2, ardupilotmega dialect
+from tests.gcs.vehicles import TestVehicle
 
 mavlink2 = mavutil.mavlink
 
@@ -63,8 +67,6 @@ def test_round_trip_and_counters(tmp_path: Path) -> None:
 
 
 def test_default_timestamp_is_now(tmp_path: Path) -> None:
-    import time
-
     w = TlogWriter.open(tmp_path)
     before = time.time() * 1e6
     w.write(_frames(1)[0])
@@ -211,3 +213,59 @@ def test_records_reach_the_file_within_flush_s(tmp_path: Path) -> None:
     w.write(frames[3], T0_US + 3)  # a write after flush_s flushes too
     assert w.path.stat().st_size == w.bytes_written
     w.close()
+
+
+def _sysids_on_disk(path: Path) -> set[int]:
+    return {frame_ids(f)[0] for _, f in read_tlog(path)} if path.exists() else set()
+
+
+def test_a_live_link_records_both_directions_within_a_second(
+    tmp_path: Path, gcs_port: int, make_vehicle: Callable[..., TestVehicle]
+) -> None:
+    """As MAVProxy's: the GCS's own messages are in the log too, with their times; and what
+    was recorded reaches the file while the GCS runs (a crash loses at most FLUSH_S), not
+    when 64 KiB have piled up in the buffer or at the exit."""
+    tlog = TlogWriter.open(tmp_path / "logs", prefix="")
+    link = GcsLink(url=f"udpin:127.0.0.1:{gcs_port}", tlog=tlog, request_streams=False)
+    try:
+        link.start()
+        make_vehicle("ardupilot")  # 1 Hz heartbeats only: streams are not asked for
+        deadline = time.monotonic() + 15.0
+        while _sysids_on_disk(tlog.path) < {1, 255}:  # the vehicle's and ours, on disk
+            assert time.monotonic() < deadline, f"on disk: {_sysids_on_disk(tlog.path)}"
+            time.sleep(0.05)
+        with link.lock:
+            assert tlog.bytes_written < 16 * 1024  # a flush put them there, not a full buffer
+    finally:
+        link.stop()
+    mlog = mavutil.mavlink_connection(str(tlog.path), dialect="all")
+    ours = []
+    while (m := mlog.recv_match(type="HEARTBEAT")) is not None:
+        if m.get_srcSystem() == 255:
+            ours.append(m)
+    mlog.close()
+    assert ours and ours[0].type == mavlink2.MAV_TYPE_GCS
+    assert abs(ours[0]._timestamp - time.time()) < 600  # stamped when it was sent
+
+
+@pytest.mark.parametrize("url", ["nonsense:", "udpin:127.0.0.1:{port}"])
+def test_a_gcs_that_never_heard_a_vehicle_leaves_no_log(
+    url: str, tmp_path: Path, gcs_port: int
+) -> None:
+    """A failed start (a bad URL, nobody on the port) leaves no .tlog, empty or of our own
+    heartbeats (sent to nobody)."""
+    from gcs.app import build_app
+    from tests.gcs.pilot_helpers import run, settle, wait_for
+
+    app = build_app(url.format(port=gcs_port), tmp_path)
+
+    async def body() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await wait_for(pilot, lambda: app.link.status != "starting", what="the link up")
+            await settle(pilot, 1.2)  # a duration: a heartbeat or two of ours go out
+
+    try:
+        run(body)
+    finally:
+        app.link.stop()
+    assert list(tmp_path.rglob("*.tlog")) == []

@@ -379,7 +379,7 @@ def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: floa
 
     if replay is not None:
         link = GcsLink(url=f"replay {replay}", replay=ReplayPlayer(replay, speed))
-        note = f"replaying {replay} (read-only: P pause, < > seek, {{ }} speed, :seek TIME)"
+        note = f"replaying {replay} (read-only)"
     else:
         tlog = TlogWriter.open(Path(state_dir) / "logs" / time.strftime("%Y-%m-%d"), prefix="")
         link = GcsLink(url=url, tlog=tlog)

@@ -26,14 +26,14 @@ if TYPE_CHECKING:
     from protocol.ground.link import GcsLink
 
 READ_ONLY = "replay: read-only, nothing is sent"
-BINDINGS = [
+BINDINGS = [  # short labels: at 80 columns the footer has the app's keys to show too
     Binding("P", "replay_pause", "pause", key_display="P"),
-    Binding("less_than_sign", f"replay_seek({-SEEK_STEP_S})", "-10 s", show=False),
-    Binding("greater_than_sign", f"replay_seek({SEEK_STEP_S})", "±10s", key_display="<>"),
+    Binding("less_than_sign", f"replay_seek({-SEEK_STEP_S})", "back 10 s", show=False),
+    Binding("greater_than_sign", f"replay_seek({SEEK_STEP_S})", "10s", key_display="<>"),
     Binding("left_curly_bracket", "replay_speed(-1)", "slower", show=False),
-    Binding("right_curly_bracket", "replay_speed(1)", "speed", key_display="{}"),
-    Binding("M", "replay_next('mode')", "next mode", key_display="M"),
-    Binding("S", "replay_next('text')", "next text", key_display="S"),
+    Binding("right_curly_bracket", "replay_speed(1)", "×", key_display="{}"),  # the speed
+    Binding("M", "replay_next('mode')", "next", key_display="M/S"),  # the next mode change
+    Binding("S", "replay_next('text')", "next text", show=False),  # the next STATUSTEXT
 ]
 REPLAY_ACTIONS = frozenset({"replay_pause", "replay_seek", "replay_speed", "replay_next"})
 # the app's key actions that would send something: refused (and not in the footer) in a replay

@@ -47,6 +47,7 @@ from gcs.cmdline_nav import (
     WpLoad,
     WpSet,
 )
+from gcs.cmdline_replay import Pause, Seek, Speed
 
 GOOD = [
     ("arm", Arm()),
@@ -115,6 +116,21 @@ GOOD = [
     ("fence clear", FenceClear()),
     ("guided 47.398 8.546 20", Guided(47.398, 8.546, 20.0)),
     ("guided -33.86 151.21 5.5", Guided(-33.86, 151.21, 5.5)),
+    ("seek 12:34", Seek("to", 754.0)),
+    ("seek 1:02:03.5", Seek("to", 3723.5)),
+    ("seek 75:00", Seek("to", 4500.0)),
+    ("seek 42.5", Seek("to", 42.5)),
+    ("seek +10", Seek("by", 10.0)),
+    ("seek -2.5", Seek("by", -2.5)),
+    ("seek @14:03:27", Seek("clock", 14 * 3600 + 3 * 60 + 27.0)),
+    ("seek next mode", Seek("mode")),
+    ("seek NEXT Text", Seek("text")),
+    ("seek start", Seek("to", 0.0)),
+    ("seek end", Seek("to", float("inf"))),
+    ("speed 2", Speed(2.0)),
+    ("speed 0.5x", Speed(0.5)),
+    ("speed max", Speed(0.0)),
+    ("pause", Pause()),
 ]
 
 
@@ -205,6 +221,18 @@ BAD = [
     ("help frob", "unknown command 'frob'"),
     ("help a b", "unexpected 'b'"),
     ("quit now", "unexpected 'now'"),
+    ("seek", "expected: seek MM:SS"),
+    ("seek 1:75:00", "got '1:75:00'"),
+    ("seek 12:60", "got '12:60'"),
+    ("seek soon", "got 'soon'"),
+    ("seek +x", "the step must be a number"),
+    ("seek next", "expected: seek next mode|text"),
+    ("seek next wp", "got 'wp'"),
+    ("seek 1 2", "unexpected '2'"),
+    ("speed", "expected: speed X"),
+    ("speed -1", "X must be 0..100"),
+    ("speed fast", "X must be a number"),
+    ("pause now", "unexpected 'now'"),
 ]
 
 
@@ -229,7 +257,8 @@ def test_actions_are_frozen() -> None:
 
 
 def test_complete_verbs() -> None:
-    assert complete("pa") == ["param"]
+    assert complete("pa") == ["param", "pause"]
+    assert complete("seek ") == ["seek end", "seek next", "seek start"]
     assert complete("t") == ["takeoff", "throttle", "tune"]
     assert complete("wp ") == ["wp clear", "wp list", "wp load", "wp set"]
     assert complete("fence l") == ["fence list", "fence load"]

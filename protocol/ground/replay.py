@@ -100,6 +100,7 @@ class ReplayPlayer:
         self._seek: int | None = None  # the cursor a pending seek goes to
         self._seek_pos_us = 0  # ... and the position it leaves the replay at
         self._skip_before_us = -1
+        self._unfed = False  # the last poll handed out records (not fed yet)
 
     # ------------------------------------------------------------------ what it is
     @property
@@ -132,7 +133,7 @@ class ReplayPlayer:
     def at_end(self) -> bool:
         """Every record played (and no seek pending): the replay stays on the last frame."""
         with self._lock:
-            return self._seek is None and self._cursor >= len(self._t_us)
+            return self._seek is None and self._cursor >= len(self._t_us) and not self._unfed
 
     def now_s(self) -> float:
         """The replay's "now": the recorded time it has reached (s since the epoch)."""
@@ -269,35 +270,44 @@ class ReplayPlayer:
 
     # ------------------------------------------------------------------ the replay thread
     def poll(self) -> Poll:
-        """The records due now (see module); call from one thread only."""
+        """The records due now (see module); call from one thread only, and feed what it
+        hands out before the next call: a seek is done, and the end reached, only at the call
+        after the records that got there (so whoever sees :attr:`seeking` False or
+        :attr:`at_end` True sees their state)."""
         with self._lock:
-            t = self._t_us
-            if self._seek is not None:
-                reset = self._seek < self._cursor
-                if reset:
-                    self._cursor, self._reader = 0, None
-                records = self._take(min(self._seek, self._cursor + BATCH), self._skip_before_us)
-                if self._cursor >= self._seek:
-                    self._seek = None
-                    self._pos_us = self._seek_pos_us
-                    self._anchor = None if self._paused else (self.wall(), self._pos_us)
-                return Poll(reset, records)
-            if self._paused or self._cursor >= len(t):
-                return Poll(wait_s=POLL_S)
-            if self._speed == 0.0:
-                records = self._take(self._cursor + BATCH)
-                self._pos_us = t[self._cursor - 1]
-                return Poll(records=records)
-            if self._anchor is None:
-                self._anchor = (self.wall(), self._pos_us)
-            wall_s, at_us = self._anchor
-            due_us = at_us + (self.wall() - wall_s) * self._speed * 1e6
-            end = bisect_right(t, due_us, self._cursor, min(len(t), self._cursor + BATCH))
-            records = self._take(end)
-            if self._cursor >= len(t):
-                return Poll(records=records, wait_s=POLL_S)
-            wait_s = (t[self._cursor] - due_us) / 1e6 / self._speed
-            return Poll(records=records, wait_s=min(POLL_S, max(0.0, wait_s)))
+            poll = self._poll()
+            self._unfed = bool(poll.records)
+            return poll
+
+    def _poll(self) -> Poll:
+        t = self._t_us
+        if self._seek is not None:
+            reset = self._seek < self._cursor
+            if reset:
+                self._cursor, self._reader = 0, None
+            elif self._cursor >= self._seek:  # all of it handed out by the last call: done
+                self._seek = None
+                self._pos_us = self._seek_pos_us
+                self._anchor = None if self._paused else (self.wall(), self._pos_us)
+                return Poll()
+            return Poll(reset, self._take(min(self._seek, self._cursor + BATCH),
+                                          self._skip_before_us))  # fmt: skip
+        if self._paused or self._cursor >= len(t):
+            return Poll(wait_s=POLL_S)
+        if self._speed == 0.0:
+            records = self._take(self._cursor + BATCH)
+            self._pos_us = t[self._cursor - 1]
+            return Poll(records=records)
+        if self._anchor is None:
+            self._anchor = (self.wall(), self._pos_us)
+        wall_s, at_us = self._anchor
+        due_us = at_us + (self.wall() - wall_s) * self._speed * 1e6
+        end = bisect_right(t, due_us, self._cursor, min(len(t), self._cursor + BATCH))
+        records = self._take(end)
+        if self._cursor >= len(t):
+            return Poll(records=records)  # the end: the next call says so
+        wait_s = (t[self._cursor] - due_us) / 1e6 / self._speed
+        return Poll(records=records, wait_s=min(POLL_S, max(0.0, wait_s)))
 
     def _take(self, end: int, skip_before_us: int = -1) -> list[tuple[int, bytes]]:
         """Read records up to index ``end`` (lock held); high-rate telemetry stamped before

@@ -189,8 +189,7 @@ def test_times_shown_are_the_recorded_ones(tmp_path: Path) -> None:
             await type_command(pilot, app, "seek 0:10", paste=True)
             await at(pilot, app, 10.0)
             assert app.link.clock() == pytest.approx(T0_S + 10.0, abs=1e-6)
-            await wait_for(pilot, lambda: "12:00:10" in head(app), what="the clock at 12:00:10")
-            assert "⏸ PAUSED" in head(app)
+            await wait_for(pilot, lambda: "⏸ PAUSED  max 12:00:10" in head(app), what="12:00:10")
             lines = log_lines(app)
             assert "12:00:04 first text" in lines and not any("second" in x for x in lines)
             assert mode(app) == "LOITER"
@@ -266,7 +265,7 @@ def test_pause_seek_speed_and_the_end(tmp_path: Path) -> None:
             # pause and resume
             await pilot.press("P")
             await wait_for(pilot, lambda: p.position_s() > LAST_S - 10.0 + 0.05, what="playing")
-            assert "▶ REPLAY" in head(app) or p.position_s() > LAST_S - 10.0
+            await wait_for(pilot, lambda: "▶ REPLAY" in head(app), what="▶ REPLAY on the head")
             await pilot.press("P")
             frozen_s = p.position_s()
             await settle(pilot, 0.3)  # a duration: paused, nothing moves

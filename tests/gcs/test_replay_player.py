@@ -52,7 +52,8 @@ def test_paced_by_the_recorded_times_at_speed(tmp_path: Path) -> None:
     assert player.now_s() == pytest.approx(T0_US / 1e6 + 0.54)
     wall.t_s += 10.0  # the replay thread was late: the clock waits for the records
     assert player.now_s() == pytest.approx(T0_US / 1e6 + 0.6)
-    assert len(player.poll().records) == 22 - 7 and player.at_end
+    assert len(player.poll().records) == 22 - 7 and not player.at_end  # not fed yet
+    assert player.poll().records == [] and player.at_end  # the next poll: they were
     assert player.position_s() == pytest.approx(1.9)  # END: stays on the last record
 
 

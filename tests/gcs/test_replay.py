@@ -277,7 +277,7 @@ def test_pause_seek_speed_and_the_end(tmp_path: Path) -> None:
 # ------------------------------------------------------------------------ both directions
 def test_the_gcs_own_recorded_messages_are_not_the_vehicles(tmp_path: Path) -> None:
     app = replay_app(tmp_path, speed=0.0, paused=False)
-    _, n_vehicle, n_gcs = write_log(tmp_path / "counts")
+    counted, n_vehicle, n_gcs = write_log(tmp_path / "counts")
 
     async def body() -> None:
         async with app.run_test(size=(100, 30)) as pilot:
@@ -288,6 +288,7 @@ def test_the_gcs_own_recorded_messages_are_not_the_vehicles(tmp_path: Path) -> N
             assert app.link.replay_gcs_frames == n_gcs > 0
 
     run(body)
+    assert sorted(tmp_path.rglob("*.tlog")) == sorted([player(app).path, counted])  # no new log
 
 
 def test_replay_of_a_missing_file_is_a_clear_error(tmp_path: Path) -> None:

@@ -138,7 +138,14 @@ def test_every_command_is_refused_and_a_recorded_ack_answers_nothing(tmp_path: P
                 app.runner.run_line(line)  # as the ':' line does on Enter
                 assert message(app) == f"{READ_ONLY} ({line})", line
             assert not app.sticks.active
-            assert app.screen.query_one("#ready") is not None  # still the flight screen
+            await app.run_palette_action("arm")  # ctrl+p's "Arm"
+            assert message(app) == f"{READ_ONLY} (arm)"
+            await pilot.press("t", "enter")  # the tuning screen's step test
+            assert message(app) == f"{READ_ONLY} (step test)"
+            await pilot.press("i")
+            assert message(app) == f"{READ_ONLY} (push)"
+            await pilot.press("escape")
+            assert app.screen.query("#ready")  # back on the flight screen
             # the footer: the replay's keys, none of the sending ones
             shown = app.screen.active_bindings
             assert {"P", "greater_than_sign", "right_curly_bracket", "M", "S"} <= set(shown)

@@ -16,7 +16,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Fly, arm, switch modes and tune the gains of any MAVLink vehicle from a "
         "terminal (80x24 and up). Records every session as a .tlog in <state dir>/logs/DATE/.",
     )
-    p.add_argument("--connect", default=DEFAULT_CONNECT, metavar="URL",
+    from protocol.link import url_arg
+
+    p.add_argument("--connect", default=DEFAULT_CONNECT, metavar="URL", type=url_arg,
                    help=f"pymavlink connection string (default {DEFAULT_CONNECT}); tcp:HOST:PORT, "
                    "udpout:HOST:PORT and serial DEVICE,BAUD work too")  # fmt: skip
     p.add_argument("--replay", type=Path, metavar="FILE.tlog",

@@ -6,24 +6,19 @@ and the figures of a step test computed from telemetry.
 * :func:`max_angle_deg` — the lean angle a full stick commands (ours ``ANGLE_MAX`` in degrees,
   ArduPilot ``ANGLE_MAX`` in centidegrees, PX4 ``MPC_MAN_TILT_MAX`` in degrees).
 * :func:`step_gain` — one ``+``/``-`` press: ×1.1 or ÷1.1, 4 significant digits, clamped.
-* :class:`StepTest` / :func:`evaluate` — a scripted stick step (the response rises from the
-  attitude at the start to the commanded one) or a push (the attitude is knocked off and
-  recovers to where it was; the figures are those of the recovery, from the peak of the
-  excursion) → :class:`StepResult` via :func:`sim.metrics.step_metrics`.
-* :func:`format_comparison` — the result table, this run beside the previous one.
+* :func:`step_refusal` — why a step test cannot start now; the tests themselves and their
+  figures are :mod:`gcs.step_tests`.
+* :func:`plot_signals`, :func:`decimate`, :func:`gain_panel` — what the screen draws.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import Literal
 
 from rich.text import Text
 
 from protocol.ground.param_client import CONFIRMED, PENDING, REFUSED, TIMED_OUT, PendingChange
-from sim.metrics import step_metrics, wrap_deg
 
 AXES = ("roll", "pitch", "yaw")
 FAMILIES = ("quadpilot", "ardupilot", "px4")
@@ -31,9 +26,6 @@ GAIN_STEP = 1.1  # one press multiplies or divides by this
 SIG_DIGITS = 4
 FROM_ZERO_FRACTION = 0.01  # a gain at 0 goes to 1 % of its range (or FROM_ZERO_DEFAULT)
 FROM_ZERO_DEFAULT = 0.01
-MIN_SAMPLES = 8  # fewer samples in the test window: no result
-MIN_COVER = 0.5  # the samples must cover at least this fraction of the window
-SETTLE_TOL = 0.05  # settling band: ±5 % of the step (attitude telemetry is noisy)
 
 _AXIS_CODES = {
     "quadpilot": {"roll": "RLL", "pitch": "PIT", "yaw": "YAW"},
@@ -136,94 +128,6 @@ def step_gain(value: float, direction: int, pmin: float | None, pmax: float | No
     return new
 
 
-@dataclass
-class StepTest:
-    """One test on ``axis``: started at ``t0_s`` (monotonic s), watched for ``hold_s``.
-
-    ``kind`` "stick": the attitude should go from ``initial_deg`` to ``target_deg``; "push": a
-    torque knocks it off and it should come back to ``target_deg`` (the pre-push attitude)."""
-
-    axis: str
-    size_deg: float
-    t0_s: float
-    hold_s: float
-    initial_deg: float
-    target_deg: float
-    kind: Literal["stick", "push"] = "stick"
-
-    @property
-    def signal(self) -> str:
-        """The VehicleView history the test is judged on."""
-        return f"{self.axis}_deg"
-
-    def done(self, now_s: float) -> bool:
-        return now_s >= self.t0_s + self.hold_s
-
-
-@dataclass(frozen=True)
-class StepResult:
-    """Figures of one test; times in s from the step (push: from the push), peak in degrees
-    (stick: the largest attitude reached; push: the largest excursion from the target)."""
-
-    overshoot_pct: float
-    rise_time_s: float
-    settling_time_s: float
-    peak_deg: float
-    n_samples: int
-    kind: str = "stick"
-
-
-def _clean(
-    test: StepTest, times: Sequence[float], values: Sequence[float]
-) -> tuple[list[float], list[float]]:
-    """The finite samples inside the test window, times strictly increasing (yaw unwrapped
-    around the initial heading)."""
-    t_end = test.t0_s + test.hold_s
-    ts: list[float] = []
-    ys: list[float] = []
-    for t, y in zip(times, values, strict=False):
-        if not (math.isfinite(t) and math.isfinite(y)) or t < test.t0_s or t > t_end:
-            continue
-        if ts and t <= ts[-1]:
-            continue
-        if test.axis == "yaw":
-            y = test.initial_deg + float(wrap_deg(y - test.initial_deg))
-        ts.append(float(t))
-        ys.append(float(y))
-    return ts, ys
-
-
-def evaluate(test: StepTest, times: Sequence[float], values: Sequence[float]) -> StepResult | None:
-    """The figures of ``test`` from the attitude record ``times``/``values`` (degrees); None when
-    the record is too short (fewer than :data:`MIN_SAMPLES` finite samples in the window or
-    covering less than half of it) or the step is empty. NaN samples are skipped."""
-    if not all(math.isfinite(x) for x in (test.t0_s, test.hold_s, test.target_deg)):
-        return None
-    ts, ys = _clean(test, times, values)
-    if len(ts) < MIN_SAMPLES or ts[-1] - ts[0] < MIN_COVER * test.hold_s:
-        return None
-    target = test.target_deg
-    if test.axis == "yaw":
-        target = test.initial_deg + float(wrap_deg(target - test.initial_deg))
-    try:
-        if test.kind == "push":
-            i_peak = max(range(len(ys)), key=lambda i: abs(ys[i] - target))
-            peak = ys[i_peak] - target
-            if abs(peak) < 1e-6 or i_peak >= len(ys) - 2:
-                return None
-            m = step_metrics(ts, ys, ts[i_peak], ys[i_peak], target, tol=SETTLE_TOL)
-            delay_s = ts[i_peak] - test.t0_s
-            return StepResult(m.overshoot_pct, m.rise_time_s, m.settling_time_s + delay_s,
-                              abs(peak), len(ts), "push")  # fmt: skip
-        initial = test.initial_deg if math.isfinite(test.initial_deg) else ys[0]
-        m = step_metrics(ts, ys, test.t0_s, initial, target, tol=SETTLE_TOL)
-    except ValueError:
-        return None
-    sign = 1.0 if target >= initial else -1.0
-    peak_deg = max(ys) if sign > 0 else min(ys)
-    return StepResult(m.overshoot_pct, m.rise_time_s, m.settling_time_s, peak_deg, len(ts))
-
-
 def step_refusal(
     axis: str, armed: bool, mode_name: str, attitude_deg: float, angle_max_deg: float | None
 ) -> str | None:
@@ -321,28 +225,3 @@ def gain_panel(
         if i < len(names) - 1:
             t.append("\n")
     return t
-
-
-def _cell(x: float, fmt: str, unit: str) -> str:
-    return f"{x:{fmt}}{unit}" if math.isfinite(x) else "—"
-
-
-_ROWS = (
-    ("overshoot", "overshoot_pct", ".1f", "%"),
-    ("rise", "rise_time_s", ".2f", "s"),
-    ("settle", "settling_time_s", ".2f", "s"),
-    ("peak", "peak_deg", ".1f", "°"),
-)
-
-
-def format_comparison(current: StepResult, previous: StepResult | None) -> list[str]:
-    """The result table (32 cells wide): a header, then overshoot, rise, settling, peak with
-    units, the previous run and the change (Δ = now − previous); "—" where unknown."""
-    rows = [f"{'':9}{'now':>7} {'prev':>7} {'Δ':>7}"]
-    for label, attr, fmt, unit in _ROWS:
-        now = getattr(current, attr)
-        prev = getattr(previous, attr) if previous is not None else math.nan
-        delta = now - prev if math.isfinite(now) and math.isfinite(prev) else math.nan
-        rows.append(f"{label:9}{_cell(now, fmt, unit):>7} {_cell(prev, fmt, unit):>7} "
-                    f"{_cell(delta, '+' + fmt, unit):>7}")  # fmt: skip
-    return rows

@@ -2,6 +2,9 @@
 
 Accepts every pymavlink connection syntax: ``udpin:HOST:PORT``, ``udpout:HOST:PORT``,
 ``tcp:HOST:PORT``, ``tcpin:HOST:PORT`` and a serial device ``DEVICE,BAUD`` (pyserial).
+:func:`check_url` is the one validator of these strings (every ``--connect``/``--sim``/``--out``
+flag of the CLI uses it through :func:`url_arg`, and :func:`open_link` calls it first), so a bad
+one is refused with what a good one looks like, before anything starts.
 """
 
 from __future__ import annotations
@@ -32,6 +35,56 @@ def lockstep_spin_s() -> float:
     return 200e-6 if (os.cpu_count() or 1) > 1 else 0.0
 
 
+NETWORK_SCHEMES = {
+    "udpin": "listen for UDP", "udp": "listen for UDP", "udpout": "send UDP to",
+    "udpbcast": "broadcast UDP to", "tcp": "connect by TCP to", "tcpin": "listen for TCP",
+}  # fmt: skip
+LISTEN_SCHEMES = frozenset({"udpin", "udp", "tcpin"})  # port 0 = any free port
+SERIAL_PREFIXES = ("/dev/", "COM")
+URL_FORMS = (
+    "udpin:HOST:PORT (listen, e.g. udpin:0.0.0.0:14550), udpout:HOST:PORT (send to, e.g. "
+    "udpout:127.0.0.1:14550), tcp:HOST:PORT (connect, e.g. tcp:127.0.0.1:5760), "
+    "tcpin:HOST:PORT (listen), or a serial port DEVICE,BAUD (e.g. /dev/ttyUSB0,57600)"
+)
+
+
+def check_url(url: str) -> str:
+    """``url`` stripped if it is a connection string :func:`open_link` can open, else a
+    ``ValueError`` that names the bad string and says what a valid one looks like."""
+    u = url.strip()
+    bad = f"not a connection string: {url!r}; expected {URL_FORMS}"
+    if not u:
+        raise ValueError(f"empty connection string; expected {URL_FORMS}")
+    scheme, sep, rest = u.partition(":")
+    if sep and scheme in NETWORK_SCHEMES:
+        host, sep2, port = rest.rpartition(":")
+        lowest = 0 if scheme in LISTEN_SCHEMES else 1
+        if not sep2 or not host or "/" in host or not port.isdigit() \
+                or not lowest <= int(port) <= 65535:  # fmt: skip
+            raise ValueError(f"{scheme}: expected {scheme}:HOST:PORT (PORT {lowest}..65535), "
+                             f"got {url!r}; e.g. {scheme}:127.0.0.1:14550")  # fmt: skip
+        return u
+    device, comma, baud = u.partition(",")
+    if comma:
+        if not device or not baud.isdigit() or int(baud) <= 0:
+            raise ValueError(f"serial connection {url!r}: expected DEVICE,BAUD "
+                             "(e.g. /dev/ttyUSB0,57600)")  # fmt: skip
+        return u
+    if u.startswith(SERIAL_PREFIXES) and ":" not in u:
+        return u  # a serial device at pymavlink's default baud
+    raise ValueError(bad)
+
+
+def url_arg(text: str) -> str:
+    """:func:`check_url` as an argparse ``type=`` (an ArgumentTypeError: argparse's usage line)."""
+    import argparse
+
+    try:
+        return check_url(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def open_link(
     url: str,
     source_system: int = 1,
@@ -43,13 +96,9 @@ def open_link(
 
     ``dialect``: pymavlink's ArduPilot dialect by default; ``"all"`` also decodes the newer
     common messages it lacks (AVAILABLE_MODES, CURRENT_MODE …), as a ground station wants."""
-    url = url.strip()
-    if not url:
-        raise ValueError("empty connection string")
+    url = check_url(url)
     if "," in url and not url.startswith(("udp", "tcp")):
         device, _, baud = url.partition(",")
-        if not baud.isdigit():
-            raise ValueError(f"serial connection {url!r}: expected DEVICE,BAUD")
         kwargs.setdefault("baud", int(baud))
         url = device
     link = mavutil.mavlink_connection(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 
@@ -27,8 +28,17 @@ def _json_safe(x: object) -> object:
 
 def cmd_scenario(args: argparse.Namespace) -> int:
     from sim.scenarios.catalog import run
-    from sim.scenarios.report import format_table, save_plot
+    from sim.scenarios.report import format_table, plot_available, save_plot
     from sim.scenarios.runner import ScenarioConfig, ScenarioError
+
+    if args.plot:  # before flying: a missing plotter must not cost the whole flight
+        why = plot_available()
+        folder = os.path.dirname(os.path.abspath(args.plot))
+        if why is None and not os.path.isdir(folder):
+            why = f"--plot {args.plot}: no such directory {folder}; nothing was flown"
+        if why is not None:
+            print(f"quadpilot scenario: {why}", file=sys.stderr)
+            return 2
 
     cfg = ScenarioConfig(
         preset=args.preset,
@@ -59,14 +69,7 @@ def cmd_scenario(args: argparse.Namespace) -> int:
     else:
         print(format_table(result, cfg))
     if args.plot:
-        try:
-            save_plot(result, args.plot)
-        except ImportError:
-            print(
-                "quadpilot scenario: --plot needs matplotlib (pip install 'quadpilot[plot]')",
-                file=sys.stderr,
-            )
-            return 2
+        save_plot(result, args.plot, cfg)
         if not args.json:
             print(f"plot saved to {args.plot}")
     return 0

@@ -41,6 +41,7 @@ from protocol.mission_files import (
     read_mission_file,
     write_mission_file,
 )
+from protocol.link import url_arg
 from quadpilot.sitl import API_PORT
 
 TYPES = {"mission": (pm.MISSION,), "fence": (pm.FENCE,), "rally": (pm.RALLY,),
@@ -290,7 +291,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             a.add_argument("--type", choices=sorted(TYPES), default=None,
                            help="which list (download: all for a .plan, mission for a "
                            ".waypoints; clear: mission)")  # fmt: skip
-        a.add_argument("--connect", metavar="URL", default=None,
+        a.add_argument("--connect", metavar="URL", default=None, type=url_arg,
                        help=f"pymavlink connection string (default udpin:127.0.0.1:{API_PORT}, "
                        "the SITL scripts port)")  # fmt: skip
         a.add_argument("-I", "--instance", type=int, default=0,

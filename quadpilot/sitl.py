@@ -28,7 +28,8 @@ import sys
 import time
 from dataclasses import dataclass
 
-from protocol.link import SPIN_ENV
+from protocol.link import SPIN_ENV, url_arg
+from sim.server_cli import checked_text
 
 SIM_PORT = 4560
 GCS_PORT = 14550
@@ -99,18 +100,18 @@ def commands(args: argparse.Namespace, ep: Endpoints) -> dict[str, list[str]]:
         py, "-m", "sim",
         "--out", f"udpout:127.0.0.1:{ep.sim_port}",
         "--sysid", str(ep.sysid),
-        "--rate-hz", f"{args.rate_hz:g}",
+        "--rate-hz", args.rate_hz,
         "--speedup", str(args.speedup),
         "--seed", str(args.seed),
-        "--battery-mah", f"{args.battery_mah:g}",
+        "--battery-mah", args.battery_mah,
     ]  # fmt: skip
     if args.free_run:
         sim.append("--free-run")
-    sim += ["--rc", args.rc, "--rc-mode-slot", str(args.rc_mode_slot)]
-    if args.wind:
-        sim += ["--wind", f"{args.wind:g}", "--wind-from", f"{args.wind_from:g}"]
-    if args.gust:
-        sim += ["--gust", f"{args.gust:g}"]
+    sim += ["--rc", args.rc, "--rc-mode-slot", args.rc_mode_slot]
+    if float(args.wind):
+        sim += ["--wind", args.wind, "--wind-from", args.wind_from]
+    if float(args.gust):
+        sim += ["--gust", args.gust]
     if args.home:
         sim += ["--home", args.home]
     if args.no_gps_errors:
@@ -144,28 +145,38 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "-I", "--instance", type=int, default=0, help="instance N: sysid 1+N, ports +10·N"
     )
-    p.add_argument("--speedup", default="1",
+    p.add_argument("--speedup", default="1", type=checked_text("--speedup"),
                    help="sim speed: a factor (1 = real time) or 'max'; lockstep either way: "
                    "a busy machine slows the clock, never changes the flight")  # fmt: skip
     p.add_argument("--free-run", action="store_true",
                    help="real-time bench with --speedup N: the sim does not wait for a late "
                    "answer, it flies on the last command (load can change the flight)")  # fmt: skip
-    p.add_argument("--rate-hz", type=float, default=400.0, help="control rate (400)")
+    p.add_argument("--rate-hz", type=checked_text("--rate-hz"), default="400",
+                   help="control rate (400)")  # fmt: skip
     p.add_argument("--rc", choices=("neutral", "none"), default="neutral",
                    help="the sim's transmitter, the vehicle's radio: 'neutral' (sticks centred, "
                    "throttle low; any client can arm) or 'none' (no radio)")  # fmt: skip
-    p.add_argument("--rc-mode-slot", type=int, choices=range(1, 7), default=1, metavar="1..6",
+    p.add_argument("--rc-mode-slot", type=checked_text("--rc-mode-slot"), default="1",
+                   metavar="1..6",
                    help="the transmitter's mode switch: FLTMODE slot (1)")  # fmt: skip
-    p.add_argument("--seed", type=int, default=0, help="sim random seed (0)")
-    p.add_argument("--battery-mah", type=float, default=2200.0, help="pack capacity (2200)")
-    p.add_argument("--wind", type=float, default=0.0, help="steady wind speed, m/s")
-    p.add_argument("--wind-from", type=float, default=0.0, help="wind direction (from), deg")
-    p.add_argument("--gust", type=float, default=0.0, help="gust amplitude, m/s")
-    p.add_argument("--home", metavar="LAT,LON,ALT", help="the sim's home (see quadpilot sim)")
+    p.add_argument("--seed", type=checked_text("--seed"), default="0",
+                   help="sim random seed (0)")  # fmt: skip
+    p.add_argument("--battery-mah", type=checked_text("--battery-mah"), default="2200",
+                   help="pack capacity (2200)")  # fmt: skip
+    p.add_argument("--wind", type=checked_text("--wind"), default="0",
+                   help="steady wind speed, m/s")  # fmt: skip
+    p.add_argument("--wind-from", type=checked_text("--wind-from"), default="0",
+                   help="wind direction (from), deg")  # fmt: skip
+    p.add_argument("--gust", type=checked_text("--gust"), default="0",
+                   help="gust amplitude, m/s")  # fmt: skip
+    p.add_argument("--home", metavar="LAT,LON,ALT", type=checked_text("--home"),
+                   help="the sim's home (see quadpilot sim)")  # fmt: skip
     p.add_argument("--no-gps-errors", action="store_true", help="the GPS reports the truth")
-    p.add_argument("--gps-glitch", metavar="T,S,N,E", help="a GPS glitch (see quadpilot sim)")
-    p.add_argument("--gps-loss", metavar="T[,S]", help="GPS loss (see quadpilot sim)")
-    p.add_argument("--out", action="append", default=[], metavar="URL",
+    p.add_argument("--gps-glitch", metavar="T,S,N,E", type=checked_text("--gps-glitch"),
+                   help="a GPS glitch (see quadpilot sim)")  # fmt: skip
+    p.add_argument("--gps-loss", metavar="T[,S]", type=checked_text("--gps-loss"),
+                   help="GPS loss (see quadpilot sim)")  # fmt: skip
+    p.add_argument("--out", action="append", default=[], metavar="URL", type=url_arg,
                    help="an extra ground endpoint for the autopilot (repeatable)")  # fmt: skip
     p.add_argument("--state-dir", help="where the vehicle keeps its parameters")
     p.add_argument("--pin", choices=("split", "same", "none"), default="split",

@@ -13,29 +13,13 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from protocol import hil
+from protocol.link import url_arg
 from sim.gps import DEFAULT_HOME, GpsSpec
 from sim.server import SIM_COMPONENT_ID, SimServer
 from sim.transmitter import Transmitter
 from sim.transport import transport_for
 
 DEFAULT_URL = "udpout:127.0.0.1:4560"
-
-
-def _url(text: str) -> str:
-    u = text.strip()
-    scheme, sep, rest = u.partition(":")
-    if sep and scheme in ("udpout", "udpin", "udp", "tcp", "tcpin", "udpbcast"):
-        host, sep2, port = rest.rpartition(":")
-        if not sep2 or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-            raise argparse.ArgumentTypeError(f"expected {scheme}:HOST:PORT, got {text!r}")
-        return u
-    if "," in u:  # serial DEVICE,BAUD
-        dev, _, baud = u.partition(",")
-        if dev and baud.isdigit():
-            return u
-    raise argparse.ArgumentTypeError(
-        f"not a connection string: {text!r} (udpout:HOST:PORT, udpin:…, tcp:…, DEVICE,BAUD)"
-    )
 
 
 def _speedup(text: str) -> float | None:
@@ -156,11 +140,31 @@ def _start_ned(text: str) -> tuple[float, float, float]:
     return n, e, d
 
 
+FLAG_CHECKS: dict[str, Callable[[str], Any]] = {
+    "--speedup": _speedup, "--rate-hz": _rate, "--seed": _seed, "--battery-mah": _positive,
+    "--wind": _non_negative, "--wind-from": _finite, "--gust": _non_negative, "--home": _home,
+    "--gps-glitch": _glitch, "--gps-loss": _loss, "--rc-mode-slot": _mode_slot,
+}  # fmt: skip
+
+
+def checked_text(flag: str) -> Callable[[str], str]:
+    """An argparse ``type=`` for a launcher that forwards ``flag`` to the sim as text (``quadpilot
+    sitl``): the sim's own check of ``flag``, run before anything starts; the text is kept."""
+    check = FLAG_CHECKS[flag]
+
+    def parse(text: str) -> str:
+        check(text)
+        return text.strip()
+
+    parse.__name__ = flag.lstrip("-").replace("-", "_")  # argparse names it in its errors
+    return parse
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The ``sim`` flags (shared by ``quadpilot sim`` and ``python -m sim``)."""
     p.add_argument(
         "--out",
-        type=_url,
+        type=url_arg,
         default=DEFAULT_URL,
         metavar="URL",
         help=f"sim link, pymavlink syntax (default {DEFAULT_URL}; the autopilot binds udpin on it)",

@@ -47,7 +47,7 @@ from protocol.hil import (
     hil_sensor_to_sensor_frame,
     motor_commands_from_pwm,
 )
-from protocol.link import lockstep_spin_s
+from protocol.link import lockstep_spin_s, url_arg
 from protocol.paths import default_state_dir
 
 DEFAULT_SIM = "udpin:127.0.0.1:4560"
@@ -384,11 +384,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def configure_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--sim", default=DEFAULT_SIM, metavar="URL",
+        "--sim", default=DEFAULT_SIM, metavar="URL", type=url_arg,
         help=f"sim link connection string (default {DEFAULT_SIM})",
     )  # fmt: skip
     p.add_argument(
-        "--out", action="append", metavar="URL",
+        "--out", action="append", metavar="URL", type=url_arg,
         help="ground endpoint, repeatable, any pymavlink connection string (default "
         + " and ".join(DEFAULT_OUTS) + ")",
     )  # fmt: skip

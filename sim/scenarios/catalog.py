@@ -38,6 +38,37 @@ def _hold_step(loop: ClosedLoop, signal: list[float], target: float, band: float
         loop.run_for(0.5)
 
 
+@dataclass(frozen=True)
+class Band:
+    """A tolerance band to draw on ``signal``'s axis: ``lo``..``hi`` from ``t0_s`` to ``t1_s``."""
+
+    signal: str
+    t0_s: float
+    t1_s: float
+    lo: float
+    hi: float
+    label: str
+
+
+@dataclass
+class PlotMarks:
+    """What a plot marks besides the signals: instants (a step, the push) and the time the
+    figure names (settled, recovered), each with its label; the band it is judged by."""
+
+    events: list[tuple[float, str]] = field(default_factory=list)
+    results: list[tuple[float, str]] = field(default_factory=list)
+    bands: list[Band] = field(default_factory=list)
+
+    def step(self, signal: str, t0_s: float, t1_s: float, target: float, half_band: float,
+             settling_s: float, what: str) -> None:  # fmt: skip
+        """A step to ``target`` at ``t0_s``, its 2 % band until ``t1_s`` and its settling."""
+        self.events.append((t0_s, what))
+        self.bands.append(Band(signal, t0_s, t1_s, target - half_band, target + half_band,
+                               "2 % band"))  # fmt: skip
+        if math.isfinite(settling_s):
+            self.results.append((t0_s + settling_s, f"settled {settling_s:.2f} s"))
+
+
 @dataclass
 class ScenarioResult:
     name: str
@@ -45,6 +76,7 @@ class ScenarioResult:
     trace: Trace
     plot_signals: tuple[str, ...] = ()
     notes: list[str] = field(default_factory=list)
+    marks: PlotMarks = field(default_factory=PlotMarks)
 
 
 def _hover_start(cfg: ScenarioConfig, sim_config: SimConfig | None = None) -> ClosedLoop:
@@ -94,6 +126,7 @@ def _angle_step(cfg: ScenarioConfig, axis: str) -> ScenarioResult:
     amax = loop.param("ANGLE_MAX")
     signal = loop.trace.roll_deg if axis == "roll" else loop.trace.pitch_deg
     figures: dict[str, float] = {}
+    marks = PlotMarks()
     for size in (10.0, 30.0):
         i_now = len(signal)
         initial = sum(signal[i_now - 40 :]) / 40
@@ -102,15 +135,16 @@ def _angle_step(cfg: ScenarioConfig, axis: str) -> ScenarioResult:
         _hold_step(loop, signal, initial + size, 0.02 * size)
         # The step is measured from the pre-step true attitude: the estimator's small static
         # offset (accelerometer bias) shifts the whole response, it is not a control error.
+        prefix = f"step{size:.0f}"
         figures.update(
-            _step_figures(
-                f"step{size:.0f}", loop.trace, signal, t0, loop.t_s, initial, initial + size
-            )
+            _step_figures(prefix, loop.trace, signal, t0, loop.t_s, initial, initial + size)
         )
+        marks.step(f"{axis}_deg", t0, loop.t_s, initial + size, 0.02 * size,
+                   figures[f"{prefix}_settling_time_s"], f"step {size:+g}°")  # fmt: skip
         loop.sticks(**{axis: 0.0})
         _hold_step(loop, signal, initial, 0.02 * size)
     return ScenarioResult(
-        f"step-{axis}", figures, loop.trace, (f"{axis}_deg", f"{axis}_target_deg")
+        f"step-{axis}", figures, loop.trace, (f"{axis}_deg", f"{axis}_target_deg"), marks=marks
     )
 
 
@@ -136,7 +170,11 @@ def step_yaw(cfg: ScenarioConfig, size_deg: float = 45.0) -> ScenarioResult:
     _hold_step(loop, rel, yaw0 + size_deg, 0.02 * size_deg)
     rel = [yaw0 + float(wrap_deg(y - yaw0)) for y in tr.yaw_deg]
     figures = _step_figures("yaw", tr, rel, t0, loop.t_s, yaw0, yaw0 + size_deg)
-    return ScenarioResult("step-yaw", figures, tr, ("yaw_deg", "yaw_target_deg"))
+    marks = PlotMarks()
+    target = float(wrap_deg(yaw0 + size_deg))  # the plot shows the heading as flown (wrapped)
+    marks.step("yaw_deg", t0, loop.t_s, target, 0.02 * size_deg, figures["yaw_settling_time_s"],
+               f"heading step {size_deg:+g}°")  # fmt: skip
+    return ScenarioResult("step-yaw", figures, tr, ("yaw_deg", "yaw_target_deg"), marks=marks)
 
 
 class _UnwrappedYaw:
@@ -177,17 +215,22 @@ def rate_step(
     t1 = loop.t_s
     figures = _step_figures("rate", tr, tr.p_dps, t0, t1, initial, rate_dps)
     figures = {k.replace("_steady_error_deg", "_steady_error_dps"): x for k, x in figures.items()}
+    marks = PlotMarks()
+    marks.step("p_dps", t0, t1, rate_dps, 0.02 * abs(rate_dps - initial),
+               figures["rate_settling_time_s"], f"rate step {rate_dps:+g} °/s")  # fmt: skip
     loop.sticks(roll=-stick)
     loop.run_for(t1 - t0)
     loop.sticks(roll=0.0)
     loop.set_mode(STABILIZE)
     loop.run_for(3.0)
-    return ScenarioResult("rate-step", figures, tr, ("p_dps", "roll_rate_target_dps"))
+    return ScenarioResult("rate-step", figures, tr, ("p_dps", "roll_rate_target_dps"),
+                          marks=marks)  # fmt: skip
 
 
 PUSH_TORQUE_NM = (1.0, 0.0, 0.0)
 PUSH_FORCE_N = (0.0, 5.0, 0.0)
 PUSH_DURATION_S = 0.1
+RECOVERY_BAND_DEG = 0.5
 
 
 def push(cfg: ScenarioConfig) -> ScenarioResult:
@@ -204,11 +247,17 @@ def push(cfg: ScenarioConfig) -> ScenarioResult:
         max(abs(r), abs(p)) for r, p in zip(tr.roll_deg[i0:i1], tr.pitch_deg[i0:i1], strict=True)
     ]
     figures = {
-        "recovery_time_s": recovery_time_s(ts, tilt, t0, 0.5),
+        "recovery_time_s": recovery_time_s(ts, tilt, t0, RECOVERY_BAND_DEG),
         "max_tilt_deg": max(tilt),
         "alt_change_m": max(abs(a - tr.alt_m[i0]) for a in tr.alt_m[i0:i1]),
     }
-    return ScenarioResult("push", figures, tr, ("roll_deg", "pitch_deg"))
+    b = RECOVERY_BAND_DEG
+    marks = PlotMarks(events=[(t0, f"push {PUSH_TORQUE_NM[0]:g} N·m, {PUSH_DURATION_S:g} s")],
+                      bands=[Band("roll_deg", t0, ts[-1], -b, b, f"±{b:g}° of level")])  # fmt: skip
+    rec = figures["recovery_time_s"]
+    if math.isfinite(rec):
+        marks.results.append((t0 + rec, f"recovered {rec:.2f} s"))
+    return ScenarioResult("push", figures, tr, ("roll_deg", "pitch_deg"), marks=marks)
 
 
 def wind(
@@ -277,8 +326,12 @@ def saturation(cfg: ScenarioConfig, roll_deg: float = 20.0) -> ScenarioResult:
     sat = sum(1 for pwm in tr.motor_pwm_us[i0:i1] if max(pwm) >= 1899.0)
     figures["saturated_pct"] = 100.0 * sat / max(1, i1 - i0)
     figures["yaw_rate_dps"] = sum(tr.r_dps[i0:i1]) / max(1, i1 - i0)
+    marks = PlotMarks()
+    marks.step("roll_deg", t0, loop.t_s, initial + roll_deg, 0.02 * roll_deg,
+               figures["roll_settling_time_s"], f"roll step {roll_deg:+g}°")  # fmt: skip
     loop.sticks(roll=0.0, yaw=0.0, throttle=0.5)
-    return ScenarioResult("saturation", figures, tr, ("roll_deg", "roll_target_deg", "r_dps"))
+    return ScenarioResult("saturation", figures, tr, ("roll_deg", "roll_target_deg", "r_dps"),
+                          marks=marks)  # fmt: skip
 
 
 def design(cfg: ScenarioConfig) -> ScenarioResult:
@@ -318,7 +371,10 @@ def design(cfg: ScenarioConfig) -> ScenarioResult:
         "design_settling_time_s": 0.8,
     }
     figures.update(_step_figures("step10", tr, tr.roll_deg, t0, loop.t_s, initial, initial + 10.0))
-    return ScenarioResult("design", figures, tr, ("roll_deg", "roll_target_deg"))
+    marks = PlotMarks()
+    marks.step("roll_deg", t0, loop.t_s, initial + 10.0, 0.2, figures["step10_settling_time_s"],
+               "roll step +10°")  # fmt: skip
+    return ScenarioResult("design", figures, tr, ("roll_deg", "roll_target_deg"), marks=marks)
 
 
 SCENARIOS: dict[str, Callable[[ScenarioConfig], ScenarioResult]] = {

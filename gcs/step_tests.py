@@ -148,7 +148,7 @@ def _peak_rate(test: StepTest, rate: Series | None) -> float:
 
 
 def _level_before(ts: Sequence[float], ys: Sequence[float], t0_s: float) -> float:
-    before = [y for t, y in zip(ts, ys, strict=True) if t <= t0_s]
+    before = [y for t, y in zip(ts, ys, strict=True) if t < t0_s]
     return before[-1] if before else ys[0]
 
 
@@ -161,7 +161,7 @@ def target_moved(test: StepTest, target: Series) -> bool | None:
     before = _level_before(ts, ys, test.t0_s)
     asked = abs(test.requested_deg - test.initial_deg)
     least = max(NO_RESPONSE_MIN_DEG, NO_RESPONSE_FRACTION * asked)
-    return any(abs(y - before) >= least for t, y in zip(ts, ys, strict=True) if t > test.t0_s)
+    return any(abs(y - before) >= least for t, y in zip(ts, ys, strict=True) if t >= test.t0_s)
 
 
 def no_response(test: StepTest, target: Series) -> NoVerdict:
@@ -194,7 +194,7 @@ def judge_step(test: StepTest, actual: Series, target: Series, rate: Series | No
     step = final - before
     t_start = test.t0_s
     for t, y in zip(tts, tys, strict=True):  # the last sample still at the old level
-        if t > test.t0_s and abs(y - before) > START_FRACTION * abs(step):
+        if t >= test.t0_s and abs(y - before) > START_FRACTION * abs(step):
             break
         t_start = max(t_start, t)
     ts, ys = _window(test, actual, t_start, unwrap=yaw)

@@ -1,5 +1,8 @@
 """The tuning screen: one axis's setpoint vs. actual (angle or rate) plotted live, that axis's
-gains with ``+``/``-`` steps, and step tests whose figures are shown beside the previous run's.
+gains with ``+``/``-`` steps, and step tests whose figures are shown beside the previous run's
+(:mod:`gcs.step_tests`: a stick step is judged against the vehicle's ATTITUDE_TARGET, a push as
+the push scenario reports it). A test the vehicle refuses (its ACK) ends at the refusal; a
+stick step whose target has not moved after ``NO_RESPONSE_S`` ends as "no response".
 
 While the screen is open ATTITUDE and ATTITUDE_TARGET are asked for at ``PLOT_STREAM_HZ``
 (SET_MESSAGE_INTERVAL); closing it restores :data:`protocol.ground.link.STREAMS_HZ`. The plot is redrawn by
@@ -23,9 +26,10 @@ from textual.screen import Screen
 from textual.widgets import Footer, Input, Static
 from textual_plotext import PlotextPlot
 
+from gcs import step_tests as st
 from gcs import tuning as tn
 from gcs.flight_screen import armed_badge
-from gcs.tuning import StepResult, StepTest
+from gcs.step_tests import NoVerdict, PushResult, StepResult, StepTest
 from protocol.ground.link import STREAMS_HZ, mavlink
 from protocol.ground.param_client import PENDING
 from protocol.ground.state import GroundState, VehicleView
@@ -81,7 +85,9 @@ class TuningScreen(Screen):
         self.selected = 0
         self.size_deg = DEFAULT_STEP_DEG
         self.test: StepTest | None = None
-        self.results: dict[str, list[StepResult]] = {}  # "roll stick" → runs, latest last
+        self.results: dict[str, list[StepResult | PushResult]] = {}  # "roll stick" → runs
+        self.last_end: Text | None = None  # how the last test ended when it gave no figures
+        self.ended_s = math.nan  # when the last test ended (the link's clock)
         self._own_sticks = False  # the step test turned the keyboard sticks on
         self._gains: list[str] = []
         self._plot_key: tuple = ()
@@ -159,8 +165,8 @@ class TuningScreen(Screen):
                 data = [
                     tn.decimate(*h.since(t0), t0, now, bins) if h else ([], []) for h in (ha, ht)
                 ]
-        if self.test is not None and now >= self.test.t0_s + self.test.hold_s + SETTLE_MARGIN_S:
-            self._finish_test()
+        if self.test is not None:
+            self._watch_test(now)
         if data is None:
             return
         self._plot_key = key
@@ -221,18 +227,22 @@ class TuningScreen(Screen):
         if test is not None:
             left = max(0.0, test.t0_s + test.hold_s - now_s)
             t.append(f"{test.kind} {test.axis} running… {left:.1f} s\n", style="bold yellow")
+        elif self.last_end is not None:
+            t.append_text(self.last_end)
+            t.append("\n")
         runs = self.results.get(f"{self.axis} {self._kind}") or next(
             (r for k, r in self.results.items() if k.startswith(self.axis)), []
         )
         if not runs:
-            if test is None:
+            if test is None and self.last_end is None:
                 t.append("enter: stick step (armed,\nSTABILIZE/ALT_HOLD-like mode)\n"
                          "i: push (sim)  :step N sets size", style="dim")  # fmt: skip
             return t
         cur = runs[-1]
         prev = runs[-2] if len(runs) > 1 else None
-        t.append(f"{cur.kind} #{len(runs)} ({cur.n_samples} samples)\n", style="bold")
-        t.append("\n".join(tn.format_comparison(cur, prev)))
+        what = "push" if cur.kind == "push" else "step vs vehicle target"
+        t.append(f"{what} #{len(runs)} ({cur.n_samples} samples)\n", style="bold")
+        t.append("\n".join(st.format_comparison(cur, prev, self.view)))
         return t
 
     # ------------------------------------------------------------------ actions
@@ -319,9 +329,12 @@ class TuningScreen(Screen):
             app.say(f"no step: {why}", ok=False)
             return
         size = self.size_deg
+        with link.lock:
+            seen = link.result_count
+        command = 0
         if self.axis == "yaw":
-            link.command(mavlink.MAV_CMD_CONDITION_YAW, abs(size), 0, 1 if size > 0 else -1, 1,
-                         label="yaw step")  # fmt: skip
+            command = mavlink.MAV_CMD_CONDITION_YAW
+            link.command(command, abs(size), 0, 1 if size > 0 else -1, 1, label="yaw step")
             target = initial + size
         else:
             assert angle_max is not None  # step_refusal said so
@@ -334,7 +347,8 @@ class TuningScreen(Screen):
                 self._own_sticks = True
             app.sticks.hold(self.axis, size / angle_max, now + HOLD_S, now)
             target = max(-angle_max, min(angle_max, size))
-        self.test = StepTest(self.axis, size, now, HOLD_S, initial, target, "stick")
+        self.test = StepTest(self.axis, size, now, HOLD_S, initial, target, "stick", command, seen)
+        self.last_end = None
         app.say(f"{self.axis} step {size:+g}° for {HOLD_S:g} s…")
 
     def action_push(self) -> None:
@@ -351,30 +365,90 @@ class TuningScreen(Screen):
             return
         torque = [0.0, 0.0, 0.0]
         torque[tn.AXES.index(self.axis)] = PUSH_TORQUE_NM
+        with link.lock:
+            seen = link.result_count
         link.command(CMD_SIM_PUSH, 0, 0, 0, PUSH_S, *torque, label="push")
         now = self.gcs.link.clock()
-        self.test = StepTest(self.axis, 0.0, now, HOLD_S, before, before, "push")
+        self.test = StepTest(self.axis, 0.0, now, HOLD_S, before, before, "push", CMD_SIM_PUSH,
+                             seen)  # fmt: skip
+        self.last_end = None
         app.say(f"push {PUSH_TORQUE_NM:g} N·m on {self.axis}…")
 
+    # ------------------------------------------------------------------ a test's end
+    def _watch_test(self, now: float) -> None:
+        """End the running test: at its refusal (the vehicle's ACK), at "no response" (a stick
+        step whose target has not moved after NO_RESPONSE_S), or with its figures."""
+        test = self.test
+        assert test is not None
+        link = self.gcs.link
+        with link.lock:
+            fresh, _ = link.new_results(test.results_seen)
+            v = link.state.vehicle
+            target = v.history[test.target_signal].since(test.t0_s - st.PRE_S) if v else ([], [])
+        refusal = next((r for r in fresh if r.command == test.command and not r.ok), None)
+        if test.command and refusal is not None:
+            # the app says the refusal (with the vehicle's reason): that line is the end
+            self._end_test(Text(f"{test.kind} {test.axis}: refused ({refusal.text})",
+                                style="bold red"))  # fmt: skip
+            return
+        if (test.kind == "stick" and now >= test.t0_s + st.NO_RESPONSE_S
+                and not st.target_moved(test, target)):  # fmt: skip
+            self._end_test(self._no_response_text(test, st.no_response(test, target)), say=True)
+            return
+        if now >= test.t0_s + test.hold_s + SETTLE_MARGIN_S:
+            self._finish_test()
+
+    def _no_response_text(self, test: StepTest, verdict: NoVerdict) -> Text:
+        line = f"{test.axis} step: {verdict.why}"
+        with self.gcs.link.lock:
+            v = self.gcs.link.state.vehicle
+            ardupilot = v is not None and v.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+            mode = v.mode_name if v is not None else ""
+        if test.axis == "yaw" and ardupilot and mode not in ("GUIDED", "AUTO"):
+            line += f"; ArduPilot turns to CONDITION_YAW only in GUIDED or AUTO, not {mode}"
+        return Text(line, style="bold red")
+
+    def _end_test(self, line: Text, say: bool = False) -> None:
+        """Stop the running test without figures; ``line`` stays in the result panel."""
+        self.test = None
+        self.last_end = line
+        self.ended_s = self.gcs.link.clock()
+        if self._own_sticks:
+            self._own_sticks = False
+            self.gcs.release_sticks_now()
+        if say:
+            self.gcs.say(line.plain, ok=False)
+        self.query_one("#result", Static).update(self._result_text(self.gcs.link.clock()))
+
     def _finish_test(self) -> None:
-        test, self.test = self.test, None
+        test = self.test
         if test is None:
             return
         link = self.gcs.link
         with link.lock:
             v = link.state.vehicle
-            times, values = v.history[test.signal].since(test.t0_s) if v else ([], [])
-        result = tn.evaluate(test, times, values)
-        if self._own_sticks:
-            self._own_sticks = False
-            self.gcs.release_sticks_now()
-        if result is None:
-            self.gcs.say(f"{test.kind} test: too little telemetry to judge", ok=False)
+
+            def hist(name: str) -> tuple[list[float], list[float]]:
+                return v.history[name].since(test.t0_s - st.PRE_S) if v else ([], [])
+
+            rate = hist(test.rate_signal)
+            if test.kind == "push":
+                verdict = st.judge_push(test, {a: hist(f"{a}_deg") for a in tn.AXES}, rate)
+            else:
+                verdict = st.judge_step(test, hist(test.signal), hist(test.target_signal), rate)
+        if isinstance(verdict, NoVerdict):
+            what = f"{test.axis} step" if test.kind == "stick" else f"push {test.axis}"
+            if verdict.no_response:
+                self._end_test(self._no_response_text(test, verdict) if test.kind == "stick"
+                               else Text(f"{what}: {verdict.why}", style="bold red"), say=True)  # fmt: skip
+            else:
+                self._end_test(Text(f"{what}: {verdict.why}", style="bold red"), say=True)
             return
+        self._end_test(Text(""))
+        self.last_end = None
         self._kind = test.kind
         runs = self.results.setdefault(f"{test.axis} {test.kind}", [])
-        runs.append(result)
+        runs.append(verdict)
         del runs[:-10]
-        self.gcs.say(f"{test.kind} {test.axis}: overshoot {result.overshoot_pct:.1f} %, "
-                     f"rise {result.rise_time_s:.2f} s", ok=True)  # fmt: skip
+        self.gcs.say(st.summary(test.axis, verdict), ok=True)
         self.query_one("#result", Static).update(self._result_text(self.gcs.link.clock()))

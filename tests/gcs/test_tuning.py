@@ -11,14 +11,19 @@ import pytest
 from pymavlink.dialects.v20 import all as m
 
 from gcs.app import GcsApp
-from gcs.tuning import (
-    GAIN_SETS,
+from gcs.step_tests import (
+    NoVerdict,
+    PushResult,
     StepResult,
     StepTest,
-    decimate,
-    evaluate,
-    family_of,
     format_comparison,
+    judge_push,
+    judge_step,
+)
+from gcs.tuning import (
+    GAIN_SETS,
+    decimate,
+    family_of,
     gain_panel,
     gains_for,
     max_angle_deg,
@@ -104,6 +109,22 @@ def second_order(zeta: float, wn: float, t0: float, n: int, dt: float, a: float,
     return times, values
 
 
+def held(t0: float, n: int, dt: float, before: float, after: float, at: float = 0.0):
+    """A reported target: ``before`` until ``t0 + at``, then ``after`` (sampled every ``dt``
+    from ``t0 - 0.5``)."""
+    times = [t0 - 0.5 + i * dt for i in range(n)]
+    return times, [after if t >= t0 + at else before for t in times]
+
+
+def evaluate(test: StepTest, times, values, target=None):
+    """judge_step against a target that jumps to ``test.requested_deg`` at the step (the
+    vehicle does what was asked), or ``target``; None when there is no verdict."""
+    if target is None:
+        target = held(test.t0_s, 200, 0.02, test.initial_deg, test.requested_deg)
+    v = judge_step(test, (times, values), target)
+    return None if isinstance(v, NoVerdict) else v
+
+
 @pytest.mark.parametrize("zeta", [0.3, 0.5, 0.7])
 def test_evaluate_second_order_overshoot(zeta: float) -> None:
     expected = 100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta * zeta))
@@ -132,21 +153,58 @@ def test_evaluate_yaw_across_the_wrap() -> None:
     test = StepTest("yaw", 20.0, 0.0, 2.0, 170.0, 190.0)
     times, values = second_order(0.5, 12.0, 0.0, 101, 0.02, 170.0, 190.0)
     wrapped = [v - 360 if v > 180 else v for v in values]
-    r = evaluate(test, times, wrapped)
+    tt, tv = held(0.0, 150, 0.02, 170.0, -170.0)  # the target as reported: wrapped too
+    r = evaluate(test, times, wrapped, (tt, tv))
     assert r is not None
     assert r.overshoot_pct == pytest.approx(16.3, abs=1.0)
+    assert r.target_deg == pytest.approx(190.0)
 
 
-def test_evaluate_push_recovery() -> None:
+def test_step_is_judged_against_the_vehicles_target_not_the_request() -> None:
+    """ArduCopter's dead zone: asked 10°, its ATTITUDE_TARGET says 9.15° and the attitude
+    follows that (ζ 0.7). Against the request it would never settle (the 5 % band around 10°
+    starts at 9.5°) and its rise would be late; against the target it settles."""
+    test = StepTest("roll", 10.0, 50.0, 2.0, 0.0, 10.0)
+    start = 0.04  # the target moves 40 ms after the request (link, stick period)
+    times, values = second_order(0.7, 14.0, 50.0 + start, 98, 0.02, 0.0, 9.15)
+    target = held(50.0, 150, 0.02, 0.0, 9.15, at=start)
+    r = judge_step(test, (times, values), target)
+    assert isinstance(r, StepResult)
+    assert r.target_deg == pytest.approx(9.15)
+    assert r.requested_deg == 10.0
+    assert math.isfinite(r.settling_time_s) and r.settling_time_s < 0.6
+    assert r.overshoot_pct == pytest.approx(4.6, abs=1.0)  # ζ 0.7
+    ideal = second_order(0.7, 14.0, 0.0, 50, 0.005, 0.0, 1.0)
+    t10 = next(t for t, x in zip(*ideal, strict=True) if x >= 0.1)
+    t90 = next(t for t, x in zip(*ideal, strict=True) if x >= 0.9)
+    assert r.rise_time_s == pytest.approx(t90 - t10, abs=0.03)
+
+
+def test_a_target_that_never_moves_is_no_response() -> None:
+    """A CONDITION_YAW that ArduCopter ACKs in ALT_HOLD and ignores: the heading target stays."""
+    test = StepTest("yaw", 30.0, 10.0, 2.0, 57.0, 87.0, command=115)
+    times = [9.5 + i * 0.02 for i in range(125)]
+    flat = [57.0 + 0.05 * math.sin(i) for i in range(125)]
+    v = judge_step(test, (times, flat), (times, flat))
+    assert isinstance(v, NoVerdict) and v.no_response
+    assert "no response" in v.why and "57.0°" in v.why and "87.0°" in v.why
+    none = judge_step(test, (times, flat), ([], []))
+    assert isinstance(none, NoVerdict) and "no ATTITUDE_TARGET" in none.why
+
+
+def test_evaluate_push_recovery_as_the_scenario_reports_it() -> None:
     test = StepTest("roll", 0.0, 0.0, 2.0, 0.0, 0.0, kind="push")
     times = [i * 0.02 for i in range(101)]
-    values = [8.0 * (t / 0.1) if t < 0.1 else 8.0 * math.exp(-(t - 0.1) / 0.2) for t in times]
-    r = evaluate(test, times, values)
-    assert r is not None
-    assert r.kind == "push"
-    assert r.peak_deg == pytest.approx(8.0)
-    assert r.overshoot_pct == 0.0
-    assert r.rise_time_s == pytest.approx(0.2 * math.log(9), abs=0.03)  # 10 → 90 % recovery
+    roll = [8.0 * (t / 0.1) if t < 0.1 else 8.0 * math.exp(-(t - 0.1) / 0.2) for t in times]
+    pitch = [0.0 for _ in times]
+    rate = (times, [100.0 if t < 0.1 else -40.0 * math.exp(-(t - 0.1) / 0.2) for t in times])
+    r = judge_push(test, {"roll": (times, roll), "pitch": (times, pitch)}, rate)
+    assert isinstance(r, PushResult)
+    assert r.max_tilt_deg == pytest.approx(8.0)
+    assert r.recovery_time_s == pytest.approx(0.1 + 0.2 * math.log(8.0 / 0.5), abs=0.03)
+    assert r.peak_rate_dps == pytest.approx(100.0)
+    still = judge_push(test, {"roll": (times, pitch), "pitch": (times, pitch)})
+    assert isinstance(still, NoVerdict) and still.no_response
 
 
 def test_evaluate_too_little_data() -> None:
@@ -156,22 +214,40 @@ def test_evaluate_too_little_data() -> None:
     times = [i * 0.02 for i in range(20)]  # 0.4 s of a 2 s test
     assert evaluate(test, times, [5.0] * 20) is None
     assert evaluate(test, [i * 0.1 for i in range(21)], [math.nan] * 21) is None
-    flat = StepTest("roll", 0.0, 0.0, 2.0, 3.0, 3.0)
-    assert evaluate(flat, [i * 0.1 for i in range(21)], [3.0] * 21) is None  # no step
 
 
 def test_format_comparison_rows_and_deltas() -> None:
-    cur = StepResult(12.3, 0.21, 0.8, 11.2, 100)
+    cur = StepResult(12.3, 0.21, 0.8, 11.2, 100, 95.0, 9.15, 10.0)
     rows = format_comparison(cur, None)
-    assert len(rows) == 5
+    assert len(rows) == 6
     assert "now" in rows[0] and "prev" in rows[0]
     assert "12.3%" in rows[1] and "—" in rows[1]
-    prev = StepResult(15.0, 0.25, math.nan, 11.5, 90)
+    assert rows[4].startswith("target") and "9.15°" in rows[4]
+    assert rows[5].startswith("peak") and "11.2°" in rows[5]
+    prev = StepResult(15.0, 0.25, math.nan, 11.5, 90, 80.0, 9.15, 10.0)
     rows = format_comparison(cur, prev)
     assert "-2.7%" in rows[1]
     assert "-0.04s" in rows[2]
     assert rows[3].rstrip().endswith("—")  # settling unknown before: no delta
     assert all(len(r) <= 32 for r in rows)
+
+
+def test_rate_view_shows_the_peak_rate_in_dps() -> None:
+    cur = StepResult(12.3, 0.21, 0.8, 11.2, 100, 95.0, 9.15, 10.0)
+    rows = format_comparison(cur, None, "rate")
+    assert rows[-1].startswith("peak") and "95°/s" in rows[-1] and "11.2" not in rows[-1]
+
+
+def test_push_is_reported_with_the_scenarios_figures() -> None:
+    cur = PushResult(0.42, 3.1, 120.0, 100)
+    rows = format_comparison(cur, PushResult(0.5, 3.5, 130.0, 90))
+    text = "\n".join(rows)
+    assert rows[1].startswith("recovery") and "0.42s" in rows[1] and "-0.08s" in rows[1]
+    assert rows[2].startswith("max tilt") and "3.1°" in rows[2]
+    assert "overshoot" not in text and "rise" not in text
+    rate_rows = format_comparison(cur, None, "rate")
+    assert rate_rows[-1].startswith("peak") and "120°/s" in rate_rows[-1]
+    assert all(len(r) <= 32 for r in rows + rate_rows)
 
 
 def test_gain_panel_marks_selection_and_change_states() -> None:
@@ -323,7 +399,7 @@ def test_stick_step_in_alt_hold() -> None:
             await pilot.press("enter")
             test = screen.test
             assert test is not None and test.kind == "stick"
-            assert test.target_deg == 10.0
+            assert test.requested_deg == 10.0
             assert app.sticks.active and app.sticks.throttle == 0.5  # mid stick: hold altitude
             roll, *_ = app.sticks.values(time.monotonic())
             assert roll == pytest.approx(10.0 / 30.0)

@@ -8,6 +8,12 @@ SET_MESSAGE_INTERVAL (ardupilot, px4) or REQUEST_DATA_STREAM (all; generic refus
 It refuses to arm for ``arm_after_s`` after start, or until :meth:`TestVehicle.make_ready`
 when that is None ("PreArm: Gyros not calibrated"), answers the
 parameter protocol (ardupilot, px4) and records everything it receives for the tests.
+
+``attitude_model=True`` (ardupilot) flies :class:`tests.gcs.vehicle_attitude.CopterAttitude`:
+ATTITUDE follows an ATTITUDE_TARGET that the sticks set through ArduCopter's RC dead zone, and
+CONDITION_YAW is ACKed but flown only in GUIDED/AUTO. It also sends GPS_RAW_INT when asked
+(``gps`` sets the fix), and refuses the sim's push (MAV_CMD_USER_1: ``UNSUPPORTED``, a command
+ArduCopter does not know).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from typing import Any
 from pymavlink.dialects.v20 import all as mav
 
 from protocol.link import open_link
+from tests.gcs.vehicle_attitude import CopterAttitude
 
 IDENTITIES = ("ardupilot", "px4", "generic")
 PREARM_TEXT = "PreArm: Gyros not calibrated"
@@ -93,6 +100,7 @@ def px4_params() -> dict[str, Param]:
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
     mav.MAV_DATA_STREAM_EXTENDED_STATUS: (
         mav.MAVLINK_MSG_ID_SYS_STATUS, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+        mav.MAVLINK_MSG_ID_GPS_RAW_INT,
     ),
     mav.MAV_DATA_STREAM_POSITION: (mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,),
     mav.MAV_DATA_STREAM_EXTRA1: (mav.MAVLINK_MSG_ID_ATTITUDE,),
@@ -102,6 +110,20 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
         mav.MAVLINK_MSG_ID_RC_CHANNELS, mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
     ),
 }  # fmt: skip
+ASK_ONLY = (mav.MAVLINK_MSG_ID_ATTITUDE_TARGET,)  # in no stream group; SET_MESSAGE_INTERVAL only
+CMD_SIM_PUSH = 31010  # MAV_CMD_USER_1: our sim's push, unknown to ArduCopter
+
+
+@dataclass
+class GpsFix:
+    """What GPS_RAW_INT reports: fix type (3 = 3D), satellites, HDOP, position (deg, m AMSL)."""
+
+    fix_type: int = 3
+    satellites: int = 12
+    hdop: float = 0.8
+    lat_deg: float = 47.397742
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0
 
 
 class TestVehicle:
@@ -118,6 +140,7 @@ class TestVehicle:
         arm_after_s: float | None = 2.0,
         host: str = "127.0.0.1",
         answer_intervals: bool = True,
+        attitude_model: bool = False,
     ) -> None:
         if identity not in IDENTITIES:
             raise ValueError(f"identity must be one of {IDENTITIES}, not {identity!r}")
@@ -131,6 +154,10 @@ class TestVehicle:
         self.landed_state = mav.MAV_LANDED_STATE_ON_GROUND
         self.attitude = (0.1, -0.05, 1.0)  # roll, pitch, yaw (rad)
         self.rel_alt_m = 0.0
+        # the ArduCopter attitude response (tuning tests) and the GPS it reports
+        self.model: CopterAttitude | None = CopterAttitude() if attitude_model else None
+        self._model_s = time.monotonic()
+        self.gps = GpsFix()
         if identity == "ardupilot":
             self.autopilot, self.custom_mode = mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 0  # STABILIZE
             self.params = ardupilot_params()
@@ -225,6 +252,7 @@ class TestVehicle:
                 if now >= next_hb:
                     next_hb = now + 1.0
                     self._send("HEARTBEAT", self._heartbeat)
+                self._step_model(now)
                 self._send_streams(now)
                 with contextlib.suppress(OSError):
                     select.select([conn.fd], [], [], 0.005)
@@ -278,14 +306,48 @@ class TestVehicle:
         for mid in due:
             self._send_stream(mid)
 
+    # ------------------------------------------------------------------ the attitude model
+    def _step_model(self, now: float) -> None:
+        if self.model is None:
+            return
+        with self.lock:
+            dt, self._model_s = now - self._model_s, now
+            amax = self.params["ANGLE_MAX"].value / 100.0 if "ANGLE_MAX" in self.params else 30.0
+            self.model.step(dt, now, amax, self.armed)
+            roll, pitch, yaw = (math.radians(a) for a in self.model.att_deg)
+            self.attitude = (roll, pitch, yaw)
+
+    def _attitude_target(self, m: Any, ms: int) -> None:
+        model = self.model
+        with self.lock:
+            if model is None:
+                q = [1.0, 0.0, 0.0, 0.0]
+                rates = (0.0, 0.0, 0.0)
+            else:
+                q = model.quaternion()
+                rates = tuple(math.radians(r) for r in model.target_rate_dps)
+        m.attitude_target_send(ms, 0, q, *rates, 0.5)
+
+    def _gps_raw(self, m: Any) -> None:
+        g = self.gps
+        m.gps_raw_int_send(int(self.uptime_s() * 1e6), g.fix_type, round(g.lat_deg * 1e7),
+                           round(g.lon_deg * 1e7), round(g.alt_m * 1000), round(g.hdop * 100),
+                           65535, 0, 65535, g.satellites)  # fmt: skip
+
     def _send_stream(self, mid: int) -> None:
         ms = int(self.uptime_s() * 1000)
         roll, pitch, yaw = self.attitude
+        rates = (0.01, -0.02, 0.03)
+        if self.model is not None:
+            rates = tuple(math.radians(r) for r in self.model.rate_dps)  # type: ignore[assignment]
         health = SENSORS if self._ready() else SENSORS & ~(0x1 | PREARM_BIT)
         rel_mm = int(self.rel_alt_m * 1000)
         senders: dict[int, tuple[str, Any]] = {
             mav.MAVLINK_MSG_ID_ATTITUDE: ("ATTITUDE", lambda m: m.attitude_send(
-                ms, roll, pitch, yaw, 0.01, -0.02, 0.03)),
+                ms, roll, pitch, yaw, *rates)),
+            mav.MAVLINK_MSG_ID_ATTITUDE_TARGET: ("ATTITUDE_TARGET",
+                lambda m: self._attitude_target(m, ms)),
+            mav.MAVLINK_MSG_ID_GPS_RAW_INT: ("GPS_RAW_INT", self._gps_raw),
             mav.MAVLINK_MSG_ID_SYS_STATUS: ("SYS_STATUS", lambda m: m.sys_status_send(
                 SENSORS, SENSORS, health, 250, 12300, 150, 80, 0, 0, 0, 0, 0, 0)),
             mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: ("GLOBAL_POSITION_INT",
@@ -332,6 +394,8 @@ class TestVehicle:
             chans = tuple(getattr(msg, f"chan{i}_raw") for i in range(1, 9))
             with self.lock:
                 self.rc_history.append(chans)
+                if self.model is not None:
+                    self.model.on_rc_override(chans, time.monotonic())
         elif kind == "MANUAL_CONTROL":
             with self.lock:
                 self.mc_history.append((msg.x, msg.y, msg.z, msg.r))
@@ -362,6 +426,10 @@ class TestVehicle:
             self._on_interval(int(p[0]), p[1])
         elif cmd == mav.MAV_CMD_REQUEST_MESSAGE:
             self._on_request_message(int(p[0]))
+        elif cmd == mav.MAV_CMD_CONDITION_YAW and self.model is not None:
+            self._on_condition_yaw(p)
+        elif cmd == CMD_SIM_PUSH:
+            self._on_push()
         else:
             self._ack(cmd, mav.MAV_RESULT_UNSUPPORTED)
 
@@ -376,6 +444,17 @@ class TestVehicle:
             self.armed = arm
         self._send("HEARTBEAT", self._heartbeat)
         self._ack(cmd, mav.MAV_RESULT_ACCEPTED)
+
+    def _on_condition_yaw(self, p: tuple[float, ...]) -> None:
+        """ACKed in every mode, flown only in GUIDED/AUTO (ArduCopter)."""
+        with self.lock:
+            assert self.model is not None
+            self.model.on_condition_yaw(p, self.mode_name)
+        self._ack(mav.MAV_CMD_CONDITION_YAW, mav.MAV_RESULT_ACCEPTED)
+
+    def _on_push(self) -> None:
+        """The sim's push: not a command ArduCopter (or PX4) knows."""
+        self._ack(CMD_SIM_PUSH, mav.MAV_RESULT_UNSUPPORTED)
 
     def _on_set_mode(self, p: tuple[float, ...]) -> None:
         cmd = mav.MAV_CMD_DO_SET_MODE
@@ -409,7 +488,7 @@ class TestVehicle:
         if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
             self._ack(cmd, mav.MAV_RESULT_ACCEPTED)  # always 1 Hz
             return
-        if not any(msgid in group for group in DATA_STREAMS.values()):
+        if msgid not in ASK_ONLY and not any(msgid in group for group in DATA_STREAMS.values()):
             self._ack(cmd, mav.MAV_RESULT_UNSUPPORTED)  # a message it cannot send
             return
         self._set_rate(msgid, None if interval_us < 0 else (interval_us or 1e6) / 1e6)

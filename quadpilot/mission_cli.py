@@ -34,6 +34,7 @@ from protocol.client import (
 )
 from protocol.client.errors import mav_result_name
 from protocol.client.reader import Subscription
+from protocol.link import url_arg
 from protocol.mission_files import (
     WPL_SUFFIXES,
     MissionFile,
@@ -41,7 +42,6 @@ from protocol.mission_files import (
     read_mission_file,
     write_mission_file,
 )
-from protocol.link import url_arg
 from quadpilot.sitl import API_PORT
 
 TYPES = {"mission": (pm.MISSION,), "fence": (pm.FENCE,), "rally": (pm.RALLY,),

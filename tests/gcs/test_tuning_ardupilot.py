@@ -60,7 +60,7 @@ def test_roll_step_is_judged_against_attitude_target_and_a_refused_push_ends_the
     async def body() -> None:
         app = make_app()
         async with app.run_test(size=SIZE) as pilot:
-            veh, screen = await open_tuning(pilot, app, make_vehicle, ALT_HOLD)
+            _, screen = await open_tuning(pilot, app, make_vehicle, ALT_HOLD)
             screen.action_stick_step()  # a 10° roll step: 1/3 stick
             assert screen.test is not None, message(app)
             await wait_for(pilot, lambda: screen.test is None, 10.0, "the step's end")

@@ -35,9 +35,10 @@ def lockstep_spin_s() -> float:
     return 200e-6 if (os.cpu_count() or 1) > 1 else 0.0
 
 
-NETWORK_SCHEMES = {
-    "udpin": "listen for UDP", "udp": "listen for UDP", "udpout": "send UDP to",
-    "udpbcast": "broadcast UDP to", "tcp": "connect by TCP to", "tcpin": "listen for TCP",
+NETWORK_SCHEMES = {  # scheme → an example
+    "udpin": "udpin:0.0.0.0:14550", "udp": "udp:0.0.0.0:14550",
+    "udpout": "udpout:127.0.0.1:14550", "udpbcast": "udpbcast:192.168.1.255:14550",
+    "tcp": "tcp:127.0.0.1:5760", "tcpin": "tcpin:0.0.0.0:5760",
 }  # fmt: skip
 LISTEN_SCHEMES = frozenset({"udpin", "udp", "tcpin"})  # port 0 = any free port
 SERIAL_PREFIXES = ("/dev/", "COM")
@@ -62,7 +63,7 @@ def check_url(url: str) -> str:
         if not sep2 or not host or "/" in host or not port.isdigit() \
                 or not lowest <= int(port) <= 65535:  # fmt: skip
             raise ValueError(f"{scheme}: expected {scheme}:HOST:PORT (PORT {lowest}..65535), "
-                             f"got {url!r}; e.g. {scheme}:127.0.0.1:14550")  # fmt: skip
+                             f"got {url!r}; e.g. {NETWORK_SCHEMES[scheme]}")  # fmt: skip
         return u
     device, comma, baud = u.partition(",")
     if comma:

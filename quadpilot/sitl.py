@@ -145,7 +145,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "-I", "--instance", type=int, default=0, help="instance N: sysid 1+N, ports +10·N"
     )
-    p.add_argument("--speedup", default="1", type=checked_text("--speedup"),
+    p.add_argument("--speedup", default="1", type=checked_text("--speedup"), metavar="N|max",
                    help="sim speed: a factor (1 = real time) or 'max'; lockstep either way: "
                    "a busy machine slows the clock, never changes the flight")  # fmt: skip
     p.add_argument("--free-run", action="store_true",

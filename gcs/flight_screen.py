@@ -1,5 +1,5 @@
-"""The operator's main screen: link, attitude, flight data, motors, sticks, the STATUSTEXT log
-and "why not ready?". Everything is read from :class:`protocol.ground.state.GroundState` on a timer; nothing
+"""The operator's main screen: link, GPS, attitude, flight data, motors, sticks, the STATUSTEXT
+log and "why not ready?". Everything is read from :class:`protocol.ground.state.GroundState` on a timer; nothing
 here waits for the link."""
 
 from __future__ import annotations
@@ -15,10 +15,12 @@ from textual.screen import Screen
 from textual.widgets import Footer, Input, RichLog
 
 from gcs.widgets.gauges import age_text, battery_text
+from gcs.widgets.gps import GpsLine
 from gcs.widgets.horizon import Horizon
 from gcs.widgets.motors import Motors
 from gcs.widgets.panel import TextPanel
 from gcs.widgets.sticks import Sticks
+from protocol.ground.gps_state import GpsState
 from protocol.ground.state import GroundState, StatusLine, VehicleView
 
 SEVERITY_STYLE = {
@@ -149,6 +151,7 @@ class FlightScreen(Screen):
 
     def compose(self) -> ComposeResult:
         yield TextPanel(id="link")
+        yield GpsLine(id="gps")
         with Horizontal(id="top"):
             yield Horizon(id="horizon")
             with Vertical(id="middle"):
@@ -181,6 +184,7 @@ class FlightScreen(Screen):
             return
         v = state.vehicle
         self.query_one("#link", TextPanel).update(link_line(state, url, status, now_s))
+        self.query_one(GpsLine).show(v.gps if v is not None else GpsState(), now_s)
         hz = self.query_one(Horizon)
         if v is not None:
             hz.roll_deg, hz.pitch_deg, hz.heading_deg = v.roll_deg, v.pitch_deg, v.heading_deg

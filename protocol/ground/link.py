@@ -52,6 +52,7 @@ STREAMS_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_RC_CHANNELS: 5.0,
     mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,  # the flight screen's GPS line
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.2,  # the map (ours sends these unasked, others not)
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
 }

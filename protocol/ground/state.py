@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import protocol.link  # noqa: F401  (MAVLink 2, ArduPilot dialect)
 from protocol.attitude import quat_to_euler_deg
+from protocol.ground.gps_state import GpsState
 from protocol.ground.mode_tables import AvailableModes, c_text, mode_name
 from protocol.ground.nav_state import NAV_MESSAGES, NavState
 
@@ -168,6 +169,7 @@ class VehicleView:
     first_heartbeat_s: float = math.nan
     history: dict[str, History] = field(default_factory=lambda: {s: History() for s in SIGNALS})
     nav: NavState = field(default_factory=NavState)
+    gps: GpsState = field(default_factory=GpsState)  # GPS_RAW_INT
 
     # ---- derived ---------------------------------------------------------------------------
     @property
@@ -211,6 +213,8 @@ class VehicleView:
         h = self.history
         if t in NAV_MESSAGES:
             self.nav.on_message(m, t, now_s)
+        elif t == "GPS_RAW_INT":
+            self.gps.on_message(m, now_s)
         if t == "HEARTBEAT":
             if m.autopilot == MAV_AUTOPILOT_INVALID:  # type: ignore[attr-defined]
                 return  # a camera, gimbal, companion …: not the flight controller

@@ -42,6 +42,9 @@ def vehicle_messages() -> list[m.MAVLink_message]:
         ),
         m.MAVLink_servo_output_raw_message(123456, 0, 1480, 1455, 1510, 1432, 0, 0, 0, 0),
         m.MAVLink_extended_sys_state_message(0, m.MAV_LANDED_STATE_IN_AIR),
+        m.MAVLink_gps_raw_int_message(
+            123456000, 3, 473977420, 85455940, 490000, 80, 65535, 0, 65535, 12
+        ),
         m.MAVLink_statustext_message(m.MAV_SEVERITY_INFO, b"Mode ALT_HOLD", 0, 0),
         m.MAVLink_statustext_message(m.MAV_SEVERITY_WARNING, b"Battery low: 14.0 V", 0, 0),
     ]

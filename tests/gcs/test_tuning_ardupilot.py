@@ -60,7 +60,16 @@ def test_roll_step_is_judged_against_attitude_target_and_a_refused_push_ends_the
     async def body() -> None:
         app = make_app()
         async with app.run_test(size=SIZE) as pilot:
-            _, screen = await open_tuning(pilot, app, make_vehicle, ALT_HOLD)
+            veh, screen = await open_tuning(pilot, app, make_vehicle, ALT_HOLD)
+
+            def gps() -> Any:
+                with app.link.lock:
+                    v = app.link.state.vehicle
+                    return v.gps if v is not None else None
+
+            # the GPS line's data: GPS_RAW_INT asked for and read (the vehicle's fix)
+            await wait_for(pilot, lambda: gps() is not None and gps().heard, 5.0, "GPS_RAW_INT")
+            assert (gps().fix_type, gps().satellites) == (veh.gps.fix_type, veh.gps.satellites)
             screen.action_stick_step()  # a 10° roll step: 1/3 stick
             assert screen.test is not None, message(app)
             await wait_for(pilot, lambda: screen.test is None, 10.0, "the step's end")

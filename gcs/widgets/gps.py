@@ -8,7 +8,7 @@ import math
 from rich.text import Text
 
 from gcs.widgets.panel import TextPanel
-from protocol.ground.gps_state import FIX_3D, GpsState
+from protocol.ground.gps_state import FIX_2D, FIX_3D, GpsState
 
 STALE_S = 3.0  # GPS_RAW_INT older than this is shown with its age (the GCS asks for 2 Hz)
 HDOP_POOR = 2.0  # above this the HDOP is shown in yellow (ArduPilot's GPS_HDOP_GOOD: 1.4–2.5)
@@ -25,7 +25,8 @@ def gps_text(gps: GpsState, now_s: float, width: int = 80) -> Text:
             if len(words) <= width:
                 return Text(words, style="dim")
         return Text(" GPS —"[:width], style="dim")
-    fix_style = "green" if gps.fix_type >= FIX_3D else ("yellow" if gps.fix_type == 2 else "bold red")
+    good, poor = gps.fix_type >= FIX_3D, gps.fix_type == FIX_2D
+    fix_style = "green" if good else ("yellow" if poor else "bold red")
     hdop_style = "yellow" if gps.hdop > HDOP_POOR else ""
     pos = gps.position
     age = gps.age_s(now_s)

@@ -11,8 +11,9 @@ import math
 from dataclasses import dataclass
 
 NAN = math.nan
+# GPS_FIX_TYPE → name
 FIX_NAMES = {0: "no GPS", 1: "no fix", 2: "2D fix", 3: "3D fix", 4: "DGPS", 5: "RTK float",
-             6: "RTK fixed", 7: "static", 8: "PPP"}  # fmt: skip  (GPS_FIX_TYPE)
+             6: "RTK fixed", 7: "static", 8: "PPP"}  # fmt: skip
 FIX_2D = 2
 FIX_3D = 3
 

@@ -137,23 +137,27 @@ class StepTestRunner:
             return
         if (test.kind == "stick" and now >= test.t0_s + st.NO_RESPONSE_S
                 and not st.target_moved(test, target)):  # fmt: skip
-            self._end_test(self._no_response_text(test, st.no_response(test, target)), say=True)
+            self._end_test(*self._no_response_text(test, st.no_response(test, target)))
             return
         if now >= test.t0_s + test.hold_s + SETTLE_MARGIN_S:
             self._finish_test()
 
-    def _no_response_text(self, test: StepTest, verdict: NoVerdict) -> Text:
+    def _no_response_text(self, test: StepTest, verdict: NoVerdict) -> tuple[Text, str]:
+        """The panel's line (the whole verdict) and the message line's (short: its reason)."""
         line = f"{test.axis} step: {verdict.why}"
         with self.gcs.link.lock:
             v = self.gcs.link.state.vehicle
             ardupilot = v is not None and v.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
             mode = v.mode_name if v is not None else ""
+        short = line
         if test.axis == "yaw" and ardupilot and mode not in ("GUIDED", "AUTO"):
-            line += f"; ArduPilot turns to CONDITION_YAW only in GUIDED or AUTO, not {mode}"
-        return Text(line, style="bold red")
+            line += f"; ArduPilot yaws to CONDITION_YAW only in GUIDED or AUTO, not {mode}"
+            short = "yaw step: no response (ArduPilot: CONDITION_YAW in GUIDED/AUTO only)"
+        return Text(line, style="bold red"), short
 
-    def _end_test(self, line: Text, say: bool = False) -> None:
-        """Stop the running test without figures; ``line`` stays in the result panel."""
+    def _end_test(self, line: Text, say: str = "") -> None:
+        """Stop the running test without figures; ``line`` stays in the result panel, ``say``
+        goes to the message line."""
         self.test = None
         self.last_end = line
         self.ended_s = self.gcs.link.clock()
@@ -161,7 +165,7 @@ class StepTestRunner:
             self._own_sticks = False
             self.gcs.release_sticks_now()
         if say:
-            self.gcs.say(line.plain, ok=False)
+            self.gcs.say(say, ok=False)
         self.query_one("#result", Static).update(self._result_text(self.gcs.link.clock()))
 
     def _finish_test(self) -> None:
@@ -181,12 +185,12 @@ class StepTestRunner:
             else:
                 verdict = st.judge_step(test, hist(test.signal), hist(test.target_signal), rate)
         if isinstance(verdict, NoVerdict):
-            what = f"{test.axis} step" if test.kind == "stick" else f"push {test.axis}"
-            if verdict.no_response:
-                self._end_test(self._no_response_text(test, verdict) if test.kind == "stick"
-                               else Text(f"{what}: {verdict.why}", style="bold red"), say=True)  # fmt: skip
+            if verdict.no_response and test.kind == "stick":
+                self._end_test(*self._no_response_text(test, verdict))
             else:
-                self._end_test(Text(f"{what}: {verdict.why}", style="bold red"), say=True)
+                what = f"{test.axis} step" if test.kind == "stick" else f"push {test.axis}"
+                line = f"{what}: {verdict.why}"
+                self._end_test(Text(line, style="bold red"), say=line)
             return
         self._end_test(Text(""))
         self.last_end = None

@@ -238,8 +238,8 @@ class TuningScreen(StepTestRunner, Screen):
             return t
         cur = runs[-1]
         prev = runs[-2] if len(runs) > 1 else None
-        what = "push" if cur.kind == "push" else "step vs vehicle target"
-        t.append(f"{what} #{len(runs)} ({cur.n_samples} samples)\n", style="bold")
+        what = "push" if cur.kind == "push" else "step"
+        t.append(f"{what} #{len(runs)} · {cur.n_samples} samples\n", style="bold")
         t.append("\n".join(st.format_comparison(cur, prev, self.view)))
         return t
 

@@ -289,7 +289,7 @@ def summary(axis: str, result: StepResult | PushResult) -> str:
                 if math.isfinite(result.recovery_time_s)
                 else f"not back within ±{PUSH_BAND_DEG:g}° by the end")  # fmt: skip
         return f"push {axis}: {back}, max tilt {result.max_tilt_deg:.1f}°"
-    return (f"{axis} step: target {result.target_deg:.2f}° (asked {result.requested_deg:g}°), "
+    return (f"{axis} step: target {result.target_deg:.2f}° (asked {result.requested_deg:.1f}°), "
             f"overshoot {result.overshoot_pct:.1f} %, rise "
             f"{_cell(result.rise_time_s, '.2f', ' s')}, settle "
             f"{_cell(result.settling_time_s, '.2f', ' s')}")  # fmt: skip

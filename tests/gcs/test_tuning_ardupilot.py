@@ -83,7 +83,7 @@ def test_roll_step_is_judged_against_attitude_target_and_a_refused_push_ends_the
             assert math.isfinite(r.settling_time_s) and math.isfinite(r.rise_time_s)
             assert r.overshoot_pct < 10.0
             assert f"{r.target_deg:.2f}°" in result_panel(screen)
-            assert f"roll step: target {r.target_deg:.2f}° (asked 10°)" in message(app)
+            assert f"roll step: target {r.target_deg:.2f}° (asked 10.0°)" in message(app)
 
             screen.action_push()  # the sim's push: ArduCopter does not know the command
             push = screen.test

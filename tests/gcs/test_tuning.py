@@ -33,8 +33,10 @@ from gcs.tuning import (
     step_refusal,
 )
 from gcs.tuning_screen import TuningScreen
-from protocol.ground.link import GcsLink
+from protocol.ground.link import CommandResult, GcsLink
 from protocol.ground.param_client import CONFIRMED, PENDING, REFUSED, PendingChange
+from protocol.hil import CMD_SIM_PUSH
+from tests.gcs.fed_app import NOW_S, fed_app
 from tests.gcs.pilot_helpers import poll
 
 # --------------------------------------------------------------------- gain sets
@@ -436,5 +438,49 @@ def test_streams_raised_while_open_and_restored() -> None:
             restored = {(a[4], a[5]) for a in mav.sent if a[2] == 511}
             assert restored == {(30, 1e6 / 20.0), (83, 1e6 / 10.0)}  # protocol.ground.link.STREAMS_HZ
             await pilot.press("t")
+
+    asyncio.run(run())
+
+
+def test_a_test_ends_at_its_refusal_and_at_1_s_without_response() -> None:
+    """On a frozen clock (the fed app): a refused push ends when its ACK is in, not after its
+    window; a heading step whose reported target stays put ends 1 s after the request."""
+
+    async def run() -> None:
+        app = fed_app()  # an armed ArduCopter in ALT_HOLD, no socket, the link's clock frozen
+        clock = app.link.clock
+        async with app.run_test(size=(80, 24)) as pilot:
+            app.runner.run_line("tune roll")
+            await pilot.pause(0.2)
+            screen = app.screen
+            assert isinstance(screen, TuningScreen)
+            screen.action_push()
+            assert screen.test is not None
+            with app.link.lock:
+                app.link._result(CommandResult("push", CMD_SIM_PUSH,
+                                               m.MAV_RESULT_UNSUPPORTED, clock()))  # fmt: skip
+            screen.refresh_plot()
+            assert screen.test is None and screen.ended_s == NOW_S  # at once, not at 2 s
+            assert "push roll: refused (push: UNSUPPORTED)" in screen._result_text(NOW_S).plain
+            assert not screen.results
+
+            v = app.link.state.vehicle
+            assert v is not None
+            screen.set_axis("yaw")
+            screen.action_stick_step()  # CONDITION_YAW: no ACK here, the target never moves
+            assert screen.test is not None
+            t0 = clock()
+            for dt in (0.5, 0.95):
+                clock.t_s = t0 + dt
+                for i in range(5):
+                    v.history["yaw_target_deg"].add(clock.t_s - 0.04 * i, v.yaw_deg)
+                screen.refresh_plot()
+                assert screen.test is not None  # under 1 s: still waiting for the vehicle
+            clock.t_s = t0 + 1.05
+            v.history["yaw_target_deg"].add(clock.t_s, v.yaw_deg)
+            screen.refresh_plot()
+            assert screen.test is None and screen.ended_s == pytest.approx(t0 + 1.05)
+            assert "no response" in app._message.plain and "GUIDED/AUTO" in app._message.plain
+            assert not screen.results
 
     asyncio.run(run())

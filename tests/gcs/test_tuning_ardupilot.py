@@ -1,6 +1,8 @@
 """The tuning screen's step tests against an ArduCopter-behaving vehicle over real loopback UDP
 (:mod:`tests.gcs.vehicles` with ``attitude_model=True``: RC dead zone, ATTITUDE_TARGET,
-CONDITION_YAW ignored outside GUIDED/AUTO, the sim's push refused), in a Pilot run. The tests
+CONDITION_YAW ignored outside GUIDED/AUTO, the sim's push refused), in a Pilot run. When a test
+ends (at the refusal, at 1 s without response) is tested on a frozen clock in
+tests/gcs/test_tuning.py. The tests
 start by the screen's actions rather than key presses: a Pilot key press waits for the app to
 be idle, which the screen's 25 Hz plot makes take seconds (the keys are tested in
 tests/gcs/test_tuning.py)."""
@@ -13,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from gcs.step_tests import StepResult
+from gcs.step_tests import PushResult, StepResult
 from gcs.tuning_screen import HOLD_S, TuningScreen
 from tests.gcs.pilot_helpers import run, settle, wait_for
 from tests.gcs.vehicle_attitude import stick_angle_deg
@@ -86,13 +88,11 @@ def test_roll_step_is_judged_against_attitude_target_and_a_refused_push_ends_the
             assert f"roll step: target {r.target_deg:.2f}° (asked 10.0°)" in message(app)
 
             screen.action_push()  # the sim's push: ArduCopter does not know the command
-            push = screen.test
-            assert push is not None, message(app)
+            assert screen.test is not None, message(app)
             await wait_for(pilot, lambda: "push: UNSUPPORTED" in message(app), 5.0, "refusal")
             await wait_for(pilot, lambda: screen.test is None, 10.0, "the push's end")
-            assert screen.ended_s < push.t0_s + HOLD_S, "the refused push ran its whole window"
             assert "refused (push: UNSUPPORTED)" in result_panel(screen)
-            await settle(pilot, 0.3)
+            await settle(pilot, 0.5)  # nothing said after the refusal
             assert message(app).startswith("push: UNSUPPORTED"), message(app)
             assert "too little telemetry" not in result_panel(screen) + message(app)
             assert "push" not in " ".join(screen.results)  # no figures from a refused push
@@ -100,7 +100,7 @@ def test_roll_step_is_judged_against_attitude_target_and_a_refused_push_ends_the
     run(body)
 
 
-def test_a_yaw_step_the_vehicle_ignores_says_no_response_and_stops(
+def test_a_yaw_step_the_vehicle_ignores_says_no_response_and_a_push_reads_as_the_scenario(
     make_vehicle: Any, make_app: Any, tmp_path: Path
 ) -> None:
     async def body() -> None:
@@ -109,11 +109,9 @@ def test_a_yaw_step_the_vehicle_ignores_says_no_response_and_stops(
             veh, screen = await open_tuning(pilot, app, make_vehicle, ALT_HOLD)
             screen.set_axis("yaw")
             screen.action_stick_step()  # CONDITION_YAW in ALT_HOLD: ACKed, ignored
-            step = screen.test
-            assert step is not None, message(app)
+            assert screen.test is not None, message(app)
             await wait_for(pilot, lambda: screen.test is None, 10.0, "the step's end")
             assert veh.model.yaw_commands_ignored == 1
-            assert screen.ended_s < step.t0_s + HOLD_S, "it ran its whole window"
             text = message(app)
             assert "no response" in text and "GUIDED" in text, text
             assert "overshoot" not in text and "nan" not in text
@@ -131,5 +129,22 @@ def test_a_yaw_step_the_vehicle_ignores_says_no_response_and_stops(
             assert isinstance(r, StepResult)
             assert abs(r.target_deg - r.requested_deg) < 1.0  # the heading asked was flown
             assert math.isfinite(r.settling_time_s)
+
+            with veh.lock:
+                veh.accept_push = True  # a vehicle whose push is flown (as ours relays it)
+            screen.set_axis("roll")
+            screen.action_push()
+            await wait_for(pilot, lambda: screen.test is None, 10.0, "the push's end")
+            pushes = screen.results.get("roll push")
+            assert pushes, (message(app), result_panel(screen))
+            p = pushes[-1]
+            assert isinstance(p, PushResult)
+            assert 1.0 < p.max_tilt_deg < 20.0 and math.isfinite(p.recovery_time_s)
+            panel = result_panel(screen)  # the push scenario's figures, not a step's
+            assert "recovery" in panel and "max tilt" in panel and f"{p.max_tilt_deg:.1f}°" in panel
+            assert "overshoot" not in panel and "rise" not in panel
+            assert "back within ±0.5°" in message(app) and "max tilt" in message(app)
+            screen.action_toggle_view()  # the rate view's peak is a rate
+            assert f"{p.peak_rate_dps:.0f}°/s" in result_panel(screen)
 
     run(body)

@@ -28,6 +28,7 @@ WN_RPS = 14.0  # the attitude loop, as a second-order response
 ZETA = 0.75
 YAW_SLEW_DPS = 90.0  # a CONDITION_YAW at speed 0 turns at this rate
 YAW_MODES = frozenset({"GUIDED", "AUTO"})
+KICK_DPS_PER_NMS = 1000.0  # a push of 1 N·m for 0.1 s: 100 °/s (an accepted push, accept_push)
 SUBSTEP_S = 0.001
 MAX_STEP_S = 0.1  # a longer gap (a loaded machine) is flown as this
 
@@ -79,6 +80,11 @@ class CopterAttitude:
         if p[3]:
             angle = self.target_deg[2] + (angle if p[2] >= 0 else -angle)
         self.heading_goal_deg = _wrap(angle)
+
+    def kick(self, torque_nm: tuple[float, float, float], duration_s: float) -> None:
+        """A push (the sim's MAV_CMD_USER_1 where a vehicle accepts it): a body-rate impulse."""
+        for i in (0, 1, 2):
+            self.rate_dps[i] += KICK_DPS_PER_NMS * torque_nm[i] * duration_s
 
     def step(self, dt_s: float, now_s: float, angle_max_deg: float, armed: bool) -> None:
         dt_s = min(max(0.0, dt_s), MAX_STEP_S)

@@ -13,7 +13,8 @@ parameter protocol (ardupilot, px4) and records everything it receives for the t
 ATTITUDE follows an ATTITUDE_TARGET that the sticks set through ArduCopter's RC dead zone, and
 CONDITION_YAW is ACKed but flown only in GUIDED/AUTO. It also sends GPS_RAW_INT when asked
 (``gps`` sets the fix), and refuses the sim's push (MAV_CMD_USER_1: ``UNSUPPORTED``, a command
-ArduCopter does not know).
+ArduCopter does not know) unless ``accept_push`` is set: then the model is kicked as our sim
+would kick the vehicle.
 """
 
 from __future__ import annotations
@@ -141,6 +142,7 @@ class TestVehicle:
         host: str = "127.0.0.1",
         answer_intervals: bool = True,
         attitude_model: bool = False,
+        accept_push: bool = False,
     ) -> None:
         if identity not in IDENTITIES:
             raise ValueError(f"identity must be one of {IDENTITIES}, not {identity!r}")
@@ -158,6 +160,7 @@ class TestVehicle:
         self.model: CopterAttitude | None = CopterAttitude() if attitude_model else None
         self._model_s = time.monotonic()
         self.gps = GpsFix()
+        self.accept_push = accept_push  # the sim's push: kick the model instead of refusing
         if identity == "ardupilot":
             self.autopilot, self.custom_mode = mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 0  # STABILIZE
             self.params = ardupilot_params()
@@ -429,7 +432,7 @@ class TestVehicle:
         elif cmd == mav.MAV_CMD_CONDITION_YAW and self.model is not None:
             self._on_condition_yaw(p)
         elif cmd == CMD_SIM_PUSH:
-            self._on_push()
+            self._on_push(p)
         else:
             self._ack(cmd, mav.MAV_RESULT_UNSUPPORTED)
 
@@ -452,9 +455,14 @@ class TestVehicle:
             self.model.on_condition_yaw(p, self.mode_name)
         self._ack(mav.MAV_CMD_CONDITION_YAW, mav.MAV_RESULT_ACCEPTED)
 
-    def _on_push(self) -> None:
-        """The sim's push: not a command ArduCopter (or PX4) knows."""
-        self._ack(CMD_SIM_PUSH, mav.MAV_RESULT_UNSUPPORTED)
+    def _on_push(self, p: tuple[float, ...]) -> None:
+        """The sim's push: not a command ArduCopter (or PX4) knows — unless ``accept_push``."""
+        with self.lock:
+            kick = self.accept_push and self.model is not None
+            if kick:
+                assert self.model is not None
+                self.model.kick((p[4], p[5], p[6]), p[3])
+        self._ack(CMD_SIM_PUSH, mav.MAV_RESULT_ACCEPTED if kick else mav.MAV_RESULT_UNSUPPORTED)
 
     def _on_set_mode(self, p: tuple[float, ...]) -> None:
         cmd = mav.MAV_CMD_DO_SET_MODE

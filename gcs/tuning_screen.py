@@ -30,7 +30,7 @@ from textual_plotext import PlotextPlot
 from gcs import step_tests as st
 from gcs import tuning as tn
 from gcs.flight_screen import armed_badge
-from gcs.step_runner import HOLD_S, StepTestRunner
+from gcs.step_runner import StepTestRunner
 from gcs.step_tests import PushResult, StepResult, StepTest
 from protocol.ground.link import STREAMS_HZ, mavlink
 from protocol.ground.param_client import PENDING
@@ -44,7 +44,6 @@ PLOT_SPAN_S = 10.0
 PLOT_STREAM_HZ = 50.0
 PLOT_MSGS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET)
 DEFAULT_STEP_DEG = 10.0
-__all__ = ["HOLD_S", "TuningScreen"]
 
 
 class TuningScreen(StepTestRunner, Screen):

@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from gcs.step_tests import PushResult, StepResult
-from gcs.tuning_screen import HOLD_S, TuningScreen
+from gcs.tuning_screen import TuningScreen
 from tests.gcs.pilot_helpers import run, settle, wait_for
 from tests.gcs.vehicle_attitude import stick_angle_deg
 

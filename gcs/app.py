@@ -27,6 +27,8 @@ from textual.widgets import Input
 from gcs.commands import CommandRunner
 from gcs.flight_screen import FlightScreen
 from gcs.palette import GcsCommands
+from gcs.ready import RUN_PREARM_CHECKS, PrearmAsker
+from gcs.results import REASON_GRACE_S, ParamEchoes, ShownResult, result_line
 from gcs.sticks import SEND_HZ, KeyboardSticks
 from protocol.ground.link import GcsLink, mavlink
 from protocol.ground.mission_sync import MissionSync
@@ -83,6 +85,9 @@ class GcsApp(App):
         self._message: Text = Text(logs_note, style="dim")
         self._message_s = self.link.clock()
         self._results_seen = 0
+        self._open_result: ShownResult | None = None  # refused, its reason not yet heard
+        self.prearm_asker = PrearmAsker()  # "why not ready?" asks the vehicle again
+        self._param_echoes = ParamEchoes()
         self._sticks_sent_active = False
         self._param_vehicle: int | None = None
         self.watchers: list[Callable[[], None]] = []  # called on the refresh timer
@@ -183,9 +188,30 @@ class GcsApp(App):
             mission, self._mission_results_seen = self.missions.new_results(
                 self._mission_results_seen
             )
-        for r in fresh:
-            reason = self.runner.reason_for(r) if not r.ok else ""
-            self.say(r.text + (f" — {reason}" if reason else ""), ok=r.ok)
+            v = self.link.state.vehicle
+            echoes = self._param_echoes.fresh(self.params)
+            if self.prearm_asker.due(v, now):
+                self.link.command(RUN_PREARM_CHECKS, label="pre-arm checks")
+            shown = self._open_result
+            if shown is not None:  # a refusal's reason may follow its ACK
+                line, final = result_line(v, shown.result)
+                if final or now > shown.until_s:
+                    self._open_result = None
+                if final and self._message.plain == shown.line:  # still on the line: complete it
+                    self.say(line, ok=False)
+            lines = []
+            for r in fresh:
+                if r.command == RUN_PREARM_CHECKS and v is not None:
+                    self.prearm_asker.on_result(v.sysid, r)
+                    continue  # its answer is the panel's reasons, not a message
+                line, final = result_line(v, r)
+                lines.append((line, r.ok))
+                if not r.ok and not final:
+                    self._open_result = ShownResult(r, r.t_s + REASON_GRACE_S, line)
+        for line, ok in lines:
+            self.say(line, ok=ok)
+        for text, ok in echoes:  # the screen that asked may be another one
+            self.say(text, ok=ok)
         for m in mission:  # their text has the vehicle's MAV_MISSION_RESULT and the item
             self.say(m.text, ok=m.ok)
 
@@ -193,6 +219,21 @@ class GcsApp(App):
         """A line in the messages log (not from the vehicle): stays, unlike :meth:`say`."""
         with self.link.lock:
             self.link.state.add_log(StatusLine(self.link.clock(), SEVERITY_NOTICE, text, 0))
+
+    def report(self, line: str, log_lines: list[str] | None = None, head: str = "",
+               ok: bool | None = None, always_log: bool = False) -> None:  # fmt: skip
+        """A possibly long answer: ``line`` on the message line when it fits the terminal;
+        else (or with ``always_log``) every one of ``log_lines`` (default: ``line``) goes to the
+        messages log (the flight screen pages it with PgUp/PgDn) and the message line says
+        ``head`` and where the rest is."""
+        fits = len(line) <= max(20, self.size.width - 1)
+        if fits and not always_log:
+            self.say(line, ok=ok)
+            return
+        for text in log_lines or [line]:
+            self.note(text)
+        self.say(line if fits else f"{head or line[:40] + '…'} — all in the messages log "
+                 "(flight screen, PgUp/PgDn)", ok=ok)  # fmt: skip
 
     def say(self, text: str, ok: bool | None = None) -> None:
         style = "green" if ok else ("bold red" if ok is False else "default")
@@ -280,7 +321,7 @@ class GcsApp(App):
         box.add_class("open")
         box.value = text
         box.cursor_position = len(text)
-        box.focus()
+        self.screen.set_focus(box)  # at once: keys typed right after land in the box
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         if event.input.id != "cmdline":

@@ -187,7 +187,7 @@ HELP: dict[str, str] = {
     "land": "land — land in place",
     "rtl": "rtl — return to launch",
     **NAV_HELP,
-    "sticks": "sticks on|off|release — GCS virtual sticks (MANUAL_CONTROL)",
+    "sticks": "sticks on|off|release — virtual sticks (RC_CHANNELS_OVERRIDE; PX4: MANUAL_CONTROL)",
     "throttle": "throttle PCT — virtual stick throttle, 0..100 %",
     "rate": "rate NAME HZ — set a message's stream rate (e.g. rate ATTITUDE 50; 0 stops it)",
     "vehicle": "vehicle N — talk to system id N",

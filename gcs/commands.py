@@ -16,7 +16,7 @@ from gcs.cmdline_nav import NavAction
 from gcs.confirm import ConfirmScreen
 from gcs.mission_commands import MissionCommands
 from gcs.sticks import KeyboardSticks
-from protocol.ground.link import CommandResult, mavlink
+from protocol.ground.link import mavlink
 from protocol.ground.mode_tables import ModeEntry, find_mode, px4_split
 from protocol.ground.param_client import RequestList, RequestRead, SetParam
 from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
@@ -27,9 +27,9 @@ if TYPE_CHECKING:
     from protocol.ground.state import VehicleView
 
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+SHOW_MAX = 100  # :param show lists this many in the messages log (the parameter screen: all)
 FORCE_MAGIC = 21196.0
 QUADPILOT_UID_TAG = 0x5150  # AUTOPILOT_VERSION.uid >> 16 of our vehicle ("QP")
-REASON_WINDOW_S = 2.0
 PX4 = mavlink.MAV_AUTOPILOT_PX4
 
 
@@ -151,19 +151,6 @@ class CommandRunner:
         self.app.say(f"{name} → {value:g} sent, waiting for the vehicle's echo…")
         return True
 
-    # ------------------------------------------------------------------ reasons
-    def reason_for(self, result: CommandResult) -> str:
-        """The vehicle's last warning text shortly before ``result`` (its reason)."""
-        v = self._vehicle()
-        if v is None:
-            return ""
-        for line in reversed(v.status):
-            if result.t_s - line.t_s > REASON_WINDOW_S:
-                break
-            if line.severity <= 4:
-                return line.text
-        return ""
-
     def pick_vehicle(self, sysid: int) -> None:
         with self.link.lock:
             ok = self.link.state.select(sysid)
@@ -192,16 +179,25 @@ class CommandRunner:
                         + " ".join(e.name for e in app.mode_entries()), ok=False)  # fmt: skip
             else:
                 self.set_mode(entry)
-        elif isinstance(a, c.ListModes):
-            app.action_mode_list()
+        elif isinstance(a, c.ListModes):  # printed, as MAVProxy does; m opens the pick list
+            names = [e.name for e in app.mode_entries()]
+            app.report("modes: " + " ".join(names) + "  (m: pick list)" if names
+                       else "this vehicle offers no mode list")  # fmt: skip
         elif isinstance(a, c.ParamSet):
             self.param_set(a.name, a.value)
         elif isinstance(a, c.ParamShow):
             with self.link.lock:
                 hits = [p for p in app.params.all() if fnmatch.fnmatchcase(p.name, a.pattern)]
-            shown = "  ".join(f"{p.name}={p.value:g}" for p in hits[:12])
-            more = f"  (+{len(hits) - 12} more: see p)" if len(hits) > 12 else ""
-            app.say(shown + more if hits else f"no parameter matches {a.pattern}")
+            if not hits:
+                app.say(f"no parameter matches {a.pattern}")
+            else:
+                listed = hits[:SHOW_MAX]
+                more = len(hits) - len(listed)
+                app.report("  ".join(f"{p.name}={p.value:g}" for p in hits),
+                           [f"{p.name} = {p.value:.7g}" for p in listed]
+                           + ([f"+{more} more: the parameter screen (p, / to search) lists all"]
+                              if more else []),
+                           f"{len(hits)} match {a.pattern}")  # fmt: skip
         elif isinstance(a, c.ParamFetch):
             with self.link.lock:
                 reqs = ([RequestRead(a.name, -1)] if a.name
@@ -217,8 +213,14 @@ class CommandRunner:
                 reqs, errors = app.params.load_parm(a.path, self.link.clock())
             self.send_param_requests(reqs)
             n = sum(1 for r in reqs if isinstance(r, SetParam))
-            app.say(f"{a.path}: {n} changes sent" + (f"; {'; '.join(errors[:3])}" if errors
-                                                      else ""), ok=not errors)  # fmt: skip
+            if not errors:
+                app.say(f"{a.path}: {n} changes sent", ok=True)
+            else:
+                head = f"{a.path}: {n} changes sent; {len(errors)} problem(s): {errors[0]}"
+                more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
+                app.report(f"{head}; " + "; ".join(errors[1:]) if more else head,
+                           [f"{a.path}: {e}" for e in errors], head + more, ok=False,
+                           always_log=True)  # fmt: skip
         elif isinstance(a, c.ParamDiff):
             with self.link.lock:
                 diff = app.params.changed_from_default()
@@ -234,9 +236,10 @@ class CommandRunner:
                 app.say("undo sent")
         elif isinstance(a, c.Push):
             self.link.command(CMD_SIM_PUSH, 0.0, a.force_n, 0.0, a.duration_s, a.roll_nm, 0, 0,
-                              label="push")  # fmt: skip
+                              label="push", detail=push_detail(a))  # fmt: skip
         elif isinstance(a, c.Wind):
-            self.link.command(CMD_SIM_WIND, a.speed_mps, a.dir_deg, a.gust_mps, label="wind")
+            self.link.command(CMD_SIM_WIND, a.speed_mps, a.dir_deg, a.gust_mps, label="wind",
+                              detail=wind_detail(a))  # fmt: skip
         elif isinstance(a, c.Takeoff):
             alt = a.alt_m if a.alt_m is not None else 2.0
             self.link.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan,
@@ -258,8 +261,9 @@ class CommandRunner:
         elif isinstance(a, c.Vehicle):
             self.pick_vehicle(a.sysid)
         elif isinstance(a, c.Link):
-            app.say(f"link {self.link.url}: {self.link.status}"
-                    + (" (reconnect with quadpilot gcs --connect URL)" if a.url else ""))  # fmt: skip
+            status = self.link.status
+            shown = f"link {self.link.url}" + ("" if status == self.link.url else f": {status}")
+            app.say(shown + (" (reconnect with quadpilot gcs --connect URL)" if a.url else ""))
         elif isinstance(a, c.Tune):
             app.action_tuning()  # opens it unless it is showing
             app.call_after_refresh(lambda: app.screen.set_axis(a.axis))  # type: ignore[attr-defined]
@@ -284,3 +288,12 @@ class CommandRunner:
         interval = 1e6 / hz if hz > 0 else -1
         self.link.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msgid, interval,
                           label=f"rate {name} {hz:g} Hz")  # fmt: skip
+
+
+def push_detail(a: c.Push) -> str:
+    """What a ``push`` asked the sim for (its result line echoes it)."""
+    return f"roll torque {a.roll_nm:g} N·m, force {a.force_n:g} N east, for {a.duration_s:g} s"
+
+
+def wind_detail(a: c.Wind) -> str:
+    return f"{a.speed_mps:g} m/s from {a.dir_deg:g}°, gusts {a.gust_mps:g} m/s"

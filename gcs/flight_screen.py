@@ -7,15 +7,18 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import ClassVar
 
 from rich.text import Text
 from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Input, RichLog
 
+from gcs.ready import SENSOR_NAMES, not_ready_text, waiting_for_sim  # noqa: F401  (re-exported)
 from gcs.widgets.gauges import age_text, battery_text
-from gcs.widgets.horizon import Horizon
+from gcs.widgets.horizon import NO_ATTITUDE, Horizon
 from gcs.widgets.motors import Motors
 from gcs.widgets.panel import TextPanel
 from gcs.widgets.sticks import Sticks
@@ -27,13 +30,6 @@ SEVERITY_STYLE = {
 }  # fmt: skip
 AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
 TYPE_NAMES = {2: "quad", 13: "hexa", 14: "octo", 1: "plane", 10: "rover", 3: "coax", 4: "heli"}
-# SYS_STATUS sensor bits → names for "why not ready?"
-SENSOR_NAMES = {
-    0x1: "gyro", 0x2: "accelerometer", 0x4: "magnetometer", 0x8: "barometer", 0x20: "GPS",
-    0x400: "rate control", 0x800: "attitude control", 0x1000: "yaw control",
-    0x2000: "altitude control", 0x8000: "motor outputs", 0x10000: "RC receiver",
-    0x200000: "AHRS", 0x2000000: "battery",
-}  # fmt: skip
 
 
 def _num(x: float, fmt: str, unit: str = "") -> str:
@@ -89,29 +85,6 @@ def flight_text(v: VehicleView | None) -> Text:
     return t
 
 
-def not_ready_text(v: VehicleView | None, now_s: float) -> Text:
-    """ "Why not ready?": the pre-arm bit, unhealthy sensors, recent PreArm: texts."""
-    t = Text()
-    if v is None:
-        return t
-    ok = v.prearm_ok
-    if v.armed:
-        t.append("armed\n", style="green")
-    elif ok is True:
-        t.append("ready to arm\n", style="bold green")
-    elif ok is False:
-        t.append("NOT READY\n", style="bold red")
-    else:
-        t.append("pre-arm state not reported\n", style="dim")
-    bad = v.unhealthy_sensors()
-    for bit, name in SENSOR_NAMES.items():
-        if bad & bit:
-            t.append(f"• {name} unhealthy\n", style="red")
-    for text in [] if v.armed else v.recent_prearm(now_s)[-6:]:
-        t.append(f"• {text.removeprefix('PreArm: ')}\n", style="yellow")
-    return t
-
-
 def wall_stamp(t_s: float) -> str:
     """Local wall time (HH:MM:SS) of a monotonic time."""
     return time.strftime("%H:%M:%S", time.localtime(time.time() - (time.monotonic() - t_s)))
@@ -127,6 +100,10 @@ class FlightScreen(Screen):
     """The main screen (see module)."""
 
     AUTO_FOCUS = ""  # nothing focused: every key goes to the app's flight bindings
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("pageup", "log_page(-1)", "log", key_display="PgUp/PgDn", show=False),
+        Binding("pagedown", "log_page(1)", "log", show=False),
+    ]
     _log_seen = 0
 
     DEFAULT_CSS = """
@@ -174,6 +151,19 @@ class FlightScreen(Screen):
 
     stamp: Callable[[float], str] = staticmethod(wall_stamp)  # tests freeze it
 
+    def action_log_page(self, direction: int) -> None:
+        """Page the messages log (long outputs: ``:param show``, ``:mode``, a ``.parm`` load's
+        errors); it follows new lines again once paged back to its end."""
+        log = self.query_one(RichLog)
+        if direction < 0:
+            log.auto_scroll = False
+            log.scroll_page_up(animate=False)
+        else:
+            log.scroll_page_down(animate=False)
+            log.auto_scroll = log.scroll_y + log.scrollable_content_region.height >= (
+                log.virtual_size.height - 1
+            )
+
     def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
                     message: Text | str) -> None:  # fmt: skip
         """Copy what the widgets show from ``state`` (the caller holds the link's lock)."""
@@ -184,12 +174,14 @@ class FlightScreen(Screen):
         hz = self.query_one(Horizon)
         if v is not None:
             hz.roll_deg, hz.pitch_deg, hz.heading_deg = v.roll_deg, v.pitch_deg, v.heading_deg
+            hz.no_data_label = "WAITING FOR SIM" if waiting_for_sim(v) else NO_ATTITUDE
             mo = self.query_one(Motors)
             mo.pwm_us, mo.armed = v.servo_pwm_us, v.armed
         st = self.query_one(Sticks)
         st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks
         self.query_one("#flight", TextPanel).update(flight_text(v))
-        self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s))
+        asker = getattr(self.app, "prearm_asker", None)
+        self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s, asker))
         lines, self._log_seen = state.new_log_lines(self._log_seen)
         log = self.query_one(RichLog)
         for line in lines:

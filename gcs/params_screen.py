@@ -53,6 +53,29 @@ def change_text(client: ParamClient) -> Text:
     return t
 
 
+def count_text(client: ParamClient) -> str:
+    """``1382/1382 parameters``; during a (re)fetch what this download has received so far
+    (``69/1382 received · 1382 known``), so the count agrees with the progress bar."""
+    count = client.count if client.count is not None else "?"
+    note = " · download stalled" if client.stalled else ""
+    if client.downloading and len(client):
+        return f"{len(client.received)}/{count} received · {len(client)} known{note}"
+    return f"{len(client)}/{count} parameters{note}"
+
+
+def value_refusal(name: str, text: str) -> str:
+    """Why a typed value is not sent ("" when it is a number)."""
+    if not text:
+        return f"{name}: no value typed — nothing sent (type a number, esc cancels)"
+    try:
+        value = float(text)
+    except ValueError:
+        return f"{name}: '{text}' is not a number — nothing sent"
+    if not math.isfinite(value):
+        return f"{name}: '{text}' is not a finite number — nothing sent"
+    return ""
+
+
 class ParamsScreen(Screen):
     DEFAULT_CSS = """
     ParamsScreen { layout: vertical; }
@@ -62,8 +85,10 @@ class ParamsScreen(Screen):
     #psearch { height: 1; border: none; display: none; }
     #psearch.open { display: block; }
     #ptable { height: 1fr; }
-    #pedit { height: 1; border: none; display: none; }
-    #pedit.open { display: block; }
+    #peditrow { height: 1; display: none; }
+    #peditrow.open { display: block; }
+    #peditlabel { width: auto; padding-right: 1; text-style: bold; }
+    #pedit { height: 1; width: 1fr; border: none; }
     #pchange { height: 1; }
     #pmessage { height: 1; }
     #pprogress Bar { width: 24; }
@@ -93,7 +118,9 @@ class ParamsScreen(Screen):
             yield Static(id="pcount")
         yield Input(placeholder="search name or description (esc: done)", id="psearch")
         yield DataTable(id="ptable", cursor_type="row", zebra_stripes=True)
-        yield Input(id="pedit")
+        with Horizontal(id="peditrow"):  # the label says what the field is for
+            yield Static(id="peditlabel")
+            yield Input(id="pedit")
         yield Static(id="pmessage")
         yield Static(id="pchange")
         yield Footer(compact=True)
@@ -109,10 +136,8 @@ class ParamsScreen(Screen):
         client: ParamClient = self.app.params  # type: ignore[attr-defined]
         bar = self.query_one(ProgressBar)
         bar.update(progress=client.progress)
-        count = client.count if client.count is not None else "?"
-        note = " · download stalled" if client.stalled else ""
         self.query_one("#pcount", Static).update(
-            f"{len(client)}/{count} parameters{note}"
+            count_text(client)
             + (f" · filter '{self.filter_text}'" if self.filter_text else "")
             + (" · changed from default" if self.changed_only else "")
         )
@@ -167,16 +192,29 @@ class ParamsScreen(Screen):
     def action_back(self) -> None:
         for box in self.query(Input):
             if box.has_class("open"):
-                box.remove_class("open")
-                self.query_one(DataTable).focus()
+                self._close(box)
                 return
         self.app.pop_screen()
 
-    def action_search(self) -> None:
-        box = self.query_one("#psearch", Input)
+    def _open(self, box: Input, value: str, label: str = "") -> None:
+        """Show ``box`` and focus it at once: keys typed right after (C-u, a value) land in
+        it, not in the table or the screen's bindings (Widget.focus() would defer)."""
         box.add_class("open")
-        box.value = self.filter_text
-        box.focus()
+        if box.id == "pedit":
+            self.query_one("#peditrow").add_class("open")
+            self.query_one("#peditlabel", Static).update(label)
+        box.value = value
+        box.cursor_position = len(value)
+        self.set_focus(box)
+
+    def _close(self, box: Input) -> None:
+        box.remove_class("open")
+        if box.id == "pedit":
+            self.query_one("#peditrow").remove_class("open")
+        self.set_focus(self.query_one(DataTable))
+
+    def action_search(self) -> None:
+        self._open(self.query_one("#psearch", Input), self.filter_text)
 
     def on_input_changed(self, event: Input.Changed) -> None:
         if event.input.id == "psearch":
@@ -195,33 +233,32 @@ class ParamsScreen(Screen):
         p = self.app.params.get(name)  # type: ignore[attr-defined]
         box = self.query_one("#pedit", Input)
         box.placeholder = f"{name} = (enter: send, esc: cancel)"
-        box.value = _fmt(p.value) if p is not None else ""
-        box.add_class("open")
-        box.focus()
         self._file_action = "edit:" + name
+        self._open(box, _fmt(p.value) if p is not None else "", f"set {name} =")
 
     def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
         self.action_edit()
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         box = event.input
-        box.remove_class("open")
-        self.query_one(DataTable).focus()
+        event.stop()
         if box.id != "pedit":
+            self._close(box)
             return
         action, _, arg = self._file_action.partition(":")
         text = event.value.strip()
         runner = self.app.runner  # type: ignore[attr-defined]
         if action == "edit":
-            try:
-                value = float(text)
-            except ValueError:
-                self.app.say(f"{arg}: '{text}' is not a number", ok=False)  # type: ignore[attr-defined]
+            refusal = value_refusal(arg, text)
+            if refusal:  # nothing is sent; the field stays open to correct it
+                self.app.say(refusal, ok=False)  # type: ignore[attr-defined]
                 return
-            runner.param_set(arg, value)
-        elif action in ("save", "load") and text:
+            self._close(box)
+            runner.param_set(arg, float(text))
+            return
+        self._close(box)
+        if action in ("save", "load") and text:
             runner.run_line(f"param {action} {text}")
-        event.stop()
 
     def action_changed(self) -> None:
         self.changed_only = not self.changed_only
@@ -235,10 +272,9 @@ class ParamsScreen(Screen):
     def _ask_file(self, action: str) -> None:
         box = self.query_one("#pedit", Input)
         box.placeholder = f"{action} .parm file path (enter: {action}, esc: cancel)"
-        box.value = time.strftime("params-%Y%m%d-%H%M%S.parm") if action == "save" else ""
-        box.add_class("open")
-        box.focus()
         self._file_action = action + ":"
+        value = time.strftime("params-%Y%m%d-%H%M%S.parm") if action == "save" else ""
+        self._open(box, value, f"{action} file:")
 
     def action_save(self) -> None:
         self._ask_file("save")

@@ -1,11 +1,17 @@
 """Pick lists over the current screen (enter picks, escape keeps what was): the vehicle picker
 (every system heard on the link: the one the screens show and the commands go to) and the
-flight-mode list (the vehicle's AVAILABLE_MODES, or the ArduCopter / PX4 table)."""
+flight-mode list (the vehicle's AVAILABLE_MODES, or the ArduCopter / PX4 table).
+
+Typed text never lands in a list the operator did not see open: keys typed before the list was
+first drawn (type-ahead meant for the screen below, e.g. ``:param diff`` after a command that
+opened a list) are dropped, not taken as a pick."""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, ClassVar
 
+from textual import events
+from textual._time import get_time
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Vertical
@@ -18,6 +24,20 @@ if TYPE_CHECKING:
     from protocol.ground.state import GroundState
 
 AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic"}
+
+
+class GuardedOptionList(OptionList):
+    """An OptionList that ignores keys typed before ``shown_s`` (Textual's event time)."""
+
+    shown_s: float | None = None
+
+    async def _on_key(self, event: events.Key) -> None:
+        if self.shown_s is None or event.time < self.shown_s:
+            event.stop()
+            event.prevent_default()
+            self.app.bell()
+            return
+        await super()._on_key(event)
 
 
 class PickList(ModalScreen[str | None]):
@@ -40,7 +60,8 @@ class PickList(ModalScreen[str | None]):
     def compose(self) -> ComposeResult:
         with Vertical(id="pickbox"):
             yield Static(self.title_text)
-            yield OptionList(*(Option(text, id=key) for key, text in self.rows), id="picklist")
+            yield GuardedOptionList(*(Option(text, id=key) for key, text in self.rows),
+                                    id="picklist")  # fmt: skip
 
     def on_mount(self) -> None:
         options = self.query_one(OptionList)
@@ -48,6 +69,10 @@ class PickList(ModalScreen[str | None]):
         keys = [key for key, _ in self.rows]
         if self.current in keys:
             options.highlighted = keys.index(self.current)
+        self.call_after_refresh(self._drawn)
+
+    def _drawn(self) -> None:
+        self.query_one(GuardedOptionList).shown_s = get_time()
 
     def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
         self.dismiss(event.option.id)

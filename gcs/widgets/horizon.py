@@ -102,9 +102,12 @@ def horizon_rows(
     return _line_rows(width, height, roll_deg, offset)
 
 
-def _no_attitude(width: int, height: int) -> Text:
+NO_ATTITUDE = "NO ATTITUDE"
+
+
+def _no_attitude(width: int, height: int, label: str = NO_ATTITUDE) -> Text:
     canvas = Canvas(width, height, Style(bgcolor="grey19"))
-    label = "NO ATTITUDE" if width >= 11 else "NO ATT"
+    label = label if width >= len(label) else "NO ATT"
     mid = height // 2
     canvas.put_centered(mid, label, _NO_ATT)
     for row in range(height):  # a faint cross so the panel is obviously "dead"
@@ -163,6 +166,7 @@ def render_horizon(
     pitch_deg: float,
     heading_deg: float | None = None,
     pitch_span_deg: float = DEFAULT_PITCH_SPAN_DEG,
+    no_data_label: str = NO_ATTITUDE,
 ) -> Text:
     """Render the attitude indicator as ``height`` lines of exactly ``width`` cells.
 
@@ -170,13 +174,14 @@ def render_horizon(
     pitch-ladder marks are drawn at ±10°/±20° when they fit, the aircraft symbol
     is fixed in the centre and the bottom line reads ``R +12.3°  P  -4.0°``
     (plus ``HDG 123°`` on the top line when ``heading_deg`` is given).
-    Non-finite roll/pitch render a "NO ATTITUDE" panel; this never raises.
+    Non-finite roll/pitch render a "NO ATTITUDE" panel (``no_data_label``: why, e.g. waiting
+    for the simulator); this never raises.
     """
     width, height = max(0, int(width)), max(0, int(height))
     if width == 0 or height == 0:
         return Text("\n".join([""] * height), end="")
     if not (finite(roll_deg) and finite(pitch_deg)):
-        return _no_attitude(width, height)
+        return _no_attitude(width, height, no_data_label)
     roll_deg = (float(roll_deg) + 180.0) % 360.0 - 180.0
     pitch_deg = float(pitch_deg)
     inverted = is_inverted(roll_deg)
@@ -231,9 +236,15 @@ class Horizon(Widget):
     roll_deg: reactive[float] = reactive(math.nan)
     pitch_deg: reactive[float] = reactive(math.nan)
     heading_deg: reactive[float | None] = reactive(None)
+    no_data_label: reactive[str] = reactive(NO_ATTITUDE)  # shown without an attitude
 
     def render(self) -> Text:
         size = self.size
         return render_horizon(
-            size.width, size.height, self.roll_deg, self.pitch_deg, self.heading_deg
+            size.width,
+            size.height,
+            self.roll_deg,
+            self.pitch_deg,
+            self.heading_deg,
+            no_data_label=self.no_data_label,
         )

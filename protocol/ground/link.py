@@ -17,6 +17,7 @@ a ``.tlog``), records every frame, and keeps :class:`protocol.ground.state.Groun
 from __future__ import annotations
 
 import contextlib
+import math
 import select
 import threading
 import time
@@ -80,6 +81,12 @@ class PendingCommand:
     sent_s: float
     attempts: int = 1
     frame: int | None = None  # COMMAND_INT's frame (params 5, 6 then degE7); None: COMMAND_LONG
+    detail: str = ""  # what was asked, for the result line (e.g. "5 m/s from 0°")
+    first_sent_s: float = math.nan  # the first attempt (``sent_s`` moves with each retry)
+
+    def __post_init__(self) -> None:
+        if self.first_sent_s != self.first_sent_s:
+            self.first_sent_s = self.sent_s
 
 
 @dataclass(frozen=True)
@@ -88,6 +95,8 @@ class CommandResult:
     command: int
     result: int  # MAV_RESULT, or −1 for "no answer"
     t_s: float
+    sent_s: float = math.nan  # when the command was first sent (NaN: unknown)
+    detail: str = ""  # what was asked (PendingCommand.detail)
 
     @property
     def ok(self) -> bool:
@@ -243,7 +252,8 @@ class GcsLink:
                         continue
                     if pc.attempts >= COMMAND_ATTEMPTS:
                         queue.remove(pc)
-                        self._result(CommandResult(pc.label, pc.command, -1, now))
+                        self._result(CommandResult(pc.label, pc.command, -1, now,
+                                                   pc.first_sent_s, pc.detail))  # fmt: skip
                         continue
                     pc.attempts += 1
                     pc.sent_s = now
@@ -287,7 +297,7 @@ class GcsLink:
             pc = queue.popleft()
             if not queue:
                 del self._pending[(src, cmd)]
-            self._result(CommandResult(pc.label, cmd, result, now))
+            self._result(CommandResult(pc.label, cmd, result, now, pc.first_sent_s, pc.detail))
             return
         if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and src in self._streams:
             st = self._streams[src]
@@ -321,14 +331,16 @@ class GcsLink:
             *target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msgid, 1e6 / hz, 0, 0, 0, 0, 0
         ))  # fmt: skip
 
-    def command(self, cmd: int, *params: float, label: str = "") -> bool:
-        """COMMAND_LONG to the selected vehicle, tracked until its ACK (see module)."""
+    def command(self, cmd: int, *params: float, label: str = "", detail: str = "") -> bool:
+        """COMMAND_LONG to the selected vehicle, tracked until its ACK (see module);
+        ``detail`` (what was asked) comes back on its result."""
         v = self.state.vehicle
         if v is None:
             self._result(CommandResult(label or str(cmd), cmd, -1, self.clock()))
             return False
         p = tuple(float(x) for x in params) + (0.0,) * (7 - len(params))
-        pc = PendingCommand((v.sysid, v.compid), cmd, p, label or str(cmd), self.clock())
+        pc = PendingCommand((v.sysid, v.compid), cmd, p, label or str(cmd), self.clock(),
+                            detail=detail)  # fmt: skip
         with self.lock:
             self._pending.setdefault((v.sysid, cmd), deque()).append(pc)
         return self._send_command(pc, 0)

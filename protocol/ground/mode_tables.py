@@ -84,6 +84,11 @@ _COPTER_NUMBERS: dict[int, str] = {
 _COPTER_NUMBERS.update({int(m): m.name for m in FlightMode})
 _COPTER_BASIC = frozenset({int(m) for m in FlightMode} | {7, 17, 21})  # + CIRCLE, BRAKE, SMART_RTL
 
+MAV_TYPE_HELICOPTER = 4
+# ArduCopter modes built for some frames only (mode number → the MAV_TYPEs that have it):
+# AUTOROTATE (26) is a traditional-helicopter mode ("No such mode 26" on a quad).
+COPTER_MODE_TYPES: dict[int, frozenset[int]] = {26: frozenset({MAV_TYPE_HELICOPTER})}
+
 ARDUCOPTER_MODES: tuple[ModeEntry, ...] = tuple(
     ModeEntry(name, number, advanced=number not in _COPTER_BASIC)
     for number, name in sorted(_COPTER_NUMBERS.items())
@@ -184,9 +189,12 @@ PX4_KEY_ORDER: tuple[str, ...] = (
 
 
 def table_for(autopilot: int, vehicle_type: int) -> list[ModeEntry]:
-    """The known mode table for a HEARTBEAT's (autopilot, type); [] when none is known."""
+    """The known mode table for a HEARTBEAT's (autopilot, type); [] when none is known. Used
+    when the vehicle does not list its modes (AVAILABLE_MODES): ArduCopter builds a mode only
+    for the frames that fly it, so the table leaves out what the type cannot have."""
     if autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA and vehicle_type in MULTIROTOR_TYPES:
-        return list(ARDUCOPTER_MODES)
+        return [e for e in ARDUCOPTER_MODES
+                if vehicle_type in COPTER_MODE_TYPES.get(e.custom_mode, MULTIROTOR_TYPES)]  # fmt: skip
     if autopilot == MAV_AUTOPILOT_PX4:
         return list(PX4_MODES)
     return []

@@ -5,7 +5,7 @@ every update takes ``now_s``, a monotonic wall time in seconds).
   bad data, the age of the last message.
 * :class:`VehicleView` — one system: identity, armed state and mode, attitude and its setpoint,
   position/altitude, battery, motor outputs, RC, sensor health and the pre-arm state, landed
-  state, the STATUSTEXT log, the recent ``PreArm:`` reasons, the standard modes it offers, and
+  state, the STATUSTEXT log, the recent ``PreArm:`` / ``Arm:`` reasons, the standard modes it offers, and
   short histories for the plots, and what the map needs (``nav``: :class:`protocol.ground.nav_state.NavState`).
 * :class:`GroundState` — every system heard on the link (the vehicle picker), the selected one.
 
@@ -28,7 +28,10 @@ RAD2DEG = 180.0 / math.pi
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
 STATUS_LOG_LEN = 300
-PREARM_MEMORY_S = 30.0  # a PreArm: text is shown this long after it was last said
+PREARM_MEMORY_S = 30.0  # a PreArm:/Arm: text is shown this long after it was last said
+# Arming refusals: ArduPilot's pre-arm checks say "PreArm: …", its checks at the arming instant
+# "Arm: …" (e.g. "Arm: Accels inconsistent"); both are reasons the vehicle is not ready.
+ARMING_PREFIXES = ("PreArm:", "Arm:")
 HISTORY_S = 20.0  # plot history kept per signal
 GCS_TYPES = (6,)  # MAV_TYPE_GCS: heartbeats from other ground stations are not vehicles
 MAV_AUTOPILOT_INVALID = 8  # components that are not flight controllers
@@ -161,7 +164,7 @@ class VehicleView:
     have_sys_status: bool = False
     landed_state: int = 0  # MAV_LANDED_STATE: 0 undefined, 1 on ground, 2 in air, …
     status: deque[StatusLine] = field(default_factory=lambda: deque(maxlen=STATUS_LOG_LEN))
-    prearm_texts: dict[str, float] = field(default_factory=dict)  # text → last said (s)
+    prearm_texts: dict[str, float] = field(default_factory=dict)  # PreArm:/Arm: → last said (s)
     modes: AvailableModes = field(default_factory=AvailableModes)
     uid: int = 0  # AUTOPILOT_VERSION.uid (ours: 0x5150… "QP")
     version_known: bool = False
@@ -289,7 +292,8 @@ class VehicleView:
         elif t == "STATUSTEXT":
             text = c_text(m.text)  # type: ignore[attr-defined]
             self.status.append(StatusLine(now_s, m.severity, text, self.sysid))  # type: ignore[attr-defined]
-            if text.startswith("PreArm:"):
+            if text.startswith(ARMING_PREFIXES):
+                self.prearm_texts.pop(text, None)  # re-said: the newest last
                 self.prearm_texts[text] = now_s
         elif t == "AUTOPILOT_VERSION":
             self.uid = m.uid  # type: ignore[attr-defined]

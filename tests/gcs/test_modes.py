@@ -55,8 +55,10 @@ def test_arducopter_agrees_with_protocol_modes() -> None:
 
 
 def test_table_for() -> None:
-    assert table_for(APM, QUAD) == list(ARDUCOPTER_MODES)
-    assert table_for(APM, HEXA) == list(ARDUCOPTER_MODES)
+    not_heli = [e for e in ARDUCOPTER_MODES if e.name != "AUTOROTATE"]
+    assert table_for(APM, QUAD) == not_heli  # no helicopter modes on a quad
+    assert table_for(APM, HEXA) == not_heli
+    assert table_for(APM, 4) == list(ARDUCOPTER_MODES)  # MAV_TYPE_HELICOPTER: it has them all
     assert table_for(PX4, QUAD) == list(PX4_MODES)
     assert table_for(PX4, PLANE) == list(PX4_MODES)
     assert table_for(APM, ROVER) == []

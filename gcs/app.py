@@ -64,7 +64,9 @@ class GcsApp(App):
         Binding("space", "centre", "centre", show=False),
         Binding("x", "release_sticks", "release"),
         Binding("m", "mode_list", "modes"),
-        Binding("colon", "command_line", "command", key_display=":"),
+        # priority: the line opens as ":" arrives, so the keys typed right after are its text
+        # (not sticks or screens); in a text field ":" is text (check_action)
+        Binding("colon", "command_line", "command", key_display=":", priority=True),
         Binding("p", "params", "params"),
         Binding("t", "tuning", "tune"),
         Binding("g", "map", "map"),
@@ -309,6 +311,11 @@ class GcsApp(App):
 
         self.push_screen(ModePicker(entries, current), picked)
 
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action == "command_line" and isinstance(self.focused, Input):
+            return None
+        return True
+
     def action_command_line(self) -> None:
         self.open_command_line("")
 
@@ -334,6 +341,13 @@ class GcsApp(App):
             self.runner.run_line(line)
 
     def on_key(self, event) -> None:  # type: ignore[no-untyped-def]
+        # Runs before App's own key handler (the bindings): a pick list drops type-ahead it
+        # was not seen for (gcs.picker), whichever screen the key was first sent to.
+        refuses = getattr(self.screen, "refuses_key", None)
+        if refuses is not None and refuses(event):
+            event.prevent_default()
+            event.stop()
+            return
         if event.key == "escape":
             boxes = self.screen.query("#cmdline")
             box = boxes.first(Input) if boxes else None

@@ -14,7 +14,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Input, RichLog
+from textual.widgets import Footer, RichLog
 
 from gcs.ready import SENSOR_NAMES, not_ready_text, waiting_for_sim  # noqa: F401  (re-exported)
 from gcs.widgets.gauges import age_text, battery_text
@@ -22,6 +22,7 @@ from gcs.widgets.horizon import NO_ATTITUDE, Horizon
 from gcs.widgets.motors import Motors
 from gcs.widgets.panel import TextPanel
 from gcs.widgets.sticks import Sticks
+from gcs.widgets.typed_input import TypedInput
 from protocol.ground.state import GroundState, StatusLine, VehicleView
 
 SEVERITY_STYLE = {
@@ -136,7 +137,7 @@ class FlightScreen(Screen):
             yield RichLog(id="log", max_lines=500, wrap=True, markup=False, min_width=20)
             yield TextPanel(id="ready")
         yield TextPanel(id="message")
-        yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
+        yield TypedInput(placeholder=": command (help lists them, esc closes)", id="cmdline")
         yield Footer(compact=True)
 
     def on_mount(self) -> None:

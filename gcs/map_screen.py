@@ -21,6 +21,7 @@ from gcs.flight_screen import armed_badge, link_line
 from gcs.widgets.map import MapScene, MissionMap, Viewport
 from gcs.widgets.map_geometry import Projection, distance_label, known, waypoints
 from gcs.widgets.panel import TextPanel
+from gcs.widgets.typed_input import TypedInput
 from protocol.ground.state import GroundState, VehicleView
 from protocol.mission import FENCE, MISSION, RALLY
 
@@ -126,7 +127,7 @@ class MapScreen(Screen):
         yield TextPanel(id="mapinfo")
         yield MissionMap(id="map")
         yield TextPanel(id="message")
-        yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
+        yield TypedInput(placeholder=": command (help lists them, esc closes)", id="cmdline")
         yield Footer(compact=True, show_command_palette=False)  # ctrl+p works: no overlap at 80
 
     @property

@@ -16,6 +16,7 @@ from textual.containers import Horizontal
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Input, ProgressBar, Static
 
+from gcs.widgets.typed_input import TypedInput
 from protocol.ground.param_client import (
     CONFIRMED,
     PENDING,
@@ -95,14 +96,18 @@ class ParamsScreen(Screen):
     """
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("escape", "back", "back"),
-        Binding("slash", "search", "search", key_display="/"),
-        Binding("enter", "edit", "edit", show=False),
-        Binding("c", "changed", "changed"),
-        Binding("u", "undo", "undo"),
-        Binding("r", "refetch", "refetch"),
-        Binding("s", "save", "save/load .parm", key_display="s/l"),
-        Binding("l", "load", "load .parm", show=False),
+        # priority: each key acts as it arrives (a widget's own bindings wait until the key has
+        # bubbled up, behind the keys typed after it: those would miss the field it opens);
+        # while a field has the focus these keys are its text (check_action)
+        Binding("slash", "search", "search", key_display="/", priority=True),
+        Binding("enter", "edit", "edit", show=False, priority=True),
+        Binding("c", "changed", "changed", priority=True),
+        Binding("u", "undo", "undo", priority=True),
+        Binding("r", "refetch", "refetch", priority=True),
+        Binding("s", "save", "save/load .parm", key_display="s/l", priority=True),
+        Binding("l", "load", "load .parm", show=False, priority=True),
     ]
+    TABLE_ACTIONS = frozenset({"search", "edit", "changed", "undo", "refetch", "save", "load"})
 
     def __init__(self) -> None:
         super().__init__()
@@ -116,11 +121,11 @@ class ParamsScreen(Screen):
         with Horizontal(id="ptop"):
             yield ProgressBar(total=1.0, show_eta=False, id="pprogress")
             yield Static(id="pcount")
-        yield Input(placeholder="search name or description (esc: done)", id="psearch")
+        yield TypedInput(placeholder="search name or description (esc: done)", id="psearch")
         yield DataTable(id="ptable", cursor_type="row", zebra_stripes=True)
         with Horizontal(id="peditrow"):  # the label says what the field is for
             yield Static(id="peditlabel")
-            yield Input(id="pedit")
+            yield TypedInput(id="pedit")
         yield Static(id="pmessage")
         yield Static(id="pchange")
         yield Footer(compact=True)
@@ -226,6 +231,11 @@ class ParamsScreen(Screen):
             return None
         return self._shown[min(table.cursor_row, len(self._shown) - 1)]
 
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action in self.TABLE_ACTIONS and isinstance(self.focused, Input):
+            return None  # typing in a field: the key is the field's
+        return True
+
     def action_edit(self) -> None:
         name = self.selected_name()
         if name is None:
@@ -237,7 +247,8 @@ class ParamsScreen(Screen):
         self._open(box, _fmt(p.value) if p is not None else "", f"set {name} =")
 
     def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
-        self.action_edit()
+        if not isinstance(self.focused, Input):  # a click on a row
+            self.action_edit()
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         box = event.input

@@ -17,6 +17,7 @@ from textual.binding import Binding, BindingType
 from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import OptionList, Static
+from textual.strip import Strip
 from textual.widgets.option_list import Option
 
 if TYPE_CHECKING:
@@ -26,18 +27,15 @@ if TYPE_CHECKING:
 AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic"}
 
 
-class GuardedOptionList(OptionList):
-    """An OptionList that ignores keys typed before ``shown_s`` (Textual's event time)."""
+class SeenOptionList(OptionList):
+    """An OptionList that notes when it was first drawn (``drawn_s``, Textual's clock)."""
 
-    shown_s: float | None = None
+    drawn_s: float | None = None
 
-    async def _on_key(self, event: events.Key) -> None:
-        if self.shown_s is None or event.time < self.shown_s:
-            event.stop()
-            event.prevent_default()
-            self.app.bell()
-            return
-        await super()._on_key(event)
+    def render_line(self, y: int) -> Strip:
+        if self.drawn_s is None:
+            self.drawn_s = get_time()
+        return super().render_line(y)
 
 
 class PickList(ModalScreen[str | None]):
@@ -60,8 +58,8 @@ class PickList(ModalScreen[str | None]):
     def compose(self) -> ComposeResult:
         with Vertical(id="pickbox"):
             yield Static(self.title_text)
-            yield GuardedOptionList(*(Option(text, id=key) for key, text in self.rows),
-                                    id="picklist")  # fmt: skip
+            yield SeenOptionList(*(Option(text, id=key) for key, text in self.rows),
+                                 id="picklist")  # fmt: skip
 
     def on_mount(self) -> None:
         options = self.query_one(OptionList)
@@ -69,10 +67,15 @@ class PickList(ModalScreen[str | None]):
         keys = [key for key, _ in self.rows]
         if self.current in keys:
             options.highlighted = keys.index(self.current)
-        self.call_after_refresh(self._drawn)
 
-    def _drawn(self) -> None:
-        self.query_one(GuardedOptionList).shown_s = get_time()
+    def refuses_key(self, event: events.Key) -> bool:
+        """A key typed before the list was drawn (its time is when it was read): the app drops
+        it before any binding (the list's enter too) sees it (GcsApp.on_key)."""
+        drawn_s = self.query_one(SeenOptionList).drawn_s
+        if drawn_s is None or event.time < drawn_s:
+            self.app.bell()
+            return True
+        return False
 
     def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
         self.dismiss(event.option.id)

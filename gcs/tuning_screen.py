@@ -26,6 +26,7 @@ from textual_plotext import PlotextPlot
 from gcs import tuning as tn
 from gcs.flight_screen import armed_badge
 from gcs.tuning import StepResult, StepTest
+from gcs.widgets.typed_input import TypedInput
 from protocol.ground.link import STREAMS_HZ, mavlink
 from protocol.ground.param_client import PENDING
 from protocol.ground.state import GroundState, VehicleView
@@ -102,7 +103,7 @@ class TuningScreen(Screen):
                 yield Static(id="gains")
                 yield Static(id="result")
         yield Static(id="message")
-        yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
+        yield TypedInput(placeholder=": command (help lists them, esc closes)", id="cmdline")
         yield Footer(compact=True)
 
     # ------------------------------------------------------------------ lifecycle

@@ -11,6 +11,8 @@ send back to the requester (extra replies first, the ACK last). Results:
 * ``REQUEST_MESSAGE`` (512), ``REQUEST_AUTOPILOT_CAPABILITIES`` (520): the message, then
   ACCEPTED; DENIED when it cannot be produced. ``AVAILABLE_MODES`` (435) takes p2 = mode index
   (1-based; 0 or NaN = every mode, one message each); an index out of range is DENIED.
+* ``RUN_PREARM_CHECKS`` (401): every failing pre-arm check as a ``PreArm: …`` STATUSTEXT, then
+  ACCEPTED (none: all pass); TEMPORARILY_REJECTED while armed (as ArduPilot).
 * ``CONDITION_YAW`` (115): p1 heading (deg), p2 rate (ignored), p3 direction (−1 ccw, 1 cw,
   0 by the angle's sign; relative only), p4 0 absolute / 1 relative to the heading target →
   ACCEPTED when armed in a heading-holding mode (STABILIZE, ALT_HOLD, GUIDED), else DENIED.
@@ -75,6 +77,8 @@ CMD_REPOSITION = mavlink.MAV_CMD_DO_REPOSITION
 CMD_CONDITION_YAW = mavlink.MAV_CMD_CONDITION_YAW
 CMD_MISSION_START = mavlink.MAV_CMD_MISSION_START
 CMD_SET_MISSION_CURRENT = mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
+CMD_RUN_PREARM = mavlink.MAV_CMD_RUN_PREARM_CHECKS
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 HEADING_HOLD_MODES = frozenset(
     {int(FlightMode.STABILIZE), int(FlightMode.ALT_HOLD), int(FlightMode.GUIDED)}
 )
@@ -200,6 +204,12 @@ class CommandServer:
             return self._condition_yaw(p), []
         if command == CMD_CAPABILITIES:
             return ACCEPTED, [self._message(sch.AUTOPILOT_VERSION)]
+        if command == CMD_RUN_PREARM:
+            if v.armed:  # pre-arm, as ArduPilot: not while armed
+                return TEMPORARILY_REJECTED, []
+            for f in v.prearm_failures():  # each failing check, as an arming attempt says it
+                v.statustext_refusal(f.message)
+            return ACCEPTED, []
         if command == CMD_TAKEOFF:
             return (ACCEPTED if v.guided_takeoff(p[6])[0] else DENIED), []
         if command in (CMD_LAND, CMD_RTL):

@@ -3,7 +3,8 @@
 The loop is thin: wait on the sockets; a ``HIL_SENSOR`` steps :class:`~autopilot.vehicle.Vehicle`
 and is answered at once with ``HIL_ACTUATOR_CONTROLS``; then telemetry due on the vehicle clock
 (the sim's ``time_usec``), ground requests, and a few queued PARAM_VALUEs. With the sim silent for
-``SIM_TIMEOUT_S`` of wall time the vehicle clock stops: a STATUSTEXT says so, the heartbeat and
+``SIM_TIMEOUT_S`` of wall time the vehicle clock stops: a STATUSTEXT says so (and, with the gap's
+duration, when it resumes: :mod:`autopilot.service.sim_link`), the heartbeat and
 SYS_STATUS (sensor health cleared) go on at 1 Hz of wall time, ground links stay served.
 """
 
@@ -29,7 +30,8 @@ from autopilot.service.links import Endpoint
 from autopilot.service.missions import open_missions
 from autopilot.service.param_server import ParamServer
 from autopilot.service.pilot import PilotMapper
-from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING
+from autopilot.service.sim_link import SIM_TIMEOUT_S, SimLinkTexts
+from autopilot.types import SEVERITY_WARNING
 from autopilot.vehicle import Vehicle
 from protocol.fastframe import (
     HIL_ACTUATOR_CONTROLS,
@@ -52,7 +54,6 @@ from protocol.paths import default_state_dir
 
 DEFAULT_SIM = "udpin:127.0.0.1:4560"
 DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
-SIM_TIMEOUT_S = 0.5
 HIL_STATE_QUATERNION_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 WALL_HEARTBEAT_S = 1.0
 SAVE_DELAY_S = 0.1  # parameter file written this long after the last accepted set
@@ -113,6 +114,7 @@ class Service:
         self.sim_addr: object = None
         self.foreign_sim_datagrams = 0
         self.last_sensor_wall = -math.inf  # time.monotonic() of the last sample
+        self.sim_texts = SimLinkTexts()  # "Sim link lost" / "back", as a pair
         self._step_gap_s = math.inf  # wall time between the last two samples
         self.last_t_us = -1
         self._last_answer = b""  # the HIL_ACTUATOR_CONTROLS datagram for sample last_t_us
@@ -259,8 +261,9 @@ class Service:
         if gap > SIM_TIMEOUT_S:  # was not attached (sim_attached(), one clock read per step)
             self.simstate.attached = True
             self.scheduler.resync(t_us)
-            if self.steps:
-                self.statustext(SEVERITY_INFO, "Sim link back: vehicle clock resumed")
+            if self.steps:  # after a gap, not at the first sample
+                for severity, text in self.sim_texts.back(gap):
+                    self.statustext(severity, text)
         if t_us == self.last_t_us and self._last_answer:
             # The sim resent a sample whose answer it missed (lost, or later than its resend
             # timer): answer it again, do not step twice on one sample (one clock, the sim's).
@@ -294,9 +297,8 @@ class Service:
     def check_sim_timeout(self, now: float) -> None:
         if self.simstate.attached and now - self.last_sensor_wall > SIM_TIMEOUT_S:
             self.simstate.attached = False
-            self.statustext(
-                SEVERITY_CRITICAL, f"Sim link lost: no HIL_SENSOR for {SIM_TIMEOUT_S:g} s"
-            )
+            for severity, text in self.sim_texts.lost():
+                self.statustext(severity, text)
             self._next_wall_hb = now
         if not self.simstate.attached and now >= self._next_wall_hb:
             self._next_wall_hb = now + WALL_HEARTBEAT_S

@@ -89,7 +89,7 @@ class GcsApp(App):
         self._results_seen = 0
         self._open_result: ShownResult | None = None  # refused, its reason not yet heard
         self.prearm_asker = PrearmAsker()  # "why not ready?" asks the vehicle again
-        self._param_echoes = ParamEchoes()
+        self.param_echoes = ParamEchoes()
         self._sticks_sent_active = False
         self._param_vehicle: int | None = None
         self.watchers: list[Callable[[], None]] = []  # called on the refresh timer
@@ -191,7 +191,7 @@ class GcsApp(App):
                 self._mission_results_seen
             )
             v = self.link.state.vehicle
-            echoes = self._param_echoes.fresh(self.params)
+            echoes = self.param_echoes.fresh()
             if self.prearm_asker.due(v, now):
                 self.link.command(RUN_PREARM_CHECKS, label="pre-arm checks")
             shown = self._open_result

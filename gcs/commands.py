@@ -148,6 +148,7 @@ class CommandRunner:
             self.app.say(reason, ok=False)
             return False
         self.send_param_requests(requests)
+        self.app.param_echoes.want(self.app.params.last_change())
         self.app.say(f"{name} → {value:g} sent, waiting for the vehicle's echo…")
         return True
 
@@ -233,6 +234,7 @@ class CommandRunner:
                 app.say(reason, ok=False)
             else:
                 self.send_param_requests(reqs)
+                app.param_echoes.want(app.params.last_change())
                 app.say("undo sent")
         elif isinstance(a, c.Push):
             self.link.command(CMD_SIM_PUSH, 0.0, a.force_n, 0.0, a.duration_s, a.roll_nm, 0, 0,

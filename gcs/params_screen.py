@@ -67,7 +67,7 @@ def count_text(client: ParamClient) -> str:
 def value_refusal(name: str, text: str) -> str:
     """Why a typed value is not sent ("" when it is a number)."""
     if not text:
-        return f"{name}: no value typed — nothing sent (type a number, esc cancels)"
+        return f"{name}: no value typed — nothing sent"
     try:
         value = float(text)
     except ValueError:
@@ -259,16 +259,14 @@ class ParamsScreen(Screen):
         action, _, arg = self._file_action.partition(":")
         text = event.value.strip()
         runner = self.app.runner  # type: ignore[attr-defined]
+        self._close(box)
         if action == "edit":
             refusal = value_refusal(arg, text)
-            if refusal:  # nothing is sent; the field stays open to correct it
+            if refusal:  # said, and nothing is sent
                 self.app.say(refusal, ok=False)  # type: ignore[attr-defined]
-                return
-            self._close(box)
-            runner.param_set(arg, float(text))
-            return
-        self._close(box)
-        if action in ("save", "load") and text:
+            else:
+                runner.param_set(arg, float(text))
+        elif action in ("save", "load") and text:
             runner.run_line(f"param {action} {text}")
 
     def action_changed(self) -> None:

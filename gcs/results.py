@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 
 from protocol.ground.link import CommandResult, mavlink
-from protocol.ground.param_client import CONFIRMED, PENDING, REFUSED, TIMED_OUT, ParamClient
+from protocol.ground.param_client import CONFIRMED, PENDING, REFUSED, TIMED_OUT
 from protocol.ground.state import ARMING_PREFIXES, VehicleView
 
 REASON_GRACE_S = 1.0  # a reason may follow the ACK by this much (its own queue, a relay)
@@ -75,25 +75,26 @@ def result_line(v: VehicleView | None, r: CommandResult) -> tuple[str, bool]:
 
 
 class ParamEchoes:
-    """Each parameter change's outcome (CONFIRMED by the vehicle's echo, REFUSED, TIMED_OUT),
-    said once when it arrives."""
+    """The outcome of each change set one by one (``:param set``, the parameter screen's edit,
+    undo) — CONFIRMED by the vehicle's echo, REFUSED, TIMED_OUT — said once when it arrives,
+    whichever screen shows then. (A ``.parm`` load's many changes are not said one by one.)"""
 
     def __init__(self) -> None:
-        self._said: dict[int, str] = {}  # id(change) → the state already said
+        self._wanted: list[object] = []  # PendingChange, awaiting their outcome
 
-    def fresh(self, client: ParamClient) -> list[tuple[str, bool]]:
+    def want(self, change: object | None) -> None:
+        if change is not None:
+            self._wanted.append(change)
+
+    def fresh(self) -> list[tuple[str, bool]]:
         out = []
-        live = set()
-        for ch in client.changes:
-            live.add(id(ch))
-            if ch.state is PENDING or self._said.get(id(ch)) == ch.state:
+        for ch in list(self._wanted):
+            state = ch.state  # type: ignore[attr-defined]
+            if state is PENDING:
                 continue
-            first = id(ch) not in self._said
-            self._said[id(ch)] = ch.state
-            if first and ch.state not in (CONFIRMED, REFUSED, TIMED_OUT):
-                continue  # superseded by a newer change of the same name
-            out.append(echo_line(ch))
-        self._said = {k: s for k, s in self._said.items() if k in live}
+            self._wanted.remove(ch)
+            if state in (CONFIRMED, REFUSED, TIMED_OUT):  # (not SUPERSEDED by a newer one)
+                out.append(echo_line(ch))
         return out
 
 

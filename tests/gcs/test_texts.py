@@ -56,8 +56,14 @@ def disarmed_messages(prearm_ok: bool = False, attitude: bool = True) -> list:
     sensors = 0x0020FC2F | PREARM_BIT
     health = sensors if prearm_ok else sensors & ~PREARM_BIT
     msgs = [
-        m.MAVLink_heartbeat_message(m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                    m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, 3, 3),  # fmt: skip
+        m.MAVLink_heartbeat_message(
+            m.MAV_TYPE_QUADROTOR,
+            m.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            0,
+            3,
+            3,
+        ),
         m.MAVLink_sys_status_message(sensors, sensors, health, 0, 12600, 0, 90, 0, 0, 0, 0, 0, 0),
         m.MAVLink_extended_sys_state_message(0, m.MAV_LANDED_STATE_ON_GROUND),
     ]
@@ -141,9 +147,7 @@ def test_push_and_wind_echo_the_values_applied() -> None:
         assert message(app) == "wind: ACCEPTED — 5 m/s from 0°, gusts 0 m/s"
         app.runner.run_line("push 2 1 0.3")
         feed(app, ack(31010, 0), dt_s=0.05)
-        assert message(app) == (
-            "push: ACCEPTED — roll torque 2 N·m, force 1 N east, for 0.3 s"
-        )
+        assert message(app) == ("push: ACCEPTED — roll torque 2 N·m, force 1 N east, for 0.3 s")
 
     run(app, body)
 
@@ -330,8 +334,8 @@ def test_param_edit_field_is_labelled_takes_typed_keys_at_once_and_refuses_empty
         await burst(("enter", "\r"), ("ctrl+u", None), ("enter", "\r"))
         assert "set ATC_RAT_RLL_P =" in str(screen.query_one("#peditlabel").render())
         assert "no value typed — nothing sent" in app._message.plain
-        assert app.params.last_change() is None and box.has_class("open")
-        await burst(("ctrl+u", None), ("4", "4"), ("enter", "\r"))
+        assert app.params.last_change() is None and not box.has_class("open")
+        await burst(("enter", "\r"), ("ctrl+u", None), ("4", "4"), ("enter", "\r"))
         ch = app.params.last_change()
         assert ch is not None and ch.requested == 4.0, (app._message.plain, box.value)
         assert app.link.pending_commands() == []  # '4' was not the mode key

@@ -331,14 +331,20 @@ class GcsApp(App):
         self.screen.set_focus(box)  # at once: keys typed right after land in the box
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
-        if event.input.id != "cmdline":
-            return
-        line = event.value.strip()
-        event.input.remove_class("open")
-        event.input.value = ""
+        if self.submit_now(event.input, event.value):
+            event.stop()
+
+    def submit_now(self, box: Input, value: str) -> bool:
+        """The ':' line submitted (its Enter, in order with the keys typed after it)."""
+        if box.id != "cmdline":
+            return False
+        line = value.strip()
+        box.remove_class("open")
+        box.value = ""
         self._leave_command_line()
         if line:
             self.runner.run_line(line)
+        return True
 
     def on_key(self, event) -> None:  # type: ignore[no-untyped-def]
         # Runs before App's own key handler (the bindings): a pick list drops type-ahead it

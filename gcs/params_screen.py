@@ -251,13 +251,16 @@ class ParamsScreen(Screen):
             self.action_edit()
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
-        box = event.input
         event.stop()
+        self.submit_now(event.input, event.value)
+
+    def submit_now(self, box: Input, value: str) -> bool:
+        """A field's Enter (at once: in order with the keys typed after it)."""
         if box.id != "pedit":
             self._close(box)
-            return
+            return True
         action, _, arg = self._file_action.partition(":")
-        text = event.value.strip()
+        text = value.strip()
         runner = self.app.runner  # type: ignore[attr-defined]
         self._close(box)
         if action == "edit":
@@ -268,6 +271,7 @@ class ParamsScreen(Screen):
                 runner.param_set(arg, float(text))
         elif action in ("save", "load") and text:
             runner.run_line(f"param {action} {text}")
+        return True
 
     def action_changed(self) -> None:
         self.changed_only = not self.changed_only

@@ -72,6 +72,14 @@ def disarmed_messages(prearm_ok: bool = False, attitude: bool = True) -> list:
     return msgs
 
 
+async def burst(pilot, app: GcsApp, typed: str) -> None:  # type: ignore[no-untyped-def]
+    """Keys faster than the app handles them (one read of the terminal), then a pause."""
+    names = {":": "colon", " ": "space", "\r": "enter", ".": "full_stop", "*": "asterisk"}
+    for ch in typed:
+        app._driver.send_message(events.Key(names.get(ch, ch), ch))  # type: ignore[union-attr]
+    await pilot.pause(0.3)
+
+
 def run(app: GcsApp, body, size: tuple[int, int] = (120, 40)) -> None:  # type: ignore[no-untyped-def]
     async def main() -> None:
         async with app.run_test(size=size) as pilot:
@@ -246,17 +254,16 @@ def test_mode_alone_prints_the_list_and_typing_goes_on_on_the_command_line() -> 
     app = fed_app()  # an ArduCopter quad without AVAILABLE_MODES: the table for its type
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
-        await pilot.press(":", *"mode", "enter")
-        assert isinstance(app.screen, FlightScreen)  # no list opened
-        line = message(app)
-        assert line.startswith("modes: STABILIZE ACRO ALT_HOLD AUTO GUIDED") or (
-            "messages log" in line
-        ), line
-        listed = " ".join(x.text for x in app.link.state.log) + line
-        assert "LOITER" in listed and "AUTOROTATE" not in listed  # no heli mode on a quad
-        await pilot.press(":", *"param diff", "enter")
-        assert "defaults" in message(app)
-        assert app.link.pending_commands() == []
+        # typed in one go, as the issue's operator did: ":mode", enter, ":param diff", enter
+        await burst(pilot, app, ":mode\r:param diff\r")
+        assert isinstance(app.screen, FlightScreen)  # no list opened to swallow the rest
+        assert "defaults" in message(app)  # :param diff ran
+        assert app.link.pending_commands() == []  # and no mode was picked
+        listed = " ".join(x.text for x in app.link.state.log)  # :mode's list, all of it
+        assert "modes: STABILIZE ALT_HOLD ACRO LOITER POSHOLD GUIDED" in listed, listed
+        assert "AUTOROTATE" not in listed  # no heli mode on a quad
+        app.runner.run_line("mode")
+        assert message(app).startswith("modes: STABILIZE") or "messages log" in message(app)
         await pilot.press("m")  # the pick list is m's
         assert isinstance(app.screen, ModePicker)
         ids = [o.id for o in app.screen.query_one("#picklist")._options]
@@ -381,3 +388,39 @@ def test_fed_vehicle_is_armed_and_ready_panel_says_armed() -> None:
         assert app.link.pending_commands() == []
 
     run(app, body)
+
+
+# ------------------------------------------------------------------ against an ArduCopter
+def test_against_an_arducopter_like_vehicle(make_vehicle, make_app) -> None:  # type: ignore[no-untyped-def]
+    """Over real UDP, a test vehicle that behaves as ArduCopter: no AVAILABLE_MODES, an
+    arming-instant ``Arm:`` refusal, RUN_PREARM_CHECKS, NAV_TAKEOFF FAILED outside GUIDED."""
+    from tests.gcs.pilot_helpers import wait_for
+
+    async def main() -> None:
+        app = make_app()
+        async with app.run_test(size=(120, 40)) as pilot:
+            veh = make_vehicle("ardupilot", arm_after_s=None, refusal="Arm: Accels inconsistent")
+
+            def panel() -> str:
+                return str(app.screen.query_one("#ready").render())
+
+            # NOT READY with no text heard: the GCS asks, the vehicle's answer is listed
+            await wait_for(pilot, lambda: "Arm: Accels inconsistent" in panel(), 10.0,
+                           "the Arm: reason in the panel")  # fmt: skip
+            assert "NOT READY" in panel()
+            assert veh.commands_of(m.MAV_CMD_RUN_PREARM_CHECKS)
+            await pilot.press("A")
+            await wait_for(pilot, lambda: app._message.plain.startswith("arm: FAILED"), 5.0,
+                           "arm refused")  # fmt: skip
+            assert app._message.plain == "arm: FAILED — Arm: Accels inconsistent"
+            app.runner.run_line("takeoff 5")
+            await wait_for(pilot, lambda: app._message.plain.startswith("takeoff: FAILED"), 5.0,
+                           "takeoff refused")  # fmt: skip
+            assert "in STABILIZE: switch to GUIDED first" in app._message.plain
+            names = [e.name for e in app.mode_entries()]
+            assert "LOITER" in names and "AUTOROTATE" not in names
+            app.runner.run_line("mode AUTOROTATE")
+            assert app._message.plain.startswith("unknown mode AUTOROTATE")
+            assert veh.commands_of(m.MAV_CMD_DO_SET_MODE) == []
+
+    asyncio.run(main())

@@ -6,8 +6,11 @@ to the ground station the way ArduPilot SITL does (``udpout:127.0.0.1:PORT``). L
 autopilot it sends nothing but its 1 Hz HEARTBEAT until asked: streams start on
 SET_MESSAGE_INTERVAL (ardupilot, px4) or REQUEST_DATA_STREAM (all; generic refuses the former).
 It refuses to arm for ``arm_after_s`` after start, or until :meth:`TestVehicle.make_ready`
-when that is None ("PreArm: Gyros not calibrated"), answers the
-parameter protocol (ardupilot, px4) and records everything it receives for the tests.
+when that is None (saying ``refusal``: "PreArm: Gyros not calibrated", or ArduCopter's
+arming-instant kind "Arm: Accels inconsistent"), answers the parameter protocol (ardupilot,
+px4) and records everything it receives for the tests. As ArduCopter (ardupilot): no
+AVAILABLE_MODES (the GCS uses its table), RUN_PREARM_CHECKS says the refusal again, and
+NAV_TAKEOFF fails with no text unless armed in GUIDED.
 """
 
 from __future__ import annotations
@@ -118,6 +121,7 @@ class TestVehicle:
         arm_after_s: float | None = 2.0,
         host: str = "127.0.0.1",
         answer_intervals: bool = True,
+        refusal: str = PREARM_TEXT,
     ) -> None:
         if identity not in IDENTITIES:
             raise ValueError(f"identity must be one of {IDENTITIES}, not {identity!r}")
@@ -125,6 +129,7 @@ class TestVehicle:
         self.url = f"udpout:{host}:{gcs_port}"
         self.sysid, self.compid = sysid, compid
         self.arm_after_s = arm_after_s
+        self.refusal = refusal  # what it says when it refuses to arm
         self.answer_intervals = answer_intervals  # False: SET_MESSAGE_INTERVAL gets no answer
         self.lock = threading.RLock()
         self.armed = False
@@ -362,13 +367,20 @@ class TestVehicle:
             self._on_interval(int(p[0]), p[1])
         elif cmd == mav.MAV_CMD_REQUEST_MESSAGE:
             self._on_request_message(int(p[0]))
+        elif cmd == mav.MAV_CMD_RUN_PREARM_CHECKS and self.identity == "ardupilot":
+            if not self._ready():
+                self._text(mav.MAV_SEVERITY_CRITICAL, self.refusal)
+            self._ack(cmd, mav.MAV_RESULT_ACCEPTED)
+        elif cmd == mav.MAV_CMD_NAV_TAKEOFF and self.identity == "ardupilot":
+            ok = self.armed and self.mode_name == "GUIDED"  # ArduCopter: FAILED, no text
+            self._ack(cmd, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_FAILED)
         else:
             self._ack(cmd, mav.MAV_RESULT_UNSUPPORTED)
 
     def _on_arm(self, arm: bool) -> None:
         cmd = mav.MAV_CMD_COMPONENT_ARM_DISARM
         if arm and not self._ready():
-            self._text(mav.MAV_SEVERITY_CRITICAL, PREARM_TEXT)
+            self._text(mav.MAV_SEVERITY_CRITICAL, self.refusal)
             refused = mav.MAV_RESULT_FAILED if self.identity == "ardupilot" else None
             self._ack(cmd, refused if refused is not None else mav.MAV_RESULT_DENIED)
             return

@@ -465,7 +465,10 @@ def test_sim_stopped_statustext_and_heartbeats_continue(rig: Rig) -> None:
         assert rig.command(CMD_SIM_PUSH).result == DENIED  # no sim attached
     finally:
         fake.resume()
-    rig.wait(lambda m: m.get_type() == "STATUSTEXT" and "Sim link back" in m.text, 10, "back")
+    back = rig.wait(lambda m: m.get_type() == "STATUSTEXT" and "Sim link back" in m.text, 10,
+                    "back")  # fmt: skip
+    gap_s = float(back.text.split("after ")[1].split(" s:")[0])  # the pair's end says how long
+    assert gap_s > 0.5, back.text
 
 
 def test_garbage_at_both_ports_still_serving(rig: Rig) -> None:

@@ -176,6 +176,40 @@ def test_every_refused_command_says_why_and_polled_queries_stay_quiet() -> None:
         assert v.pop_events() == []  # a client polls these: no STATUSTEXT for each
 
 
+def test_run_prearm_checks_says_every_failing_check() -> None:
+    """MAV_CMD_RUN_PREARM_CHECKS (401), as ArduPilot: the failing checks as ``PreArm:`` texts,
+    then ACCEPTED — what the GCS asks when the vehicle is NOT READY and it has no reason."""
+    v = Vehicle(make_registry())  # no sensor sample yet: its checks fail
+    cs = CommandServer(v, sch.Scheduler(), lambda m: None, lambda: True, lambda c, p: None)
+    v.pop_events()
+    want = [f.message for f in v.prearm_failures()]
+    assert want and all(t.startswith("PreArm: ") for t in want)
+    result, replies = cs.handle((255, 190), 401, [0.0] * 7)
+    assert (result, replies) == (ACCEPTED, [])
+    assert [e.text for e in v.pop_events()] == want
+    v.armed = True  # (as an arming would leave it) not while armed, as ArduPilot
+    result, _ = cs.handle((255, 190), 401, [0.0] * 7, confirmation=0)
+    assert result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+
+
+def test_sim_link_lost_and_back_come_as_a_pair_with_the_gap() -> None:
+    """Over SIM_TIMEOUT_S (0.5 s) of silence: "lost" (once), then "back after N s"; a gap seen
+    only when the next sample comes (the loop was held up) says both, "lost" first."""
+    from autopilot.service.sim_link import SIM_TIMEOUT_S, SimLinkTexts
+
+    assert SIM_TIMEOUT_S == 0.5
+    texts = SimLinkTexts()
+    assert texts.lost() == [(2, "Sim link lost: no HIL_SENSOR for 0.5 s")]
+    assert texts.lost() == []  # once per gap
+    assert texts.back(1.234) == [(6, "Sim link back after 1.23 s: vehicle clock resumed")]
+    # the 0.78 s gap of the issue, never noticed by the loop: the pair, lost first
+    assert texts.back(0.78) == [
+        (2, "Sim link lost: no HIL_SENSOR for 0.78 s"),
+        (6, "Sim link back after 0.78 s: vehicle clock resumed"),
+    ]
+    assert texts.lost() != []  # a new gap is reported again
+
+
 # ---------------------------------------------------------------------------- the rig
 class Client:
     """A GCS on a raw UDP socket with an ``all``-dialect parser (knows 435/436/437)."""

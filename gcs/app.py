@@ -90,6 +90,7 @@ class GcsApp(App):
         self._open_result: ShownResult | None = None  # refused, its reason not yet heard
         self.prearm_asker = PrearmAsker()  # "why not ready?" asks the vehicle again
         self.param_echoes = ParamEchoes()
+        self.report_from = -1  # the log count of a long answer's first line (report)
         self._sticks_sent_active = False
         self._param_vehicle: int | None = None
         self.watchers: list[Callable[[], None]] = []  # called on the refresh timer
@@ -232,6 +233,7 @@ class GcsApp(App):
         if fits and not always_log:
             self.say(line, ok=ok)
             return
+        self.report_from = self.link.state.log_count  # the screens show it from its start
         for text in log_lines or [line]:
             self.note(text)
         self.say(line if fits else f"{head or line[:40] + '…'} — all in the messages log "

@@ -182,8 +182,10 @@ class CommandRunner:
                 self.set_mode(entry)
         elif isinstance(a, c.ListModes):  # printed, as MAVProxy does; m opens the pick list
             names = [e.name for e in app.mode_entries()]
-            app.report("modes: " + " ".join(names) + "  (m: pick list)" if names
-                       else "this vehicle offers no mode list")  # fmt: skip
+            if names:
+                app.report("modes: " + " ".join(names) + "  (m: pick list)", always_log=True)
+            else:
+                app.say("this vehicle offers no mode list")
         elif isinstance(a, c.ParamSet):
             self.param_set(a.name, a.value)
         elif isinstance(a, c.ParamShow):

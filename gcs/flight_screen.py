@@ -185,6 +185,15 @@ class FlightScreen(Screen):
         self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s, asker))
         lines, self._log_seen = state.new_log_lines(self._log_seen)
         log = self.query_one(RichLog)
-        for line in lines:
-            log.write(status_line(line, self.stamp))
+        first = self._log_seen - len(lines)  # the count of the first of these
+        report_from = getattr(self.app, "report_from", -1)  # a long answer's first line
+        start_y = None
+        for n, line in enumerate(lines, first):
+            if n == report_from:
+                start_y = len(log.lines)
+            log.write(status_line(line, self.stamp), scroll_end=None if start_y is None else False)
+        if start_y is not None and len(log.lines) - start_y > log.scrollable_content_region.height:
+            # longer than the log shows: from its first line, PgDn for the rest
+            log.auto_scroll = False
+            log.scroll_to(y=start_y, animate=False, immediate=True)
         self.query_one("#message", TextPanel).update(message)

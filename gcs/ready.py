@@ -24,6 +24,7 @@ from protocol.ground.state import VehicleView
 
 RUN_PREARM_CHECKS = mavlink.MAV_CMD_RUN_PREARM_CHECKS
 ASK_EVERY_S = 5.0
+IDENTITY_WAIT_S = 2.0  # AUTOPILOT_VERSION is awaited this long after the first heartbeat
 SIM_LOST, SIM_BACK = "Sim link lost", "Sim link back"
 # SYS_STATUS sensor bits → names for "why not ready?"
 SENSOR_NAMES = {
@@ -65,6 +66,8 @@ class PrearmAsker:
             return False
         if v.recent_prearm(now_s) or waiting_for_sim(v):
             return False
+        if not v.version_known and now_s - v.first_heartbeat_s < IDENTITY_WAIT_S:
+            return False  # who it is decides (ours without its sim has no checks to run yet)
         if now_s - self._asked_s.get(v.sysid, -math.inf) < ASK_EVERY_S:
             return False
         self._asked_s[v.sysid] = now_s

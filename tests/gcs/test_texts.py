@@ -165,6 +165,9 @@ def test_not_ready_without_a_reason_asks_the_vehicle_and_lists_its_answer() -> N
     app = fed_app(disarmed_messages())  # NOT READY, no reason heard (an auto-disarm's after)
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
+        assert "asking" not in ready_text(app)  # who it is first (AUTOPILOT_VERSION, 2 s)
+        assert app.link.pending_commands() == []
+        later(app, 2.5)
         panel = ready_text(app)
         assert "NOT READY" in panel and "asking the vehicle why" in panel
         assert app.link.pending_commands() == ["pre-arm checks"]
@@ -297,6 +300,13 @@ def test_param_show_lists_every_match_in_the_pageable_log() -> None:
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
         for i, n in enumerate(names):
             feed(app, m.MAVLink_param_value_message(n.encode(), 0.1 * i, 9, len(names), i))
+        log = app.screen.query_one(RichLog)
+        for i in range(40):  # a log longer than its panel, shown at its end
+            app.note(f"filler {i}")
+        app.refresh_view()
+        await pilot.pause(0.2)
+        end_y = log.max_scroll_y
+        assert end_y > 0 and log.scroll_y == end_y
         seen = app.link.state.log_count
         app.runner.run_line("param show ATC_RAT_RLL*")
         line = message(app)
@@ -304,18 +314,15 @@ def test_param_show_lists_every_match_in_the_pageable_log() -> None:
         logged, _ = app.link.state.new_log_lines(seen)
         assert sorted(x.text.split(" = ")[0] for x in logged) == sorted(names)
         await pilot.pause(0.2)
-        log = app.screen.query_one(RichLog)
-        for i in range(40):  # enough lines to scroll
-            app.note(f"filler {i}")
-        app.refresh_view()
-        await pilot.pause(0.2)
-        bottom = log.scroll_y
-        assert bottom > 0
+        # 13 lines do not fit the panel: it shows the first of them, PgDn the rest
+        first_y = end_y + log.scrollable_content_region.height  # the line after the fillers
+        assert log.scroll_y == first_y and not log.auto_scroll, (log.scroll_y, first_y)
+        assert "ATC_RAT_RLL_D = 0" in str(log.lines[int(log.scroll_y)].text)
         await pilot.press("pageup")
-        assert log.scroll_y < bottom and not log.auto_scroll
+        assert log.scroll_y < first_y and not log.auto_scroll
         for _ in range(10):
             await pilot.press("pagedown")
-        assert log.auto_scroll  # back at the end: follows new lines again
+        assert log.scroll_y == log.max_scroll_y and log.auto_scroll  # follows new lines again
 
     run(app, body, size=(120, 30))
 

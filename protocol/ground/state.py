@@ -36,6 +36,8 @@ HISTORY_S = 20.0  # plot history kept per signal
 GCS_TYPES = (6,)  # MAV_TYPE_GCS: heartbeats from other ground stations are not vehicles
 MAV_AUTOPILOT_INVALID = 8  # components that are not flight controllers
 RATE_WINDOW_S = 2.0
+CHUNK_BYTES = 50  # a STATUSTEXT's text field: a longer text comes in chunks (MAVLink 2 id)
+CHUNK_WAIT_S = 0.5  # a text whose last chunk is a full 50 bytes is complete after this
 
 
 @dataclass
@@ -171,6 +173,8 @@ class VehicleView:
     first_heartbeat_s: float = math.nan
     history: dict[str, History] = field(default_factory=lambda: {s: History() for s in SIGNALS})
     nav: NavState = field(default_factory=NavState)
+    status_count: int = 0  # lines ever added to ``status``
+    _chunks: dict[int, tuple[int, list[str], float]] = field(default_factory=dict)
 
     # ---- derived ---------------------------------------------------------------------------
     @property
@@ -209,6 +213,43 @@ class VehicleView:
         return now_s - self.last_heartbeat_s
 
     # ---- updates ---------------------------------------------------------------------------
+    def _on_statustext(self, m: object, now_s: float) -> None:
+        """One STATUSTEXT; a chunked one (id ≠ 0) becomes one line once its last chunk (shorter
+        than 50 bytes) is in, so a reason is never cut at 50 characters."""
+        text = c_text(m.text)  # type: ignore[attr-defined]
+        severity, chunk_id = m.severity, getattr(m, "id", 0)  # type: ignore[attr-defined]
+        if not chunk_id:
+            self._add_status(now_s, severity, text)
+            return
+        seq = getattr(m, "chunk_seq", 0)
+        held = self._chunks.get(chunk_id)
+        if held is None or seq == 0:
+            if held is not None:
+                self._add_status(held[2], held[0], "".join(held[1]))
+            held = self._chunks[chunk_id] = (severity, [], now_s)
+        held[1].append(text)
+        if len(text.encode("utf-8", "replace")) < CHUNK_BYTES:
+            del self._chunks[chunk_id]
+            self._add_status(held[2], severity, "".join(held[1]))
+
+    def _flush_chunks(self, now_s: float) -> None:
+        for chunk_id, (severity, parts, t0) in list(self._chunks.items()):
+            if now_s - t0 >= CHUNK_WAIT_S:
+                del self._chunks[chunk_id]
+                self._add_status(t0, severity, "".join(parts))
+
+    def _add_status(self, t_s: float, severity: int, text: str) -> None:
+        self.status.append(StatusLine(t_s, severity, text, self.sysid))
+        self.status_count += 1
+        if text.startswith(ARMING_PREFIXES):
+            self.prearm_texts.pop(text, None)  # re-said: the newest last
+            self.prearm_texts[text] = t_s
+
+    def new_status(self, seen: int) -> list[StatusLine]:
+        """The lines added after the first ``seen`` (those still kept)."""
+        fresh = min(self.status_count - seen, len(self.status))
+        return list(self.status)[-fresh:] if fresh > 0 else []
+
     def on_message(self, m: object, now_s: float) -> None:
         t = m.get_type()  # type: ignore[attr-defined]
         h = self.history
@@ -290,11 +331,7 @@ class VehicleView:
         elif t == "EXTENDED_SYS_STATE":
             self.landed_state = m.landed_state  # type: ignore[attr-defined]
         elif t == "STATUSTEXT":
-            text = c_text(m.text)  # type: ignore[attr-defined]
-            self.status.append(StatusLine(now_s, m.severity, text, self.sysid))  # type: ignore[attr-defined]
-            if text.startswith(ARMING_PREFIXES):
-                self.prearm_texts.pop(text, None)  # re-said: the newest last
-                self.prearm_texts[text] = now_s
+            self._on_statustext(m, now_s)
         elif t == "AUTOPILOT_VERSION":
             self.uid = m.uid  # type: ignore[attr-defined]
             self.version_known = True
@@ -302,6 +339,8 @@ class VehicleView:
             self.modes.add(m)
         elif t == "AVAILABLE_MODES_MONITOR":
             self.modes.on_monitor(m.seq)  # type: ignore[attr-defined]
+        if self._chunks and t != "STATUSTEXT":
+            self._flush_chunks(now_s)
 
 
 @dataclass
@@ -339,9 +378,11 @@ class GroundState:
             v = self.vehicles[sysid] = VehicleView(sysid)
             if self.selected is None:
                 self.selected = sysid
+        seen = v.status_count
         v.on_message(m, now_s)
-        if t == "STATUSTEXT":
-            self.add_log(v.status[-1])
+        if v.status_count != seen:
+            for line in v.new_status(seen):
+                self.add_log(line)
         return v
 
     def select(self, sysid: int) -> bool:

@@ -127,3 +127,30 @@ def test_what_the_map_needs() -> None:
     other = _from(2, 1, m.MAVLink_mission_current_message(5, 9), 13)  # not a known vehicle
     s.on_message(other, T0 + 13)
     assert v.nav.mission_seq == 3
+
+
+def test_a_chunked_statustext_is_one_line_and_one_reason() -> None:
+    """A text longer than 50 bytes comes in MAVLink 2 chunks (same id, chunk_seq 0, 1, …; the
+    last shorter): one line, one reason, never cut at 50 characters."""
+    from pymavlink.dialects.v20 import all as mall
+
+    from protocol.ground.state import GroundState
+
+    text = "PreArm: Sensors unhealthy or not calibrated (no valid samples)"
+    data = text.encode()
+    mav = mall.MAVLink(None, srcSystem=1, srcComponent=1)
+    hb = mall.MAVLink_heartbeat_message(2, 3, 1, 0, 3, 3)
+    chunks = [mall.MAVLink_statustext_message(2, data[i : i + 50], 7, n)
+              for n, i in enumerate(range(0, len(data), 50))]  # fmt: skip
+    full = mall.MAVLink_statustext_message(2, b"x" * 50, 8, 0)  # ends on a full chunk
+    state = GroundState()
+    for k, msg in enumerate([hb, *chunks, full, hb]):
+        mav.seq = k
+        state.on_message(
+            mav.decode(bytearray(msg.pack(mav))), 10.0 + (1.0 if msg is hb and k else 0)
+        )
+    v = state.vehicle
+    assert v is not None
+    assert [line.text for line in v.status] == [text, "x" * 50]
+    assert [line.text for line in state.log] == [text, "x" * 50]
+    assert v.recent_prearm(10.5) == [text]

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import struct
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
-from protocol.ground.tlog import TlogReplay, TlogWriter, frame_length, read_tlog
+from protocol.ground.link import GcsLink
+from protocol.ground.replay import ReplayPlayer
+from protocol.ground.tlog import TlogWriter, frame_ids, frame_length, read_records, read_tlog
 from protocol.link import mavutil  # MAVLink 2, ardupilotmega dialect
+from tests.gcs.vehicles import TestVehicle
 
 mavlink2 = mavutil.mavlink
 
@@ -47,7 +52,7 @@ def _signed_frame() -> bytes:
 def test_round_trip_and_counters(tmp_path: Path) -> None:
     frames = _frames()
     w = TlogWriter.open(tmp_path / "logs", prefix="")
-    assert w.path.parent.is_dir() and w.path.suffix == ".tlog"
+    assert w.path.suffix == ".tlog"
     for i, fr in enumerate(frames):
         w.write(fr, T0_US + i)
     w.flush()
@@ -62,8 +67,6 @@ def test_round_trip_and_counters(tmp_path: Path) -> None:
 
 
 def test_default_timestamp_is_now(tmp_path: Path) -> None:
-    import time
-
     w = TlogWriter.open(tmp_path)
     before = time.time() * 1e6
     w.write(_frames(1)[0])
@@ -83,8 +86,9 @@ def test_write_after_close_is_ignored(tmp_path: Path) -> None:
 
 def test_names_are_unique(tmp_path: Path) -> None:
     paths = set()
-    for _ in range(3):
-        w = TlogWriter.open(tmp_path, prefix="gcs")
+    writers = [TlogWriter.open(tmp_path, prefix="gcs") for _ in range(3)]  # same second
+    for w in writers:
+        w.write(_frames(1)[0])  # the file is made now: a name taken meanwhile is skipped
         paths.add(w.path)
         w.close()
     assert len(paths) == 3
@@ -136,7 +140,7 @@ def test_missing_file_names_the_path(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match=r"flight\.tlog"):
         list(read_tlog(missing))
     with pytest.raises(FileNotFoundError, match=str(missing.parent.name)):
-        _ = TlogReplay(missing).count
+        ReplayPlayer(missing)
 
 
 def test_pymavlink_reads_our_file(tmp_path: Path) -> None:
@@ -154,89 +158,114 @@ def test_pymavlink_reads_our_file(tmp_path: Path) -> None:
     assert got[3].roll == pytest.approx(0.1)
 
 
-class FakeClock:
-    def __init__(self) -> None:
-        self.now_s = 100.0
-        self.sleeps: list[float] = []
-
-    def __call__(self) -> float:
-        return self.now_s
-
-    def sleep(self, dt_s: float) -> None:
-        self.sleeps.append(dt_s)
-        self.now_s += dt_s
-
-
-def test_replay_pacing_with_fake_clock(tmp_path: Path) -> None:
-    frames = _frames(3)
-    path = _write(tmp_path, frames, dt_us=200_000)
-    replay = TlogReplay(path, speed=2.0)
-    assert replay.count == 6
-    assert replay.duration_s == pytest.approx(1.0)
-    clk = FakeClock()
-    times = []
-    for fr in replay.frames(clock=clk, sleep=clk.sleep):
-        times.append(clk.now_s - 100.0)
-        assert fr in frames
-    assert times == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4, 0.5])
-    assert sum(clk.sleeps) == pytest.approx(0.5)
-
-
-def test_replay_as_fast_as_possible_never_sleeps(tmp_path: Path) -> None:
+def test_records_carry_their_offsets(tmp_path: Path) -> None:
     frames = _frames(3)
     path = _write(tmp_path, frames)
-    clk = FakeClock()
-    assert list(TlogReplay(path, speed=0).frames(clock=clk, sleep=clk.sleep)) == frames
-    assert clk.sleeps == []
+    recs = list(read_records(path))
+    assert [f for _, _, f in recs] == frames
+    offsets = [o for o, _, _ in recs]
+    assert offsets[0] == 0 and offsets[1] == 8 + len(frames[0])
+    assert [f for _, _, f in read_records(path, offsets[3])] == frames[3:]  # read from there
+    assert frame_ids(frames[1]) == (1, 1, 30)  # sysid, compid, ATTITUDE
 
 
-def test_replay_slow_consumer_does_not_sleep(tmp_path: Path) -> None:
-    path = _write(tmp_path, _frames(2), dt_us=100_000)
-    clk = FakeClock()
-    for _ in TlogReplay(path, speed=1.0).frames(clock=clk, sleep=clk.sleep):
-        clk.now_s += 1.0  # the consumer is slower than the recording
-    assert clk.sleeps == []
+# ---------------------------------------------------------------------------- the writer
+def test_no_file_until_the_first_record(tmp_path: Path) -> None:
+    """A session that never heard or sent a message (a failed start) leaves no empty log."""
+    logs = tmp_path / "logs" / "2026-12-13"
+    w = TlogWriter.open(logs, prefix="")
+    w.flush()
+    w.close()
+    assert not logs.exists() and not w.created
+    w = TlogWriter.open(logs, prefix="")
+    w.write(_frames(1)[0], T0_US)
+    assert w.path.is_file() and w.created
+    w.close()
+    assert [t for t, _ in read_tlog(w.path)] == [T0_US]
 
 
-def test_replay_pause_does_not_count(tmp_path: Path) -> None:
-    path = _write(tmp_path, _frames(1), dt_us=1_000_000)
-    replay = TlogReplay(path, speed=1.0, pause_poll_s=0.5)
-    clk = FakeClock()
-    gen = replay.frames(clock=clk, sleep=clk.sleep)
-    next(gen)
-    replay.pause()
-    polls = 0
+class Clock:
+    def __init__(self) -> None:
+        self.t_s = 100.0
 
-    def sleeper(dt_s: float) -> None:
-        nonlocal polls
-        clk.sleep(dt_s)
-        if replay.paused:
-            polls += 1
-            if polls == 4:
-                replay.resume()
-
-    gen = replay.frames(clock=clk, sleep=sleeper)
-    replay.resume()
-    next(gen)
-    replay.pause()
-    start = clk.now_s
-    next(gen)  # paused 2 s (4 polls), then 1 s of recorded pace
-    assert polls == 4
-    assert clk.now_s - start == pytest.approx(3.0)
+    def __call__(self) -> float:
+        return self.t_s
 
 
-def test_replay_rejects_negative_speed(tmp_path: Path) -> None:
-    with pytest.raises(ValueError):
-        TlogReplay(tmp_path / "x.tlog", speed=-1.0)
+def test_records_reach_the_file_within_flush_s(tmp_path: Path) -> None:
+    """Buffered, but never for more than ``flush_s`` (a crash loses at most that): flushed on
+    the next write or the owner's ``flush_due`` once a record has waited that long."""
+    clock = Clock()
+    w = TlogWriter.open(tmp_path, prefix="", flush_s=0.5, clock=clock)
+    frames = _frames(3)
+    w.write(frames[0], T0_US)
+    clock.t_s += 0.3
+    w.write(frames[1], T0_US + 1)
+    assert w.path.stat().st_size == 0  # still in the buffer (0.3 s old)
+    assert not w.flush_due()
+    clock.t_s += 0.2
+    assert w.flush_due()  # the first record is 0.5 s old: out it goes, with the second
+    assert w.path.stat().st_size == w.bytes_written
+    clock.t_s += 5.0
+    assert not w.flush_due()  # nothing waiting
+    w.write(frames[2], T0_US + 2)
+    clock.t_s += 0.6
+    w.write(frames[3], T0_US + 3)  # a write after flush_s flushes too
+    assert w.path.stat().st_size == w.bytes_written
+    w.close()
 
 
-def test_replay_stops_when_sleep_returns_true(tmp_path: Path) -> None:
-    import threading
+def _sysids_on_disk(path: Path) -> set[int]:
+    return {frame_ids(f)[0] for _, f in read_tlog(path)} if path.exists() else set()
 
-    path = _write(tmp_path, _frames(3), dt_us=100_000)
-    stop = threading.Event()
-    stop.set()
-    assert len(list(TlogReplay(path).frames(sleep=stop.wait))) == 1
-    replay = TlogReplay(path)
-    replay.pause()
-    assert list(replay.frames(sleep=stop.wait)) == []
+
+def test_a_live_link_records_both_directions_within_a_second(
+    tmp_path: Path, gcs_port: int, make_vehicle: Callable[..., TestVehicle]
+) -> None:
+    """As MAVProxy's: the GCS's own messages are in the log too, with their times; and what
+    was recorded reaches the file while the GCS runs (a crash loses at most FLUSH_S), not
+    when 64 KiB have piled up in the buffer or at the exit."""
+    tlog = TlogWriter.open(tmp_path / "logs", prefix="")
+    link = GcsLink(url=f"udpin:127.0.0.1:{gcs_port}", tlog=tlog, request_streams=False)
+    try:
+        link.start()
+        make_vehicle("ardupilot")  # 1 Hz heartbeats only: streams are not asked for
+        deadline = time.monotonic() + 15.0
+        while _sysids_on_disk(tlog.path) < {1, 255}:  # the vehicle's and ours, on disk
+            assert time.monotonic() < deadline, f"on disk: {_sysids_on_disk(tlog.path)}"
+            time.sleep(0.05)
+        with link.lock:
+            assert tlog.bytes_written < 16 * 1024  # a flush put them there, not a full buffer
+    finally:
+        link.stop()
+    mlog = mavutil.mavlink_connection(str(tlog.path), dialect="all")
+    ours = []
+    while (m := mlog.recv_match(type="HEARTBEAT")) is not None:
+        if m.get_srcSystem() == 255:
+            ours.append(m)
+    mlog.close()
+    assert ours and ours[0].type == mavlink2.MAV_TYPE_GCS
+    assert abs(ours[0]._timestamp - time.time()) < 600  # stamped when it was sent
+
+
+@pytest.mark.parametrize("url", ["nonsense:", "udpin:127.0.0.1:{port}"])
+def test_a_gcs_that_never_heard_a_vehicle_leaves_no_log(
+    url: str, tmp_path: Path, gcs_port: int
+) -> None:
+    """A failed start (a bad URL, nobody on the port) leaves no .tlog, empty or of our own
+    heartbeats (sent to nobody)."""
+    from gcs.app import build_app
+    from tests.gcs.pilot_helpers import run, settle, wait_for
+
+    app = build_app(url.format(port=gcs_port), tmp_path)
+
+    async def body() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await wait_for(pilot, lambda: app.link.status != "starting", what="the link up")
+            await settle(pilot, 1.2)  # a duration: a heartbeat or two of ours go out
+
+    try:
+        run(body)
+    finally:
+        app.link.stop()
+    assert list(tmp_path.rglob("*.tlog")) == []

@@ -349,7 +349,8 @@ def test_param_edit_field_is_labelled_takes_typed_keys_at_once_and_refuses_empty
         assert "set ATC_RAT_RLL_P =" in str(screen.query_one("#peditlabel").render())
         assert "no value typed — nothing sent" in app._message.plain
         assert app.params.last_change() is None and not box.has_class("open")
-        await burst(("enter", "\r"), ("ctrl+u", None), ("4", "4"), ("enter", "\r"))
+        # the fast Backspace…4 Enter over the proposed 0.135: 4 is sent, not ''
+        await burst(("enter", "\r"), *([("backspace", None)] * 5), ("4", "4"), ("enter", "\r"))
         ch = app.params.last_change()
         assert ch is not None and ch.requested == 4.0, (app._message.plain, box.value)
         assert app.link.pending_commands() == []  # '4' was not the mode key

@@ -28,8 +28,10 @@ from textual.widgets import Input
 from gcs.commands import CommandRunner
 from gcs.flight_screen import FlightScreen
 from gcs.palette import GcsCommands
+from gcs.ready import RUN_PREARM_CHECKS, PrearmAsker
 from gcs.replay import BINDINGS as REPLAY_BINDINGS
 from gcs.replay import ReplayControls, refused_keys
+from gcs.results import REASON_GRACE_S, ParamEchoes, ShownResult, result_line
 from gcs.sticks import SEND_HZ, KeyboardSticks
 from protocol.ground.link import GcsLink, mavlink
 from protocol.ground.mission_sync import MissionSync
@@ -66,7 +68,9 @@ class GcsApp(ReplayControls, App):
         Binding("space", "centre", "centre", show=False),
         Binding("x", "release_sticks", "release"),
         Binding("m", "mode_list", "modes"),
-        Binding("colon", "command_line", "command", key_display=":"),
+        # priority: the line opens as ":" arrives, so the keys typed right after are its text
+        # (not sticks or screens); in a text field ":" is text (check_action)
+        Binding("colon", "command_line", "command", key_display=":", priority=True),
         Binding("p", "params", "params"),
         Binding("t", "tuning", "tune"),
         Binding("g", "map", "map"),
@@ -89,6 +93,10 @@ class GcsApp(ReplayControls, App):
         self.ui_clock: Callable[[], float] = time.monotonic if link.read_only else link.clock
         self._message_s = self.ui_clock()
         self._results_seen = 0
+        self._open_result: ShownResult | None = None  # refused, its reason not yet heard
+        self.prearm_asker = PrearmAsker()  # "why not ready?" asks the vehicle again
+        self.param_echoes = ParamEchoes()
+        self.report_from = -1  # the log count of a long answer's first line (report)
         self._sticks_sent_active = False
         self._param_vehicle: int | None = None
         self.watchers: list[Callable[[], None]] = []  # called on the refresh timer
@@ -196,9 +204,30 @@ class GcsApp(ReplayControls, App):
             mission, self._mission_results_seen = self.missions.new_results(
                 self._mission_results_seen
             )
-        for r in fresh:
-            reason = self.runner.reason_for(r) if not r.ok else ""
-            self.say(r.text + (f" — {reason}" if reason else ""), ok=r.ok)
+            v = self.link.state.vehicle
+            echoes = self.param_echoes.fresh()
+            if not self.link.read_only and self.prearm_asker.due(v, now):
+                self.link.command(RUN_PREARM_CHECKS, label="pre-arm checks")
+            shown = self._open_result
+            if shown is not None:  # a refusal's reason may follow its ACK
+                line, final = result_line(v, shown.result)
+                if final or now > shown.until_s:
+                    self._open_result = None
+                if final and self._message.plain == shown.line:  # still on the line: complete it
+                    self.say(line, ok=False)
+            lines = []
+            for r in fresh:
+                if r.command == RUN_PREARM_CHECKS and v is not None:
+                    self.prearm_asker.on_result(v.sysid, r)
+                    continue  # its answer is the panel's reasons, not a message
+                line, final = result_line(v, r)
+                lines.append((line, r.ok))
+                if not r.ok and not final:
+                    self._open_result = ShownResult(r, r.t_s + REASON_GRACE_S, line)
+        for line, ok in lines:
+            self.say(line, ok=ok)
+        for text, ok in echoes:  # the screen that asked may be another one
+            self.say(text, ok=ok)
         for m in mission:  # their text has the vehicle's MAV_MISSION_RESULT and the item
             self.say(m.text, ok=m.ok)
 
@@ -206,6 +235,22 @@ class GcsApp(ReplayControls, App):
         """A line in the messages log (not from the vehicle): stays, unlike :meth:`say`."""
         with self.link.lock:
             self.link.state.add_log(StatusLine(self.link.clock(), SEVERITY_NOTICE, text, 0))
+
+    def report(self, line: str, log_lines: list[str] | None = None, head: str = "",
+               ok: bool | None = None, always_log: bool = False) -> None:  # fmt: skip
+        """A possibly long answer: ``line`` on the message line when it fits the terminal;
+        else (or with ``always_log``) every one of ``log_lines`` (default: ``line``) goes to the
+        messages log (the flight screen pages it with PgUp/PgDn) and the message line says
+        ``head`` and where the rest is."""
+        fits = len(line) <= max(20, self.size.width - 1)
+        if fits and not always_log:
+            self.say(line, ok=ok)
+            return
+        self.report_from = self.link.state.log_count  # the screens show it from its start
+        for text in log_lines or [line]:
+            self.note(text)
+        self.say(line if fits else f"{head or line[:40] + '…'} — all in the messages log "
+                 "(flight screen, PgUp/PgDn)", ok=ok)  # fmt: skip
 
     def say(self, text: str, ok: bool | None = None) -> None:
         style = "green" if ok else ("bold red" if ok is False else "default")
@@ -281,6 +326,11 @@ class GcsApp(ReplayControls, App):
 
         self.push_screen(ModePicker(entries, current), picked)
 
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action == "command_line" and isinstance(self.focused, Input):
+            return None  # ":" typed in a text field is text
+        return super().check_action(action, parameters)  # the replay's rules
+
     def action_command_line(self) -> None:
         self.open_command_line("")
 
@@ -293,19 +343,32 @@ class GcsApp(ReplayControls, App):
         box.add_class("open")
         box.value = text
         box.cursor_position = len(text)
-        box.focus()
+        self.screen.set_focus(box)  # at once: keys typed right after land in the box
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
-        if event.input.id != "cmdline":
-            return
-        line = event.value.strip()
-        event.input.remove_class("open")
-        event.input.value = ""
+        if self.submit_now(event.input, event.value):
+            event.stop()
+
+    def submit_now(self, box: Input, value: str) -> bool:
+        """The ':' line submitted (its Enter, in order with the keys typed after it)."""
+        if box.id != "cmdline":
+            return False
+        line = value.strip()
+        box.remove_class("open")
+        box.value = ""
         self._leave_command_line()
         if line:
             self.runner.run_line(line)
+        return True
 
     def on_key(self, event) -> None:  # type: ignore[no-untyped-def]
+        # Runs before App's own key handler (the bindings): a pick list drops type-ahead it
+        # was not seen for (gcs.picker), whichever screen the key was first sent to.
+        refuses = getattr(self.screen, "refuses_key", None)
+        if refuses is not None and refuses(event):
+            event.prevent_default()
+            event.stop()
+            return
         if (self.link.read_only and event.key in REFUSED_KEYS
                 and event.key not in self.screen.active_bindings):  # fmt: skip
             self.refuse_in_replay(REFUSED_KEYS[event.key])  # a flight key: unbound in a replay

@@ -7,19 +7,23 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import ClassVar
 
 from rich.text import Text
 from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Input, RichLog
+from textual.widgets import Footer, RichLog
 
+from gcs.ready import SENSOR_NAMES, not_ready_text, waiting_for_sim  # noqa: F401  (re-exported)
 from gcs.widgets.gauges import age_text, battery_text
 from gcs.widgets.gps import GpsLine
-from gcs.widgets.horizon import Horizon
+from gcs.widgets.horizon import NO_ATTITUDE, Horizon
 from gcs.widgets.motors import Motors
 from gcs.widgets.panel import TextPanel
 from gcs.widgets.sticks import Sticks
+from gcs.widgets.typed_input import TypedInput
 from protocol.ground.gps_state import GpsState
 from protocol.ground.state import GroundState, StatusLine, VehicleView
 
@@ -29,13 +33,6 @@ SEVERITY_STYLE = {
 }  # fmt: skip
 AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
 TYPE_NAMES = {2: "quad", 13: "hexa", 14: "octo", 1: "plane", 10: "rover", 3: "coax", 4: "heli"}
-# SYS_STATUS sensor bits → names for "why not ready?"
-SENSOR_NAMES = {
-    0x1: "gyro", 0x2: "accelerometer", 0x4: "magnetometer", 0x8: "barometer", 0x20: "GPS",
-    0x400: "rate control", 0x800: "attitude control", 0x1000: "yaw control",
-    0x2000: "altitude control", 0x8000: "motor outputs", 0x10000: "RC receiver",
-    0x200000: "AHRS", 0x2000000: "battery",
-}  # fmt: skip
 
 
 def _num(x: float, fmt: str, unit: str = "") -> str:
@@ -95,29 +92,6 @@ def flight_text(v: VehicleView | None) -> Text:
     return t
 
 
-def not_ready_text(v: VehicleView | None, now_s: float) -> Text:
-    """ "Why not ready?": the pre-arm bit, unhealthy sensors, recent PreArm: texts."""
-    t = Text()
-    if v is None:
-        return t
-    ok = v.prearm_ok
-    if v.armed:
-        t.append("armed\n", style="green")
-    elif ok is True:
-        t.append("ready to arm\n", style="bold green")
-    elif ok is False:
-        t.append("NOT READY\n", style="bold red")
-    else:
-        t.append("pre-arm state not reported\n", style="dim")
-    bad = v.unhealthy_sensors()
-    for bit, name in SENSOR_NAMES.items():
-        if bad & bit:
-            t.append(f"• {name} unhealthy\n", style="red")
-    for text in [] if v.armed else v.recent_prearm(now_s)[-6:]:
-        t.append(f"• {text.removeprefix('PreArm: ')}\n", style="yellow")
-    return t
-
-
 def wall_stamp(t_s: float) -> str:
     """Local wall time (HH:MM:SS) of a monotonic time."""
     return time.strftime("%H:%M:%S", time.localtime(time.time() - (time.monotonic() - t_s)))
@@ -138,6 +112,10 @@ class FlightScreen(Screen):
     """The main screen (see module)."""
 
     AUTO_FOCUS = ""  # nothing focused: every key goes to the app's flight bindings
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("pageup", "log_page(-1)", "log", key_display="PgUp/PgDn", show=False),
+        Binding("pagedown", "log_page(1)", "log", show=False),
+    ]
     _log_seen = 0
     _log_state: GroundState | None = None  # a replay's seek back gives the link a new state
 
@@ -172,7 +150,7 @@ class FlightScreen(Screen):
             yield RichLog(id="log", max_lines=500, wrap=True, markup=False, min_width=20)
             yield TextPanel(id="ready")
         yield TextPanel(id="message")
-        yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
+        yield TypedInput(placeholder=": command (help lists them, esc closes)", id="cmdline")
         yield Footer(compact=True)
 
     def on_mount(self) -> None:
@@ -190,6 +168,19 @@ class FlightScreen(Screen):
 
     stamp: Callable[[float], str] = staticmethod(wall_stamp)  # tests freeze it
 
+    def action_log_page(self, direction: int) -> None:
+        """Page the messages log (long outputs: ``:param show``, ``:mode``, a ``.parm`` load's
+        errors); it follows new lines again once paged back to its end."""
+        log = self.query_one(RichLog)
+        if direction < 0:
+            log.auto_scroll = False
+            log.scroll_page_up(animate=False)
+        else:
+            log.scroll_page_down(animate=False)
+            log.auto_scroll = log.scroll_y + log.scrollable_content_region.height >= (
+                log.virtual_size.height - 1
+            )
+
     def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
                     message: Text | str) -> None:  # fmt: skip
         """Copy what the widgets show from ``state`` (the caller holds the link's lock)."""
@@ -201,18 +192,29 @@ class FlightScreen(Screen):
         hz = self.query_one(Horizon)
         if v is not None:
             hz.roll_deg, hz.pitch_deg, hz.heading_deg = v.roll_deg, v.pitch_deg, v.heading_deg
+            hz.no_data_label = "WAITING FOR SIM" if waiting_for_sim(v) else NO_ATTITUDE
             mo = self.query_one(Motors)
             mo.pwm_us, mo.armed = v.servo_pwm_us, v.armed
         st = self.query_one(Sticks)
         st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks
         self.query_one("#flight", TextPanel).update(flight_text(v))
-        self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s))
+        asker = getattr(self.app, "prearm_asker", None)
+        self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s, asker))
         log = self.query_one(RichLog)
         if state is not self._log_state:  # a replay rebuilt its state: show the new log
             if self._log_state is not None:
                 log.clear()
             self._log_state, self._log_seen = state, 0
         lines, self._log_seen = state.new_log_lines(self._log_seen)
-        for line in lines:
-            log.write(status_line(line, self.stamp))
+        first = self._log_seen - len(lines)  # the count of the first of these
+        report_from = getattr(self.app, "report_from", -1)  # a long answer's first line
+        start_y = None
+        for n, line in enumerate(lines, first):
+            if n == report_from:
+                start_y = len(log.lines)
+            log.write(status_line(line, self.stamp), scroll_end=None if start_y is None else False)
+        if start_y is not None and len(log.lines) - start_y > log.scrollable_content_region.height:
+            # longer than the log shows: from its first line, PgDn for the rest
+            log.auto_scroll = False
+            log.scroll_to(y=start_y, animate=False, immediate=True)
         self.query_one("#message", TextPanel).update(message)

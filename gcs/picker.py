@@ -1,15 +1,22 @@
 """Pick lists over the current screen (enter picks, escape keeps what was): the vehicle picker
 (every system heard on the link: the one the screens show and the commands go to) and the
-flight-mode list (the vehicle's AVAILABLE_MODES, or the ArduCopter / PX4 table)."""
+flight-mode list (the vehicle's AVAILABLE_MODES, or the ArduCopter / PX4 table).
+
+Typed text never lands in a list the operator did not see open: keys typed before the list was
+first drawn (type-ahead meant for the screen below, e.g. ``:param diff`` after a command that
+opened a list) are dropped, not taken as a pick."""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, ClassVar
 
+from textual import events
+from textual._time import get_time
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Vertical
 from textual.screen import ModalScreen
+from textual.strip import Strip
 from textual.widgets import OptionList, Static
 from textual.widgets.option_list import Option
 
@@ -18,6 +25,17 @@ if TYPE_CHECKING:
     from protocol.ground.state import GroundState
 
 AUTOPILOTS = {3: "ArduPilot", 12: "PX4", 0: "generic"}
+
+
+class SeenOptionList(OptionList):
+    """An OptionList that notes when it was first drawn (``drawn_s``, Textual's clock)."""
+
+    drawn_s: float | None = None
+
+    def render_line(self, y: int) -> Strip:
+        if self.drawn_s is None:
+            self.drawn_s = get_time()
+        return super().render_line(y)
 
 
 class PickList(ModalScreen[str | None]):
@@ -40,7 +58,8 @@ class PickList(ModalScreen[str | None]):
     def compose(self) -> ComposeResult:
         with Vertical(id="pickbox"):
             yield Static(self.title_text)
-            yield OptionList(*(Option(text, id=key) for key, text in self.rows), id="picklist")
+            yield SeenOptionList(*(Option(text, id=key) for key, text in self.rows),
+                                 id="picklist")  # fmt: skip
 
     def on_mount(self) -> None:
         options = self.query_one(OptionList)
@@ -48,6 +67,15 @@ class PickList(ModalScreen[str | None]):
         keys = [key for key, _ in self.rows]
         if self.current in keys:
             options.highlighted = keys.index(self.current)
+
+    def refuses_key(self, event: events.Key) -> bool:
+        """A key typed before the list was drawn (its time is when it was read): the app drops
+        it before any binding (the list's enter too) sees it (GcsApp.on_key)."""
+        drawn_s = self.query_one(SeenOptionList).drawn_s
+        if drawn_s is None or event.time < drawn_s:
+            self.app.bell()
+            return True
+        return False
 
     def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
         self.dismiss(event.option.id)

@@ -32,6 +32,7 @@ from gcs import tuning as tn
 from gcs.flight_screen import armed_badge
 from gcs.step_runner import StepTestRunner
 from gcs.step_tests import PushResult, StepResult, StepTest
+from gcs.widgets.typed_input import TypedInput
 from protocol.ground.link import STREAMS_HZ, mavlink
 from protocol.ground.param_client import PENDING
 from protocol.ground.state import GroundState, VehicleView
@@ -105,7 +106,7 @@ class TuningScreen(StepTestRunner, Screen):
                 yield Static(id="gains")
                 yield Static(id="result")
         yield Static(id="message")
-        yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
+        yield TypedInput(placeholder=": command (help lists them, esc closes)", id="cmdline")
         yield Footer(compact=True)
 
     # ------------------------------------------------------------------ lifecycle

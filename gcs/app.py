@@ -22,8 +22,10 @@ from rich.text import Text
 from textual.app import App, ScreenStackError
 from textual.binding import Binding, BindingType
 from textual.css.query import NoMatches
+from textual.screen import ModalScreen
 from textual.widgets import Input
 
+from gcs import layout
 from gcs.commands import CommandRunner
 from gcs.flight_screen import FlightScreen
 from gcs.palette import GcsCommands
@@ -48,6 +50,12 @@ class GcsApp(App):
 
     TITLE = "quadpilot gcs"
     COMMANDS = App.COMMANDS | {GcsCommands}
+    CSS = layout.APP_CSS
+    HORIZONTAL_BREAKPOINTS = layout.HORIZONTAL_BREAKPOINTS  # the screens' size classes
+    VERTICAL_BREAKPOINTS = layout.VERTICAL_BREAKPOINTS
+    # the footer's order (gcs/widgets/footer.py): most important first, quit always shown
+    FOOTER_PRIORITY = ("arm", "disarm", "mode_list", "throttle(1)", "release_sticks",
+                       "command_line", "params", "tuning", "map")  # fmt: skip
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("A", "arm", "arm", key_display="A"),
         Binding("D", "disarm", "disarm", key_display="D"),
@@ -169,12 +177,16 @@ class GcsApp(App):
             screen = self.screen
         except ScreenStackError:  # quitting: the screens are gone, the timer not yet
             return
-        update = getattr(screen, "update_view", None)
-        if update is None:
-            return
+        shown = [screen]
+        if isinstance(screen, ModalScreen) and len(self.screen_stack) > 1:
+            shown.insert(0, self.screen_stack[-2])  # a dialog's edges show the screen under it
         sticks = (*self.sticks.values(now), self.sticks.active)
-        with self.link.lock, contextlib.suppress(NoMatches):  # a screen torn down: nothing
-            update(self.link.state, self.link.url, self.link.status, sticks, now,
+        for s in shown:
+            update = getattr(s, "update_view", None)
+            if update is None:
+                continue
+            with self.link.lock, contextlib.suppress(NoMatches):  # a screen torn down: nothing
+                update(self.link.state, self.link.url, self.link.status, sticks, now,
                        message)  # fmt: skip
 
     def _collect_results(self, now: float) -> None:

@@ -12,12 +12,15 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Input, RichLog
+from textual.widgets import Input, RichLog
 
+from gcs.layout import TooSmall
+from gcs.widgets.footer import KeyFooter
 from gcs.widgets.gauges import age_text, battery_text
 from gcs.widgets.horizon import Horizon
 from gcs.widgets.motors import Motors
 from gcs.widgets.panel import TextPanel
+from gcs.widgets.status_column import HIGH, LOW, MUST, Row, StatusColumn
 from gcs.widgets.sticks import Sticks
 from protocol.ground.state import GroundState, StatusLine, VehicleView
 
@@ -59,6 +62,25 @@ def link_line(state: GroundState, url: str, status: str, now_s: float) -> Text:
     return t
 
 
+def vehicle_line(state: GroundState, url: str, status: str, now_s: float) -> Text:
+    """The top line of the other screens: armed, mode, altitude, battery, then the link (what
+    must stay on screen at 60×20, README "The ground station"), most important first."""
+    v = state.vehicle
+    if v is None:
+        return link_line(state, url, status, now_s)
+    t = armed_badge(v.armed)
+    t.append(f" {v.mode_name}", style="bold")
+    t.append(f" · alt {_num(v.alt_m, '.1f', ' m')} · ")
+    batt = battery_text(v.battery_v, v.battery_a, v.battery_pct)  # "15.8 V  12.4 A  82 %"
+    volts, _, amps_pct = batt.plain.partition("  ")
+    t.append(f"{volts} {amps_pct.rpartition('  ')[2]}", style=batt.style)
+    t.append(" · hb ")
+    t.append_text(age_text(v.heartbeat_age_s(now_s)))
+    t.append(f" · loss {state.link.loss_pct:.1f}% · #{v.sysid} "
+             f"{TYPE_NAMES.get(v.mav_type, f'type {v.mav_type}')}")  # fmt: skip
+    return t
+
+
 def armed_badge(armed: bool) -> Text:
     return (
         Text(" ARMED ", style="bold white on red")
@@ -67,26 +89,27 @@ def armed_badge(armed: bool) -> Text:
     )
 
 
-def flight_text(v: VehicleView | None) -> Text:
-    """Armed/mode, altitude, climb, heading, speed, throttle, battery."""
-    t = Text()
+def flight_rows(v: VehicleView | None) -> list[Row]:
+    """Armed/mode, altitude, climb, heading, speed, throttle, battery: one row a line, each
+    with its priority (gcs/widgets/status_column.py: a short panel keeps the MUST rows)."""
     if v is None:
-        t.append("waiting for a heartbeat…", style="yellow")
-        return t
-    t.append_text(armed_badge(v.armed))
-    t.append(f"  {v.mode_name}\n", style="bold")
-    t.append(f"alt   {_num(v.alt_m, '7.2f', ' m')}\n")
-    t.append(f"climb {_num(v.climb_mps, '+7.2f', ' m/s')}\n")
-    t.append(f"hdg   {_num(v.heading_deg, '7.0f', '°')}\n")
-    t.append(f"speed {_num(v.groundspeed_mps, '7.1f', ' m/s')}\n")
-    t.append(f"thr   {_num(v.throttle_pct, '7.0f', ' %')}\n")
+        return [Row(MUST, Text("waiting for a heartbeat…", style="yellow"))]
+    head = armed_badge(v.armed)
+    head.append(f"  {v.mode_name}", style="bold")
     batt = battery_text(v.battery_v, v.battery_a, v.battery_pct)  # "15.8 V  12.4 A  82 %"
     volts, _, amps_pct = batt.plain.partition("  ")
-    t.append("batt  ")
-    t.append(f"{volts:>7}", style=batt.style)
-    t.append("\n      ")
-    t.append(amps_pct, style=batt.style)
-    return t
+    volts_row = Text("batt  ")
+    volts_row.append(f"{volts:>7}", style=batt.style)
+    return [
+        Row(MUST, head),
+        Row(MUST, Text(f"alt   {_num(v.alt_m, '7.2f', ' m')}")),
+        Row(HIGH, Text(f"climb {_num(v.climb_mps, '+7.2f', ' m/s')}")),
+        Row(LOW, Text(f"hdg   {_num(v.heading_deg, '7.0f', '°')}")),
+        Row(LOW, Text(f"speed {_num(v.groundspeed_mps, '7.1f', ' m/s')}")),
+        Row(LOW, Text(f"thr   {_num(v.throttle_pct, '7.0f', ' %')}")),
+        Row(MUST, volts_row),
+        Row(HIGH, Text("      ").append(amps_pct, style=batt.style)),
+    ]
 
 
 def not_ready_text(v: VehicleView | None, now_s: float) -> Text:
@@ -123,28 +146,51 @@ def status_line(line: StatusLine, stamp: Callable[[float], str] = wall_stamp) ->
     return t
 
 
+def last_message(message: Text | str, state: GroundState,
+                 stamp: Callable[[float], str]) -> Text | str:  # fmt: skip
+    """The message line of the screens without the log: the GCS's own message while it is held
+    (a command's result), else the vehicle's last STATUSTEXT."""
+    if str(message) or not state.log:
+        return message
+    return status_line(state.log[-1], stamp)
+
+
 class FlightScreen(Screen):
     """The main screen (see module)."""
 
     AUTO_FOCUS = ""  # nothing focused: every key goes to the app's flight bindings
     _log_seen = 0
+    _log_width = 0  # the log's width when its lines were written
 
+    # By priority (gcs/layout.py): the flight column (armed, mode, altitude, battery), the
+    # link line, the messages and the message line stay at every size; the motors and sticks
+    # go below 80 columns, the attitude below 60, "why not ready?" below 60 on short screens.
     DEFAULT_CSS = """
     FlightScreen { layout: vertical; }
     #link { height: 1; background: $boost; }
-    #flight, #ready { height: 1fr; }
-    #top { height: 3fr; min-height: 13; }
+    #top { height: 3fr; min-height: 13; max-height: 22; }
     #horizon { width: 2fr; min-width: 24; border: round $primary; }
     #middle { width: 1fr; min-width: 26; max-width: 48; }
     #motors { height: 1fr; min-height: 8; border: round $primary; }
     #sticks { height: 5; }
-    #flight { width: 1fr; min-width: 22; border: round $primary; padding: 0 1; }
-    #bottom { height: 2fr; min-height: 6; }
+    #flight { width: 1fr; min-width: 22; max-width: 40; height: 1fr; border: round $primary;
+              padding: 0 1; }
+    #bottom { height: 2fr; min-height: 4; }
     #log { width: 2fr; border: round $primary; scrollbar-size-vertical: 1; }
-    #ready { width: 1fr; min-width: 24; border: round $primary; padding: 0 1; }
+    #ready { width: 1fr; min-width: 24; height: 1fr; border: round $primary; padding: 0 1; }
     #message { height: 1; color: $warning; }
     #cmdline { height: 1; border: none; display: none; }
     #cmdline.open { display: block; }
+    FlightScreen.-w-medium #middle { display: none; }
+    FlightScreen.-w-medium #flight { width: 24; }
+    FlightScreen.-w-narrow #horizon, FlightScreen.-w-narrow #middle { display: none; }
+    FlightScreen.-w-narrow #flight { max-width: 100%; }
+    FlightScreen.-w-narrow #ready, FlightScreen.-w-medium #ready { min-width: 18; }
+    FlightScreen.-w-narrow #log, FlightScreen.-w-medium #log { width: 1fr; }
+    FlightScreen.-h-medium #top { min-height: 10; }
+    FlightScreen.-h-short #top { min-height: 5; }
+    FlightScreen.-h-short #bottom { min-height: 3; }
+    FlightScreen.-h-short.-w-narrow #ready { display: none; }
     """
 
     def compose(self) -> ComposeResult:
@@ -154,13 +200,14 @@ class FlightScreen(Screen):
             with Vertical(id="middle"):
                 yield Motors(id="motors")
                 yield Sticks(id="sticks")
-            yield TextPanel(id="flight")
+            yield StatusColumn(id="flight")
         with Horizontal(id="bottom"):
             yield RichLog(id="log", max_lines=500, wrap=True, markup=False, min_width=20)
             yield TextPanel(id="ready")
         yield TextPanel(id="message")
         yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
-        yield Footer(compact=True)
+        yield KeyFooter()
+        yield TooSmall()
 
     def on_mount(self) -> None:
         # the log is read, not navigated: it must not take the arrows (the pitch/roll sticks)
@@ -188,10 +235,15 @@ class FlightScreen(Screen):
             mo.pwm_us, mo.armed = v.servo_pwm_us, v.armed
         st = self.query_one(Sticks)
         st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks
-        self.query_one("#flight", TextPanel).update(flight_text(v))
+        self.query_one("#flight", StatusColumn).update(flight_rows(v))
         self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s))
-        lines, self._log_seen = state.new_log_lines(self._log_seen)
         log = self.query_one(RichLog)
+        width = log.scrollable_content_region.width
+        if width != self._log_width:  # resized: wrap again what the log keeps, at this width
+            self._log_width = width
+            log.clear()
+            self._log_seen = max(0, state.log_count - len(state.log))
+        lines, self._log_seen = state.new_log_lines(self._log_seen)
         for line in lines:
             log.write(status_line(line, self.stamp))
         self.query_one("#message", TextPanel).update(message)

@@ -15,9 +15,11 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.screen import Screen
-from textual.widgets import Footer, Input
+from textual.widgets import Input
 
-from gcs.flight_screen import armed_badge, link_line
+from gcs.flight_screen import FlightScreen, last_message, vehicle_line
+from gcs.layout import TooSmall
+from gcs.widgets.footer import KeyFooter
 from gcs.widgets.map import MapScene, MissionMap, Viewport
 from gcs.widgets.map_geometry import Projection, distance_label, known, waypoints
 from gcs.widgets.panel import TextPanel
@@ -72,24 +74,21 @@ def _metres_between(a: tuple[float, float], b: tuple[float, float]) -> float:
 
 
 def map_info(v: VehicleView | None, scene: MapScene, follow: bool, view: Viewport | None) -> Text:
-    """One line: armed, mode, height, the target item and its distance, home, the view."""
+    """One line: the target item and its distance, home, the view (armed, mode, height: the
+    line above, :func:`gcs.flight_screen.vehicle_line`)."""
     t = Text()
     if v is None:
         t.append("waiting for a heartbeat…", style="yellow")
         return t
-    t.append_text(armed_badge(v.armed))
-    t.append(f" {v.mode_name}", style="bold")
-    if math.isfinite(v.alt_m):
-        t.append(f" · alt {round(v.alt_m, 1) + 0.0:.1f} m")  # + 0.0: no "-0.0"
     targets = dict(waypoints(scene.mission))
     seq = scene.current_seq
     if seq in targets:
-        t.append(" · → wp ")
+        t.append("→ wp ")
         t.append(f"{seq}", style="reverse bold")
         if known(scene.vehicle):
             t.append(f" {distance_label(round(_metres_between(scene.vehicle, targets[seq])))}")  # type: ignore[arg-type]
     elif scene.mission:
-        t.append(f" · {len(scene.mission) - 1} items")
+        t.append(f"{len(scene.mission) - 1} items")
     if not known(scene.vehicle):
         t.append(" · no GPS", style="yellow")
     elif known(scene.home):
@@ -97,7 +96,7 @@ def map_info(v: VehicleView | None, scene: MapScene, follow: bool, view: Viewpor
     t.append(" · follow" if follow else " · home", style="dim")
     if view is not None:
         t.append(f" {distance_label(view.scale_m_per_cell)}/col", style="dim")
-    return t
+    return t[3:] if t.plain.startswith(" · ") else t
 
 
 class MapScreen(Screen):
@@ -106,7 +105,7 @@ class MapScreen(Screen):
     AUTO_FOCUS = ""  # nothing focused: the keys go to the map's and the app's bindings
     DEFAULT_CSS = """
     MapScreen { layout: vertical; }
-    MapScreen #link { height: 1; background: $boost; }
+    MapScreen #vehicle { height: 1; background: $boost; }
     MapScreen #mapinfo { height: 1; }
     MapScreen #map { height: 1fr; }
     MapScreen #message { height: 1; color: $warning; }
@@ -122,12 +121,13 @@ class MapScreen(Screen):
     ]
 
     def compose(self) -> ComposeResult:
-        yield TextPanel(id="link")
+        yield TextPanel(id="vehicle")
         yield TextPanel(id="mapinfo")
         yield MissionMap(id="map")
         yield TextPanel(id="message")
         yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
-        yield Footer(compact=True, show_command_palette=False)  # ctrl+p works: no overlap at 80
+        yield KeyFooter()
+        yield TooSmall()
 
     @property
     def map(self) -> MissionMap:
@@ -142,9 +142,9 @@ class MapScreen(Screen):
         scene = scene_for(v, getattr(self.app, "params", None))
         m = self.map
         m.show(scene)
-        self.query_one("#link", TextPanel).update(link_line(state, url, status, now_s))
+        self.query_one("#vehicle", TextPanel).update(vehicle_line(state, url, status, now_s))
         self.query_one("#mapinfo", TextPanel).update(map_info(v, scene, m.follow, m.viewport()))
-        self.query_one("#message", TextPanel).update(message)
+        self.query_one("#message", TextPanel).update(last_message(message, state, FlightScreen.stamp))
 
     def on_mission_map_picked(self, event: MissionMap.Picked) -> None:
         """A click on the map: a ``:guided`` to that point, at the height flown now (10 m on

@@ -5,7 +5,9 @@ vehicle flies to is marked ``▶``."""
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
+
+from rich.text import Text
 
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
@@ -13,8 +15,13 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import DataTable, Static
 
+from gcs.flight_screen import vehicle_line
+from gcs.widgets.panel import TextPanel
 from protocol.mission import GLOBAL_FRAMES, MissionItem
 from protocol.mission_transfer import command_name
+
+if TYPE_CHECKING:
+    from protocol.ground.state import GroundState
 
 COLUMNS = ("", "#", "command", "lat", "lon", "alt m", "params")
 FRAME_NAMES = {0: "AMSL", 3: "rel", 5: "AMSL", 6: "rel", 2: "", 10: "terrain", 11: "terrain"}
@@ -57,9 +64,13 @@ class MissionListScreen(ModalScreen[None]):
     DEFAULT_CSS = """
     MissionListScreen { align: center middle; }
     #listbox { width: 100%; max-width: 110; height: auto; max-height: 100%;
-               border: thick $primary; background: $panel; }
+               border: thick $primary; background: $panel; margin: 1 0 2 0; }
     #listtitle { padding: 0 1; }
+    #listvehicle { height: 1; padding: 0 1; text-wrap: nowrap; text-overflow: ellipsis; }
     #items { height: auto; max-height: 30; }
+    MissionListScreen.-h-normal #items { max-height: 16; }
+    MissionListScreen.-h-medium #items { max-height: 12; }
+    MissionListScreen.-h-short #items { max-height: 4; }
     """
     BINDINGS: ClassVar[list[BindingType]] = [Binding("escape", "close", "close")]
 
@@ -73,6 +84,7 @@ class MissionListScreen(ModalScreen[None]):
         with Vertical(id="listbox"):
             yield Static(summary(self.list_name, self.items, self.current_seq)
                          + "  (↑↓ scroll, esc closes)", id="listtitle")  # fmt: skip
+            yield TextPanel(id="listvehicle")  # the line the list covers, kept in view
             yield DataTable(id="items", cursor_type="row", zebra_stripes=True)
 
     def on_mount(self) -> None:
@@ -84,6 +96,12 @@ class MissionListScreen(ModalScreen[None]):
         table.focus()
         if 0 <= self.current_seq < len(self.items):
             table.move_cursor(row=self.current_seq)
+
+    def update_view(self, state: GroundState, url: str, status: str, sticks: tuple, now_s: float,
+                    message: Text | str) -> None:  # fmt: skip
+        """The app's refresh (10 Hz): armed, mode, altitude, battery and the link on the box."""
+        if self.is_mounted and self.query("#listvehicle"):
+            self.query_one("#listvehicle", TextPanel).update(vehicle_line(state, url, status, now_s))
 
     def action_close(self) -> None:
         self.dismiss(None)

@@ -14,8 +14,12 @@ from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Input, ProgressBar, Static
+from textual.widgets import DataTable, Input, ProgressBar, Static
 
+from gcs.flight_screen import FlightScreen, last_message, vehicle_line
+from gcs.layout import TooSmall
+from gcs.widgets.footer import KeyFooter
+from gcs.widgets.panel import TextPanel
 from protocol.ground.param_client import (
     CONFIRMED,
     PENDING,
@@ -56,6 +60,7 @@ def change_text(client: ParamClient) -> Text:
 class ParamsScreen(Screen):
     DEFAULT_CSS = """
     ParamsScreen { layout: vertical; }
+    ParamsScreen #vehicle { height: 1; background: $boost; }
     #ptop { height: 1; }
     #pprogress { width: 30; }
     #pcount { width: 1fr; padding-left: 1; }
@@ -88,6 +93,7 @@ class ParamsScreen(Screen):
         self._file_action = ""
 
     def compose(self) -> ComposeResult:
+        yield TextPanel(id="vehicle")
         with Horizontal(id="ptop"):
             yield ProgressBar(total=1.0, show_eta=False, id="pprogress")
             yield Static(id="pcount")
@@ -96,7 +102,8 @@ class ParamsScreen(Screen):
         yield Input(id="pedit")
         yield Static(id="pmessage")
         yield Static(id="pchange")
-        yield Footer(compact=True)
+        yield KeyFooter()
+        yield TooSmall()
 
     def on_mount(self) -> None:
         table = self.query_one(DataTable)
@@ -116,7 +123,8 @@ class ParamsScreen(Screen):
             + (f" · filter '{self.filter_text}'" if self.filter_text else "")
             + (" · changed from default" if self.changed_only else "")
         )
-        self.query_one("#pmessage", Static).update(message)
+        self.query_one("#vehicle", TextPanel).update(vehicle_line(state, url, status, now_s))
+        self.query_one("#pmessage", Static).update(last_message(message, state, FlightScreen.stamp))
         self.query_one("#pchange", Static).update(change_text(client))
         self._fill(client)
 

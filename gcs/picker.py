@@ -28,6 +28,8 @@ class PickList(ModalScreen[str | None]):
     #pickbox { width: 64; max-width: 95%; height: auto; max-height: 80%;
                border: thick $primary; background: $panel; padding: 0 1; }
     #picklist { height: auto; max-height: 16; }
+    PickList.-h-medium #picklist { max-height: 10; }
+    PickList.-h-short #picklist { max-height: 5; }
     """
     BINDINGS: ClassVar[list[BindingType]] = [Binding("escape", "cancel", "keep")]
 

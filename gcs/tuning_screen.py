@@ -20,12 +20,15 @@ from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
 from textual.screen import Screen
-from textual.widgets import Footer, Input, Static
+from textual.widgets import Input, Static
 from textual_plotext import PlotextPlot
 
 from gcs import tuning as tn
-from gcs.flight_screen import armed_badge
+from gcs.flight_screen import FlightScreen, last_message, vehicle_line
+from gcs.layout import TooSmall
 from gcs.tuning import StepResult, StepTest
+from gcs.widgets.footer import KeyFooter
+from gcs.widgets.panel import TextPanel
 from protocol.ground.link import STREAMS_HZ, mavlink
 from protocol.ground.param_client import PENDING
 from protocol.ground.state import GroundState, VehicleView
@@ -50,7 +53,8 @@ class TuningScreen(Screen):
 
     DEFAULT_CSS = """
     TuningScreen { layout: vertical; }
-    #head { height: 1; background: $boost; }
+    TuningScreen #vehicle { height: 1; background: $boost; }
+    #head { height: 1; }
     #main { height: 1fr; }
     #plot { width: 1fr; min-width: 30; border: round $primary; }
     #side { width: 36; }
@@ -59,6 +63,12 @@ class TuningScreen(Screen):
     #message { height: 1; color: $warning; }
     TuningScreen #cmdline { dock: bottom; height: 1; border: none; display: none; }
     TuningScreen #cmdline.open { display: block; }
+    TuningScreen.-w-medium #side { width: 30; }
+    TuningScreen.-w-narrow #main { layout: vertical; }
+    TuningScreen.-w-narrow #plot { width: 1fr; min-width: 0; min-height: 6; }
+    TuningScreen.-w-narrow #side { width: 1fr; height: auto; }
+    TuningScreen.-w-narrow #result, TuningScreen.-h-short #result { display: none; }
+    TuningScreen.-h-short.-w-narrow #plot { display: none; }
     """
     AUTO_FOCUS = "#plot"  # not the hidden command line: it would swallow the keys
     BINDINGS: ClassVar[list[BindingType]] = [
@@ -93,6 +103,7 @@ class TuningScreen(Screen):
         return self.app  # type: ignore[return-value]
 
     def compose(self) -> ComposeResult:
+        yield TextPanel(id="vehicle")
         yield Static(id="head")
         with Horizontal(id="main"):
             plot = PlotextPlot(id="plot")
@@ -103,7 +114,8 @@ class TuningScreen(Screen):
                 yield Static(id="result")
         yield Static(id="message")
         yield Input(placeholder=": command (help lists them, esc closes)", id="cmdline")
-        yield Footer(compact=True)
+        yield KeyFooter()
+        yield TooSmall()
 
     # ------------------------------------------------------------------ lifecycle
     def on_mount(self) -> None:
@@ -189,19 +201,18 @@ class TuningScreen(Screen):
         v = state.vehicle
         if not self.is_mounted or not self.query("#head"):
             return  # being torn down
+        self.query_one("#vehicle", TextPanel).update(vehicle_line(state, url, status, now_s))
         self.query_one("#head", Static).update(self._head(v, url, status, now_s))
         self.query_one("#gains", Static).update(self._gain_text())
         self.query_one("#result", Static).update(self._result_text(now_s))
-        self.query_one("#message", Static).update(message)
+        self.query_one("#message", Static).update(last_message(message, state, FlightScreen.stamp))
 
     def _head(self, v: VehicleView | None, url: str, status: str, now_s: float) -> Text:
         t = Text()
         if v is None:
             t.append(f" {url}: {status} · no vehicle yet", style="yellow")
             return t
-        t.append_text(armed_badge(v.armed))
-        t.append(f" {v.mode_name} ", style="bold")
-        t.append(f"· {self.axis.upper()} {self.view} ", style="bold cyan")
+        t.append(f" {self.axis.upper()} {self.view} ", style="bold cyan")  # armed, mode: #vehicle
         t.append(
             f"· att {tn.rate_hz(v.history['roll_deg'].t_s, now_s):.0f} Hz · step {self.size_deg:g}°"
         )

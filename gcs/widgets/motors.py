@@ -177,10 +177,14 @@ def render_motors(
     _draw_frame(canvas, 1, height - 2, mid0, mid_w, armed)
     front = "▲FRONT" if mid_w >= 6 else "▲"
     canvas.put_centered(0, front, _FRONT if armed else _DIM, col0=mid0, span=mid_w)
-    status = "ARMED" if armed else ("DISARMED" if mid_w >= 8 else "SAFE")
-    if mid_w >= 4 and height >= 3:
+    # The state in one word at every width (the flight panel's badge says the same): centred in
+    # the gap between the two value rows, or not at all where it does not fit.
+    status = "ARMED" if armed else "DISARMED"
+    gap0 = 1 + bar_width_for(width)  # the left block's last column is spare
+    gap = width - _block_width(width) - gap0
+    if len(status) <= gap and height >= 3:
         status_style = Style(color="red", bold=True) if armed else _DIM
-        canvas.put_centered(height - 1, status, status_style, col0=mid0, span=mid_w)
+        canvas.put_centered(height - 1, status, status_style, col0=gap0, span=gap)
     return canvas.to_text()
 
 

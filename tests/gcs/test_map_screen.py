@@ -11,6 +11,7 @@ from typing import Any
 from textual.widgets import DataTable, Input
 
 from gcs.flight_screen import FlightScreen
+from gcs.layout import TooSmall
 from gcs.map_screen import MapScreen
 from gcs.mission_list_screen import MissionListScreen
 from gcs.widgets.map import MissionMap
@@ -44,7 +45,8 @@ def test_g_opens_the_map_and_g_or_escape_goes_back() -> None:
             plain = shown(app)
             assert all(mark in plain for mark in "H2345→"), plain  # heading 90°: east
             info = str(app.screen.query_one("#mapinfo").text)
-            assert "ALT_HOLD" in info and "→ wp 3 41 m" in info and "home 72 m" in info
+            assert "→ wp 3 41 m" in info and "home 72 m" in info
+            assert "ALT_HOLD" in str(app.screen.query_one("#vehicle").text)  # the line above
             assert "follow" in info
             assert m.size.width == 80 and m.size.height == 20  # 24 less 4 lines of text
             await pilot.press("g")
@@ -149,18 +151,20 @@ def test_an_upload_shows_its_progress_on_the_map() -> None:
     run(body)
 
 
-def test_a_20_by_8_terminal_still_shows_a_map() -> None:
+def test_a_20_by_8_terminal_says_it_is_too_small_and_the_map_keys_still_work() -> None:
+    """Below the minimum (gcs/layout.py) the map screen says so; the renderer itself is
+    tested down to 20×8 in tests/gcs/test_map_render.py."""
     app = fed_map_app()
 
     async def body() -> None:
         async with app.run_test(size=(20, 8)) as pilot:
-            m = await open_map(pilot)
-            assert m.size.width == 20 and m.size.height >= 1
-            plain = shown(app)
-            assert len(plain.split("\n")) == m.size.height
-            assert all(len(line) == 20 for line in plain.split("\n"))
+            await open_map(pilot)
+            text = app.screen.query_one(TooSmall).render().plain
+            assert "terminal too small" in text and "40×12" in text and "20×8" in text
+            assert app.screen.query_one(TooSmall).size.height == 8  # the only thing shown
             await pilot.press("minus")
-            assert "→" in shown(app) or m.size.height < 3
+            await pilot.press("g")
+            await wait_for(pilot, lambda: isinstance(app.screen, FlightScreen), what="back")
 
     run(body)
 

@@ -262,7 +262,7 @@ def test_tuning_screen_renders_and_keys(size: tuple[int, int]) -> None:
             assert isinstance(screen, TuningScreen)
             text = screen_text(app)
             assert "ANG_RLL_P" in text and "RAT_RLL_D" in text
-            assert "ARMED" in text
+            assert "ARMED" in str(screen.query_one("#vehicle").text)  # the line above the head
             plot = str(screen.query_one("#plot").render())
             assert "⠀" in plot or any(0x2800 < ord(c) <= 0x28FF for c in plot)  # braille drawn
             app.save_screenshot(f"/tmp/tuning_{size[0]}x{size[1]}.svg")

@@ -168,13 +168,12 @@ class FlightScreen(Screen):
     DEFAULT_CSS = """
     FlightScreen { layout: vertical; }
     #link { height: 1; background: $boost; }
-    #top { height: 3fr; min-height: 13; max-height: 22; }
+    #top { height: 3fr; min-height: 13; }
     #horizon { width: 2fr; min-width: 24; border: round $primary; }
     #middle { width: 1fr; min-width: 26; max-width: 48; }
     #motors { height: 1fr; min-height: 8; border: round $primary; }
     #sticks { height: 5; }
-    #flight { width: 1fr; min-width: 22; max-width: 40; height: 1fr; border: round $primary;
-              padding: 0 1; }
+    #flight { width: 1fr; min-width: 22; height: 1fr; border: round $primary; padding: 0 1; }
     #bottom { height: 2fr; min-height: 4; }
     #log { width: 2fr; border: round $primary; scrollbar-size-vertical: 1; }
     #ready { width: 1fr; min-width: 24; height: 1fr; border: round $primary; padding: 0 1; }
@@ -184,7 +183,6 @@ class FlightScreen(Screen):
     FlightScreen.-w-medium #middle { display: none; }
     FlightScreen.-w-medium #flight { width: 24; }
     FlightScreen.-w-narrow #horizon, FlightScreen.-w-narrow #middle { display: none; }
-    FlightScreen.-w-narrow #flight { max-width: 100%; }
     FlightScreen.-w-narrow #ready, FlightScreen.-w-medium #ready { min-width: 18; }
     FlightScreen.-w-narrow #log, FlightScreen.-w-medium #log { width: 1fr; }
     FlightScreen.-h-medium #top { min-height: 10; }
@@ -246,4 +244,4 @@ class FlightScreen(Screen):
         lines, self._log_seen = state.new_log_lines(self._log_seen)
         for line in lines:
             log.write(status_line(line, self.stamp))
-        self.query_one("#message", TextPanel).update(message)
+        self.query_one("#message", TextPanel).update(last_message(message, state, self.stamp))

@@ -144,7 +144,8 @@ class MapScreen(Screen):
         m.show(scene)
         self.query_one("#vehicle", TextPanel).update(vehicle_line(state, url, status, now_s))
         self.query_one("#mapinfo", TextPanel).update(map_info(v, scene, m.follow, m.viewport()))
-        self.query_one("#message", TextPanel).update(last_message(message, state, FlightScreen.stamp))
+        shown = last_message(message, state, FlightScreen.stamp)
+        self.query_one("#message", TextPanel).update(shown)
 
     def on_mission_map_picked(self, event: MissionMap.Picked) -> None:
         """A click on the map: a ``:guided`` to that point, at the height flown now (10 m on

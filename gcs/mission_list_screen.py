@@ -8,7 +8,6 @@ import math
 from typing import TYPE_CHECKING, ClassVar
 
 from rich.text import Text
-
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Vertical
@@ -101,7 +100,8 @@ class MissionListScreen(ModalScreen[None]):
                     message: Text | str) -> None:  # fmt: skip
         """The app's refresh (10 Hz): armed, mode, altitude, battery and the link on the box."""
         if self.is_mounted and self.query("#listvehicle"):
-            self.query_one("#listvehicle", TextPanel).update(vehicle_line(state, url, status, now_s))
+            line = vehicle_line(state, url, status, now_s)
+            self.query_one("#listvehicle", TextPanel).update(line)
 
     def action_close(self) -> None:
         self.dismiss(None)

@@ -210,8 +210,7 @@ class TuningScreen(Screen):
     def _head(self, v: VehicleView | None, url: str, status: str, now_s: float) -> Text:
         t = Text()
         if v is None:
-            t.append(f" {url}: {status} · no vehicle yet", style="yellow")
-            return t
+            return t  # the line above says "no vehicle yet"
         t.append(f" {self.axis.upper()} {self.view} ", style="bold cyan")  # armed, mode: #vehicle
         t.append(
             f"· att {tn.rate_hz(v.history['roll_deg'].t_s, now_s):.0f} Hz · step {self.size_deg:g}°"

@@ -52,7 +52,9 @@ class StatusColumn(Widget):
             self.refresh(layout=relayout)
 
     def render(self) -> Text:
-        return join_rows(fit_rows(self.rows, self.content_size.height))
+        text = join_rows(fit_rows(self.rows, self.content_size.height))
+        text.no_wrap, text.overflow = True, "ellipsis"  # one row, one line: the count holds
+        return text
 
     def get_content_height(self, container, viewport, width: int) -> int:  # type: ignore[no-untyped-def]
         return len(self.rows)

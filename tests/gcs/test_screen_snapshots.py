@@ -1,9 +1,12 @@
-"""Snapshots of the parameter, tuning and map screens (pytest-textual-snapshot), at 80×24
-and at 160×48, on a GCS fed by hand with frozen clocks (tests/gcs/fed_app.py, NOW_S).
+"""Snapshots of the parameter, tuning and map screens and the mission list
+(pytest-textual-snapshot), at 60×20, 80×24 and 160×48, on a GCS fed by hand with frozen clocks
+(tests/gcs/fed_app.py, NOW_S).
 
 After a deliberate change of a screen, look at the new SVGs
 (``pytest tests/gcs/test_screen_snapshots.py --snapshot-report``) and accept them with
-``--snapshot-update``."""
+``--snapshot-update``. What must be on screen is checked as text before each snapshot
+(tests/gcs/screen_checks.py: the footer at every size, armed state, mode, altitude, battery,
+link and the last message at 60×20), so an update made without looking still fails."""
 
 from __future__ import annotations
 
@@ -16,13 +19,22 @@ from textual.pilot import Pilot
 from textual.widgets import DataTable
 
 from autopilot.params import ParamDecl, all_declarations
+from gcs.flight_screen import FlightScreen
 from gcs.map_screen import MapScreen
+from gcs.mission_list_screen import MissionListScreen
 from gcs.params_screen import ParamsScreen
 from gcs.tuning_screen import TuningScreen
 from protocol.ground.param_client import PENDING, ParamClient
 from tests.gcs.fed_app import NOW_S, fed_app, fed_map_app
+from tests.gcs.pilot_helpers import wait_for
+from tests.gcs.screen_checks import (
+    SIZES,
+    assert_essentials,
+    assert_footer,
+    screen_lines,
+    size_id,
+)
 
-SIZES = [(80, 24), (160, 48)]
 REAL32 = 9
 STEP_AT_S = NOW_S - 5.0  # the roll step: 0 → 10° at t = 995 s
 STEP_DEG = 10.0
@@ -114,6 +126,33 @@ def frozen_tuning_clock() -> None:
     """The tuning screen runs on the link's clock: the fed app's is frozen at NOW_S."""
 
 
+@pytest.fixture(autouse=True)
+def frozen_stamps(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The message line's vehicle messages are stamped with FlightScreen.stamp."""
+    monkeypatch.setattr(FlightScreen, "stamp", staticmethod(lambda t_s: "12:00:00"))
+
+
+def checked(opener: Any, size: tuple[int, int], last_message: str = "Battery low: 14.0") -> Any:
+    """``opener``, then the text checks (tests/gcs/screen_checks.py) for ``size``; the
+    snapshot's own message line is as the opener left it."""
+
+    async def before(pilot: Pilot[Any]) -> None:
+        await opener(pilot)
+        lines = screen_lines(pilot.app)
+        assert_footer(lines, size[0])
+        if size == (60, 20):
+            app: Any = pilot.app
+            shown, app._message = app._message, Text("")  # the vehicle's message shows
+            app.refresh_view()
+            await pilot.pause()
+            assert_essentials("\n".join(screen_lines(app)), last_message)
+            app._message = shown
+            app.refresh_view()
+            await pilot.pause()
+
+    return before
+
+
 async def _settle(pilot: Pilot[Any]) -> None:
     app: Any = pilot.app
     app.refresh_view()
@@ -150,19 +189,19 @@ async def _open_tuning(pilot: Pilot[Any]) -> None:
     await _settle(pilot)
 
 
-@pytest.mark.parametrize("size", SIZES)
+@pytest.mark.parametrize("size", SIZES, ids=size_id)
 def test_params_screen(snap_compare: Any, size: tuple[int, int]) -> None:
-    assert snap_compare(fed_app(), terminal_size=size, run_before=_open_params)
+    assert snap_compare(fed_app(), terminal_size=size, run_before=checked(_open_params, size))
 
 
-@pytest.mark.parametrize("size", SIZES)
+@pytest.mark.parametrize("size", SIZES, ids=size_id)
 def test_tuning_screen_roll_step(
     snap_compare: Any, frozen_tuning_clock: None, size: tuple[int, int]
 ) -> None:
     app = fed_app()
     app.params = tuning_client()
     feed_roll_step(app)
-    assert snap_compare(app, terminal_size=size, run_before=_open_tuning)
+    assert snap_compare(app, terminal_size=size, run_before=checked(_open_tuning, size))
 
 
 async def _open_map(pilot: Pilot[Any]) -> None:
@@ -176,7 +215,22 @@ async def _open_map(pilot: Pilot[Any]) -> None:
     await _settle(pilot)
 
 
-@pytest.mark.parametrize("size", SIZES)
+@pytest.mark.parametrize("size", SIZES, ids=size_id)
 def test_map_screen(snap_compare: Any, size: tuple[int, int]) -> None:
     """A vehicle on the leg to item 3 of a box mission inside a fence (fed_map_app)."""
-    assert snap_compare(fed_map_app(), terminal_size=size, run_before=_open_map)
+    assert snap_compare(fed_map_app(), terminal_size=size, run_before=checked(_open_map, size))
+
+
+async def _open_wp_list(pilot: Pilot[Any]) -> None:
+    app: Any = pilot.app
+    app.runner.run_line("wp list")  # as typed on the command line
+    await wait_for(pilot, lambda: isinstance(app.screen, MissionListScreen), 2.0, "wp list")
+    await _settle(pilot)
+
+
+@pytest.mark.parametrize("size", SIZES, ids=size_id)
+def test_mission_list(snap_compare: Any, size: tuple[int, int]) -> None:
+    """``:wp list`` over the flight screen: the box keeps the vehicle line, the message line
+    and the footer in view."""
+    assert snap_compare(fed_map_app(), terminal_size=size,
+                        run_before=checked(_open_wp_list, size))  # fmt: skip

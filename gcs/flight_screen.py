@@ -170,10 +170,11 @@ class FlightScreen(Screen):
     #link { height: 1; background: $boost; }
     #top { height: 3fr; min-height: 13; }
     #horizon { width: 2fr; min-width: 24; border: round $primary; }
-    #middle { width: 1fr; min-width: 26; max-width: 48; }
+    #middle { width: 1fr; min-width: 24; max-width: 48; }
     #motors { height: 1fr; min-height: 8; border: round $primary; }
     #sticks { height: 5; }
-    #flight { width: 1fr; min-width: 22; height: 1fr; border: round $primary; padding: 0 1; }
+    #flight { width: 1fr; min-width: 24; height: 1fr; border: round $primary;
+              padding: 0 0 0 1; }  /* inner 21: " DISARMED   STABILIZE" */
     #bottom { height: 2fr; min-height: 4; }
     #log { width: 2fr; border: round $primary; scrollbar-size-vertical: 1; }
     #ready { width: 1fr; min-width: 24; height: 1fr; border: round $primary; padding: 0 1; }

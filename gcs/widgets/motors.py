@@ -26,6 +26,7 @@ __all__ = [
     "bar_width_for",
     "motor_fraction",
     "render_motors",
+    "state_label",
 ]
 
 
@@ -170,32 +171,32 @@ def render_motors(
             bar_rows,
             value_row,
         )
-    # Centre column between the motor blocks: FRONT arrow on top, the X frame,
-    # arm state on the last line.
+    # Centre column between the motor blocks: FRONT arrow on top, the X frame (the arm state
+    # is on the widget's border: Motors, state_label).
     mid0 = 1 + _block_width(width)
     mid_w = width - _block_width(width) - mid0
     _draw_frame(canvas, 1, height - 2, mid0, mid_w, armed)
     front = "▲FRONT" if mid_w >= 6 else "▲"
     canvas.put_centered(0, front, _FRONT if armed else _DIM, col0=mid0, span=mid_w)
-    # The state in one word at every width (the flight panel's badge says the same): centred in
-    # the gap between the two value rows, or not at all where it does not fit.
-    status = "ARMED" if armed else "DISARMED"
-    gap0 = 1 + bar_width_for(width)  # the left block's last column is spare
-    gap = width - _block_width(width) - gap0
-    if len(status) <= gap and height >= 3:
-        status_style = Style(color="red", bold=True) if armed else _DIM
-        canvas.put_centered(height - 1, status, status_style, col0=gap0, span=gap)
     return canvas.to_text()
 
 
+def state_label(armed: bool) -> str:
+    """The arm state in one word at every width (a narrow panel said SAFE, a wide one
+    DISARMED): the bottom border's label, where it always fits."""
+    return "[b red]ARMED[/]" if armed else "DISARMED"
+
+
 class Motors(Widget):
-    """Quad-X motor outputs; set ``pwm_us`` (tuple of 4 µs values) and ``armed``."""
+    """Quad-X motor outputs; set ``pwm_us`` (tuple of 4 µs values) and ``armed``; the arm
+    state is on the bottom border (:func:`state_label`)."""
 
     DEFAULT_CSS = """
     Motors {
         height: 1fr;
         min-height: 6;
         min-width: 24;
+        border-subtitle-align: center;
     }
     """
 
@@ -203,6 +204,12 @@ class Motors(Widget):
     armed: reactive[bool] = reactive(False)
     pwm_min_us: reactive[float] = reactive(1100.0)
     pwm_max_us: reactive[float] = reactive(1900.0)
+
+    def on_mount(self) -> None:
+        self.border_subtitle = state_label(self.armed)
+
+    def watch_armed(self, armed: bool) -> None:
+        self.border_subtitle = state_label(armed)
 
     def render(self) -> Text:
         size = self.size

@@ -36,7 +36,8 @@ def join_rows(rows: Sequence[Row]) -> Text:
 class StatusColumn(Widget):
     """Shows the :meth:`update` rows that fit its height (see module)."""
 
-    DEFAULT_CSS = "StatusColumn { height: auto; }"
+    # one row, one line (a wrapped row would push the last ones out): long rows end in "…"
+    DEFAULT_CSS = "StatusColumn { height: auto; text-wrap: nowrap; text-overflow: ellipsis; }"
 
     def __init__(self, *, id: str | None = None) -> None:
         super().__init__(id=id)
@@ -52,9 +53,7 @@ class StatusColumn(Widget):
             self.refresh(layout=relayout)
 
     def render(self) -> Text:
-        text = join_rows(fit_rows(self.rows, self.content_size.height))
-        text.no_wrap, text.overflow = True, "ellipsis"  # one row, one line: the count holds
-        return text
+        return join_rows(fit_rows(self.rows, self.content_size.height))
 
     def get_content_height(self, container, viewport, width: int) -> int:  # type: ignore[no-untyped-def]
         return len(self.rows)

@@ -17,7 +17,7 @@ from textual.pilot import Pilot
 from gcs.flight_screen import FlightScreen
 from gcs.layout import MIN_COLS, MIN_ROWS
 from gcs.widgets.footer import key_cells, pick_keys
-from gcs.widgets.motors import render_motors
+from gcs.widgets.motors import render_motors, state_label
 from gcs.widgets.status_column import HIGH, LOW, MUST, Row, fit_rows
 from tests.gcs.fed_app import fed_app
 from tests.gcs.pilot_helpers import run
@@ -79,6 +79,7 @@ def test_a_live_resize_relays_the_screen_and_rewraps_the_log() -> None:
             app.note(" ".join(words))
             await _settle(pilot)
             assert "-w-wide" in app.screen.classes and "motors" in screen_lines(app)[1]
+            assert "─ ARMED ─" in "\n".join(screen_lines(app))  # the motors' one word
             await pilot.resize_terminal(60, 20)
             await _settle(pilot)
             lines = screen_lines(app)
@@ -93,6 +94,7 @@ def test_a_live_resize_relays_the_screen_and_rewraps_the_log() -> None:
             await _settle(pilot)
             lines = screen_lines(app)
             assert "motors" in lines[1] and "too small" not in "\n".join(lines)
+            assert "─ ARMED ─" in "\n".join(lines)
             assert_footer(lines, 80)
 
     run(body)
@@ -124,10 +126,10 @@ def test_the_status_column_drops_the_least_important_rows_first() -> None:
 
 
 def test_the_motors_panel_says_one_word_for_one_state_at_every_width() -> None:
-    """It said SAFE at 80 columns and DISARMED at 120: now DISARMED wherever a word fits."""
+    """It said SAFE at 80 columns and DISARMED at 120: now the word is on the panel's bottom
+    border (where it fits at every width the panel has), never in the drawing."""
     for width in range(8, 121):
-        for armed, word in ((False, "DISARMED"), (True, "ARMED")):
+        for armed in (False, True):
             plain = render_motors(width, 9, [1500, 1500, 1500, 1500], armed=armed).plain
-            assert "SAFE" not in plain
-            if width >= 24:  # the motors panel's minimum width
-                assert word in plain.split("\n")[-1], (width, plain)
+            assert "SAFE" not in plain and "ARMED" not in plain, (width, plain)
+    assert state_label(False) == "DISARMED" and "ARMED" in state_label(True)

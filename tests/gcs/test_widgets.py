@@ -224,7 +224,7 @@ def test_motors_saturation_colour_and_dim_when_disarmed() -> None:
     assert any("yellow" in s for s in _styles_of(armed, "1800µs"))
     disarmed = render_motors(30, 9, [1900, 1150, 1800, 1500], armed=False)
     assert not any("red" in s for s in _styles_of(disarmed, "1900µs"))
-    assert "DISARMED" in disarmed.plain and "ARMED" in armed.plain
+    assert "ARMED" not in disarmed.plain + armed.plain  # the state: the border (state_label)
 
 
 # ---------------------------------------------------------------------- sticks

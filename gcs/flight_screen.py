@@ -185,7 +185,6 @@ class FlightScreen(Screen):
     FlightScreen.-w-medium #flight { width: 24; }
     FlightScreen.-w-narrow #horizon, FlightScreen.-w-narrow #middle { display: none; }
     FlightScreen.-w-narrow #ready, FlightScreen.-w-medium #ready { min-width: 18; }
-    FlightScreen.-w-narrow #log, FlightScreen.-w-medium #log { width: 1fr; }
     FlightScreen.-h-medium #top { min-height: 10; }
     FlightScreen.-h-short #top { min-height: 5; }
     FlightScreen.-h-short #bottom { min-height: 3; }

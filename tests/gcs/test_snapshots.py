@@ -1,4 +1,5 @@
-"""Snapshots of the flight screen (pytest-textual-snapshot) at 60×20, 80×24 and 160×48.
+"""Snapshots of the flight screen and the dialogs over it (pytest-textual-snapshot) at 60×20,
+80×24 and 160×48.
 
 Kept up to date on purpose: after a deliberate change of a screen, look at the new SVGs
 (``pytest tests/gcs/test_snapshots.py --snapshot-report``) and accept them with
@@ -32,6 +33,28 @@ def test_flight_screen(snap_compare: Any, size: tuple[int, int]) -> None:
         assert_footer(lines, size[0])
         assert lines[-1].startswith("A arm D disarm m modes"), lines[-1]  # most important first
         assert ("motors" in lines[1]) == (size[0] >= 80)  # below 80 columns: the motors go
+
+    assert snap_compare(fed_app(), terminal_size=size, run_before=before)
+
+
+DIALOGS = {"modes": ("m", "Flight mode"), "confirm": ("D", "y: yes")}  # key, a line it shows
+
+
+@pytest.mark.parametrize("size", SIZES[:2], ids=size_id)  # capped boxes: 160×48 adds margin
+@pytest.mark.parametrize("dialog", list(DIALOGS))
+def test_dialog_over_the_flight_screen(
+    snap_compare: Any, dialog: str, size: tuple[int, int]
+) -> None:
+    """The mode list (``m``) and a question (``D`` in the air) fit at every size, the footer
+    under them."""
+    key, line = DIALOGS[dialog]
+
+    async def before(pilot: Pilot[Any]) -> None:
+        await pilot.press(key)
+        await _settle(pilot)
+        lines = screen_lines(pilot.app)
+        assert any(line in row for row in lines), lines
+        assert_footer(lines, size[0])
 
     assert snap_compare(fed_app(), terminal_size=size, run_before=before)
 

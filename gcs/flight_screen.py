@@ -1,5 +1,5 @@
-"""The operator's main screen: link, attitude, flight data, motors, sticks, the STATUSTEXT log
-and "why not ready?". Everything is read from :class:`protocol.ground.state.GroundState` on a timer; nothing
+"""The operator's main screen: link, GPS, attitude, flight data, motors, sticks, the STATUSTEXT
+log and "why not ready?". Everything is read from :class:`protocol.ground.state.GroundState` on a timer; nothing
 here waits for the link."""
 
 from __future__ import annotations
@@ -17,11 +17,13 @@ from textual.widgets import Input, RichLog
 from gcs.layout import TooSmall
 from gcs.widgets.footer import KeyFooter
 from gcs.widgets.gauges import age_text, battery_text
+from gcs.widgets.gps import GpsLine
 from gcs.widgets.horizon import Horizon
 from gcs.widgets.motors import Motors
 from gcs.widgets.panel import TextPanel
 from gcs.widgets.status_column import HIGH, LOW, MUST, Row, StatusColumn
 from gcs.widgets.sticks import Sticks
+from protocol.ground.gps_state import GpsState
 from protocol.ground.state import GroundState, StatusLine, VehicleView
 
 SEVERITY_STYLE = {
@@ -43,12 +45,16 @@ def _num(x: float, fmt: str, unit: str = "") -> str:
     return f"{x:{fmt}}{unit}" if isinstance(x, float | int) and math.isfinite(x) else "—"
 
 
-def link_line(state: GroundState, url: str, status: str, now_s: float) -> Text:
-    """The top line: connection, heartbeat age, rate, loss, identity."""
+def link_line(state: GroundState, url: str | Text, status: str, now_s: float) -> Text:
+    """The top line: connection (a replay: its bar, :mod:`gcs.replay`), heartbeat age, rate,
+    loss, identity."""
     lk = state.link
     v = state.vehicle
     t = Text()
-    t.append(f" {url} ", style="bold")
+    if isinstance(url, Text):
+        t.append_text(url)
+    else:
+        t.append(f" {url} ", style="bold")
     if v is None:
         t.append(f" {status} · no vehicle yet", style="yellow")
     else:
@@ -62,9 +68,10 @@ def link_line(state: GroundState, url: str, status: str, now_s: float) -> Text:
     return t
 
 
-def vehicle_line(state: GroundState, url: str, status: str, now_s: float) -> Text:
+def vehicle_line(state: GroundState, url: str | Text, status: str, now_s: float) -> Text:
     """The top line of the other screens: armed, mode, altitude, battery, then the link (what
-    must stay on screen at 60×20, README "The ground station"), most important first."""
+    must stay on screen at 60×20, README "The ground station"), most important first; in a
+    replay its bar (``url``, :mod:`gcs.replay`) after them."""
     v = state.vehicle
     if v is None:
         return link_line(state, url, status, now_s)
@@ -76,6 +83,10 @@ def vehicle_line(state: GroundState, url: str, status: str, now_s: float) -> Tex
     t.append(f"{volts} {amps_pct.rpartition('  ')[2]}", style=batt.style)
     t.append(" · hb ")
     t.append_text(age_text(v.heartbeat_age_s(now_s)))
+    if isinstance(url, Text):  # a replay: where in the log, rather than the link's figures
+        t.append(" ·")
+        t.append_text(url)
+        return t
     t.append(f" · loss {state.link.loss_pct:.1f}% · #{v.sysid} "
              f"{TYPE_NAMES.get(v.mav_type, f'type {v.mav_type}')}")  # fmt: skip
     return t
@@ -140,6 +151,11 @@ def wall_stamp(t_s: float) -> str:
     return time.strftime("%H:%M:%S", time.localtime(time.time() - (time.monotonic() - t_s)))
 
 
+def recorded_stamp(t_s: float) -> str:
+    """Local time (HH:MM:SS) of a time since the epoch (a replay's recorded clock)."""
+    return time.strftime("%H:%M:%S", time.localtime(t_s))
+
+
 def status_line(line: StatusLine, stamp: Callable[[float], str] = wall_stamp) -> Text:
     t = Text(f"{stamp(line.t_s)} ", style="dim")
     t.append(line.text, style=SEVERITY_STYLE.get(line.severity, "default"))
@@ -161,10 +177,12 @@ class FlightScreen(Screen):
     AUTO_FOCUS = ""  # nothing focused: every key goes to the app's flight bindings
     _log_seen = 0
     _log_width = 0  # the log's width when its lines were written
+    _log_state: GroundState | None = None  # a replay's seek back gives the link a new state
 
     # By priority (gcs/layout.py): the flight column (armed, mode, altitude, battery), the
     # link line, the messages and the message line stay at every size; the motors and sticks
-    # go below 80 columns, the attitude below 60, "why not ready?" below 60 on short screens.
+    # go below 80 columns, the attitude below 60, the GPS line below 20 rows, "why not ready?"
+    # below 60 columns on short screens.
     DEFAULT_CSS = """
     FlightScreen { layout: vertical; }
     #link { height: 1; background: $boost; }
@@ -188,11 +206,12 @@ class FlightScreen(Screen):
     FlightScreen.-h-medium #top { min-height: 10; }
     FlightScreen.-h-short #top { min-height: 5; }
     FlightScreen.-h-short #bottom { min-height: 3; }
-    FlightScreen.-h-short.-w-narrow #ready { display: none; }
+    FlightScreen.-h-short.-w-narrow #ready, FlightScreen.-h-short #gps { display: none; }
     """
 
     def compose(self) -> ComposeResult:
         yield TextPanel(id="link")
+        yield GpsLine(id="gps")
         with Horizontal(id="top"):
             yield Horizon(id="horizon")
             with Vertical(id="middle"):
@@ -216,6 +235,9 @@ class FlightScreen(Screen):
         self.query_one("#log").border_title = "messages"
         self.query_one("#ready").border_title = "why not ready?"
         self._log_seen = 0
+        link = getattr(self.app, "link", None)
+        if link is not None and link.replay is not None:
+            self.stamp = recorded_stamp  # the times the messages were recorded at
 
     stamp: Callable[[float], str] = staticmethod(wall_stamp)  # tests freeze it
 
@@ -226,6 +248,7 @@ class FlightScreen(Screen):
             return
         v = state.vehicle
         self.query_one("#link", TextPanel).update(link_line(state, url, status, now_s))
+        self.query_one(GpsLine).show(v.gps if v is not None else GpsState(), now_s)
         hz = self.query_one(Horizon)
         if v is not None:
             hz.roll_deg, hz.pitch_deg, hz.heading_deg = v.roll_deg, v.pitch_deg, v.heading_deg
@@ -237,9 +260,11 @@ class FlightScreen(Screen):
         self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s))
         log = self.query_one(RichLog)
         width = log.scrollable_content_region.width
-        if width != self._log_width:  # resized: wrap again what the log keeps, at this width
-            self._log_width = width
+        if state is not self._log_state or width != self._log_width:
+            # a replay rebuilt its state, or the terminal was resized: write again what the
+            # log keeps (wrapped at this width)
             log.clear()
+            self._log_state, self._log_width = state, width
             self._log_seen = max(0, state.log_count - len(state.log))
         lines, self._log_seen = state.new_log_lines(self._log_seen)
         for line in lines:

@@ -1,5 +1,9 @@
 """The tuning screen: one axis's setpoint vs. actual (angle or rate) plotted live, that axis's
-gains with ``+``/``-`` steps, and step tests whose figures are shown beside the previous run's.
+gains with ``+``/``-`` steps, and step tests whose figures are shown beside the previous run's
+(:mod:`gcs.step_tests`: a stick step is judged against the vehicle's ATTITUDE_TARGET, a push as
+the push scenario reports it; :mod:`gcs.step_runner` runs them). A test the vehicle refuses
+(its ACK) ends at the refusal; a stick step whose target has not moved after ``NO_RESPONSE_S``
+ends as "no response".
 
 While the screen is open ATTITUDE and ATTITUDE_TARGET are asked for at ``PLOT_STREAM_HZ``
 (SET_MESSAGE_INTERVAL); closing it restores :data:`protocol.ground.link.STREAMS_HZ`. The plot is redrawn by
@@ -23,16 +27,17 @@ from textual.screen import Screen
 from textual.widgets import Input, Static
 from textual_plotext import PlotextPlot
 
+from gcs import step_tests as st
 from gcs import tuning as tn
 from gcs.flight_screen import FlightScreen, last_message, vehicle_line
 from gcs.layout import TooSmall
-from gcs.tuning import StepResult, StepTest
+from gcs.step_runner import StepTestRunner
+from gcs.step_tests import PushResult, StepResult, StepTest
 from gcs.widgets.footer import KeyFooter
 from gcs.widgets.panel import TextPanel
 from protocol.ground.link import STREAMS_HZ, mavlink
 from protocol.ground.param_client import PENDING
 from protocol.ground.state import GroundState, VehicleView
-from protocol.hil import CMD_SIM_PUSH
 
 if TYPE_CHECKING:
     from gcs.app import GcsApp
@@ -42,13 +47,9 @@ PLOT_SPAN_S = 10.0
 PLOT_STREAM_HZ = 50.0
 PLOT_MSGS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET)
 DEFAULT_STEP_DEG = 10.0
-HOLD_S = 2.0
-PUSH_TORQUE_NM = 1.0
-PUSH_S = 0.1
-SETTLE_MARGIN_S = 0.15  # wait this long after a test for its last telemetry
 
 
-class TuningScreen(Screen):
+class TuningScreen(StepTestRunner, Screen):
     """See the module."""
 
     DEFAULT_CSS = """
@@ -91,7 +92,9 @@ class TuningScreen(Screen):
         self.selected = 0
         self.size_deg = DEFAULT_STEP_DEG
         self.test: StepTest | None = None
-        self.results: dict[str, list[StepResult]] = {}  # "roll stick" → runs, latest last
+        self.results: dict[str, list[StepResult | PushResult]] = {}  # "roll stick" → runs
+        self.last_end: Text | None = None  # how the last test ended when it gave no figures
+        self.ended_s = math.nan  # when the last test ended (the link's clock)
         self._own_sticks = False  # the step test turned the keyboard sticks on
         self._gains: list[str] = []
         self._plot_key: tuple = ()
@@ -171,8 +174,8 @@ class TuningScreen(Screen):
                 data = [
                     tn.decimate(*h.since(t0), t0, now, bins) if h else ([], []) for h in (ha, ht)
                 ]
-        if self.test is not None and now >= self.test.t0_s + self.test.hold_s + SETTLE_MARGIN_S:
-            self._finish_test()
+        if self.test is not None:
+            self._watch_test(now)
         if data is None:
             return
         self._plot_key = key
@@ -201,7 +204,8 @@ class TuningScreen(Screen):
         v = state.vehicle
         if not self.is_mounted or not self.query("#head"):
             return  # being torn down
-        self.query_one("#vehicle", TextPanel).update(vehicle_line(state, url, status, now_s))
+        link_url = self.gcs.link.url  # a replay's bar (url) is on the head line, not twice
+        self.query_one("#vehicle", TextPanel).update(vehicle_line(state, link_url, status, now_s))
         self.query_one("#head", Static).update(self._head(v, url, status, now_s))
         self.query_one("#gains", Static).update(self._gain_text())
         self.query_one("#result", Static).update(self._result_text(now_s))
@@ -211,7 +215,9 @@ class TuningScreen(Screen):
         t = Text()
         if v is None:
             return t  # the line above says "no vehicle yet"
-        t.append(f" {self.axis.upper()} {self.view} ", style="bold cyan")  # armed, mode: #vehicle
+        if isinstance(url, Text):  # a replay's bar (gcs.replay); armed and mode: the line above
+            t.append_text(url)
+        t.append(f" {self.axis.upper()} {self.view} ", style="bold cyan")
         t.append(
             f"· att {tn.rate_hz(v.history['roll_deg'].t_s, now_s):.0f} Hz · step {self.size_deg:g}°"
         )
@@ -231,18 +237,22 @@ class TuningScreen(Screen):
         if test is not None:
             left = max(0.0, test.t0_s + test.hold_s - now_s)
             t.append(f"{test.kind} {test.axis} running… {left:.1f} s\n", style="bold yellow")
+        elif self.last_end is not None:
+            t.append_text(self.last_end)
+            t.append("\n")
         runs = self.results.get(f"{self.axis} {self._kind}") or next(
             (r for k, r in self.results.items() if k.startswith(self.axis)), []
         )
         if not runs:
-            if test is None:
+            if test is None and self.last_end is None:
                 t.append("enter: stick step (armed,\nSTABILIZE/ALT_HOLD-like mode)\n"
                          "i: push (sim)  :step N sets size", style="dim")  # fmt: skip
             return t
         cur = runs[-1]
         prev = runs[-2] if len(runs) > 1 else None
-        t.append(f"{cur.kind} #{len(runs)} ({cur.n_samples} samples)\n", style="bold")
-        t.append("\n".join(tn.format_comparison(cur, prev)))
+        what = "push" if cur.kind == "push" else "step"
+        t.append(f"{what} #{len(runs)} · {cur.n_samples} samples\n", style="bold")
+        t.append("\n".join(st.format_comparison(cur, prev, self.view)))
         return t
 
     # ------------------------------------------------------------------ actions
@@ -299,92 +309,3 @@ class TuningScreen(Screen):
             self.query_one("#plot").focus()
             return
         self.gcs.pop_screen()
-
-    def start_step(self, size_deg: float | None = None) -> None:
-        """A stick step (yaw: a heading step) of ``size_deg`` (default the last size)."""
-        if size_deg is not None and math.isfinite(size_deg) and size_deg != 0:
-            self.size_deg = float(size_deg)
-        self.action_stick_step()
-
-    def _busy(self) -> bool:
-        if self.test is not None:
-            self.gcs.say("a test is running", ok=False)
-            return True
-        return False
-
-    def action_stick_step(self) -> None:
-        app = self.gcs
-        link = app.link
-        if self._busy():
-            return
-        now = self.gcs.link.clock()
-        with link.lock:
-            v = link.state.vehicle
-            angle_max = tn.max_angle_deg(app.params.get)
-            initial = getattr(v, f"{self.axis}_deg") if v is not None else math.nan
-            why = "no vehicle" if v is None else tn.step_refusal(
-                self.axis, v.armed, v.mode_name, initial, angle_max)  # fmt: skip
-            mode = v.mode_name if v is not None else ""
-        if why is not None:
-            app.say(f"no step: {why}", ok=False)
-            return
-        size = self.size_deg
-        if self.axis == "yaw":
-            link.command(mavlink.MAV_CMD_CONDITION_YAW, abs(size), 0, 1 if size > 0 else -1, 1,
-                         label="yaw step")  # fmt: skip
-            target = initial + size
-        else:
-            assert angle_max is not None  # step_refusal said so
-            if not app.sticks.active:
-                if mode not in tn.HOLDS_ALTITUDE_MODES:
-                    app.say("no step: take the sticks first (w/s throttle): in this mode the "
-                            "step would also command the throttle", ok=False)  # fmt: skip
-                    return
-                app.sticks.set_throttle(0.5)  # mid stick: hold altitude
-                self._own_sticks = True
-            app.sticks.hold(self.axis, size / angle_max, now + HOLD_S, now)
-            target = max(-angle_max, min(angle_max, size))
-        self.test = StepTest(self.axis, size, now, HOLD_S, initial, target, "stick")
-        app.say(f"{self.axis} step {size:+g}° for {HOLD_S:g} s…")
-
-    def action_push(self) -> None:
-        """A torque kick of PUSH_TORQUE_NM on the axis (the sim's disturbance command)."""
-        app = self.gcs
-        link = app.link
-        if self._busy():
-            return
-        with link.lock:
-            v = link.state.vehicle
-            before = getattr(v, f"{self.axis}_deg") if v is not None else math.nan
-        if v is None or not math.isfinite(before):
-            app.say("no push: no vehicle attitude", ok=False)
-            return
-        torque = [0.0, 0.0, 0.0]
-        torque[tn.AXES.index(self.axis)] = PUSH_TORQUE_NM
-        link.command(CMD_SIM_PUSH, 0, 0, 0, PUSH_S, *torque, label="push")
-        now = self.gcs.link.clock()
-        self.test = StepTest(self.axis, 0.0, now, HOLD_S, before, before, "push")
-        app.say(f"push {PUSH_TORQUE_NM:g} N·m on {self.axis}…")
-
-    def _finish_test(self) -> None:
-        test, self.test = self.test, None
-        if test is None:
-            return
-        link = self.gcs.link
-        with link.lock:
-            v = link.state.vehicle
-            times, values = v.history[test.signal].since(test.t0_s) if v else ([], [])
-        result = tn.evaluate(test, times, values)
-        if self._own_sticks:
-            self._own_sticks = False
-            self.gcs.release_sticks_now()
-        if result is None:
-            self.gcs.say(f"{test.kind} test: too little telemetry to judge", ok=False)
-            return
-        self._kind = test.kind
-        runs = self.results.setdefault(f"{test.axis} {test.kind}", [])
-        runs.append(result)
-        del runs[:-10]
-        self.gcs.say(f"{test.kind} {test.axis}: overshoot {result.overshoot_pct:.1f} %, "
-                     f"rise {result.rise_time_s:.2f} s", ok=True)  # fmt: skip
-        self.query_one("#result", Static).update(self._result_text(self.gcs.link.clock()))

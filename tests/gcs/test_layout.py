@@ -78,7 +78,7 @@ def test_a_live_resize_relays_the_screen_and_rewraps_the_log() -> None:
         async with app.run_test(size=(160, 48)) as pilot:
             app.note(" ".join(words))
             await _settle(pilot)
-            assert "-w-wide" in app.screen.classes and "motors" in screen_lines(app)[1]
+            assert "-w-wide" in app.screen.classes and "─ motors ─" in "\n".join(screen_lines(app))
             assert "─ ARMED ─" in "\n".join(screen_lines(app))  # the motors' one word
             await pilot.resize_terminal(60, 20)
             await _settle(pilot)
@@ -93,7 +93,7 @@ def test_a_live_resize_relays_the_screen_and_rewraps_the_log() -> None:
             await pilot.resize_terminal(80, 24)
             await _settle(pilot)
             lines = screen_lines(app)
-            assert "motors" in lines[1] and "too small" not in "\n".join(lines)
+            assert "─ motors ─" in "\n".join(lines) and "too small" not in "\n".join(lines)
             assert "─ ARMED ─" in "\n".join(lines)
             assert_footer(lines, 80)
 

@@ -32,7 +32,9 @@ def test_flight_screen(snap_compare: Any, size: tuple[int, int]) -> None:
         assert_essentials("\n".join(lines))
         assert_footer(lines, size[0])
         assert lines[-1].startswith("A arm D disarm m modes"), lines[-1]  # most important first
-        assert ("motors" in lines[1]) == (size[0] >= 80)  # below 80 columns: the motors go
+        assert ("─ motors ─" in "\n".join(lines)) == (
+            size[0] >= 80
+        )  # below 80 columns: the motors go
 
     assert snap_compare(fed_app(), terminal_size=size, run_before=before)
 

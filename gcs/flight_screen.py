@@ -100,6 +100,19 @@ def armed_badge(armed: bool) -> Text:
     )
 
 
+def sticks_row(sticks: tuple) -> Row:
+    """The keyboard sticks in one line (the flight column's, when the sticks panel is hidden):
+    ``sticks`` as the app passes them (roll, pitch, yaw, throttle 0..1, active[, model])."""
+    throttle, active = sticks[3], sticks[4]
+    model = f" · {sticks[5]}" if len(sticks) > 5 and sticks[5] else ""
+    if not active:
+        return Row(HIGH, Text(f"sticks released{model}", style="dim"))
+    t = Text("sticks ")
+    t.append(" ACTIVE ", style="bold black on bright_green")
+    t.append(f" {_num(100.0 * throttle, '.0f', ' %')}{model}")
+    return Row(HIGH, t)
+
+
 def flight_rows(v: VehicleView | None) -> list[Row]:
     """Armed/mode, altitude, climb, heading, speed, throttle, battery: one row a line, each
     with its priority (gcs/widgets/status_column.py: a short panel keeps the MUST rows)."""
@@ -256,7 +269,10 @@ class FlightScreen(Screen):
             mo.pwm_us, mo.armed = v.servo_pwm_us, v.armed
         st = self.query_one(Sticks)
         st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks
-        self.query_one("#flight", StatusColumn).update(flight_rows(v))
+        rows = flight_rows(v)
+        if not self.query_one("#middle").display:  # the sticks panel is hidden (narrow)
+            rows.append(sticks_row(sticks))
+        self.query_one("#flight", StatusColumn).update(rows)
         self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s))
         log = self.query_one(RichLog)
         width = log.scrollable_content_region.width

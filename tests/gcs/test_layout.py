@@ -100,6 +100,24 @@ def test_a_live_resize_relays_the_screen_and_rewraps_the_log() -> None:
     run(body)
 
 
+def test_below_80_columns_the_flight_column_shows_the_sticks() -> None:
+    """The sticks panel goes below 80 columns: its state comes to the flight column instead
+    (a line of its own there, not twice at 80)."""
+    app = fed_app()
+
+    async def body() -> None:
+        async with app.run_test(size=(60, 20)) as pilot:
+            await pilot.press("w")
+            await _settle(pilot)
+            assert "sticks  ACTIVE " in "\n".join(screen_lines(app))
+            await pilot.resize_terminal(80, 24)
+            await _settle(pilot)
+            text = "\n".join(screen_lines(app))
+            assert "STICKS ACTIVE" in text and "sticks  ACTIVE " not in text, text
+
+    run(body)
+
+
 # ---------------------------------------------------------------------- the pieces
 
 

@@ -14,14 +14,17 @@ from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, RichLog
+from textual.widgets import RichLog
 
+from gcs.layout import TooSmall
 from gcs.ready import SENSOR_NAMES, not_ready_text, waiting_for_sim  # noqa: F401  (re-exported)
+from gcs.widgets.footer import KeyFooter
 from gcs.widgets.gauges import age_text, battery_text
 from gcs.widgets.gps import GpsLine
 from gcs.widgets.horizon import NO_ATTITUDE, Horizon
 from gcs.widgets.motors import Motors
 from gcs.widgets.panel import TextPanel
+from gcs.widgets.status_column import HIGH, LOW, MUST, Row, StatusColumn
 from gcs.widgets.sticks import Sticks
 from gcs.widgets.typed_input import TypedInput
 from protocol.ground.gps_state import GpsState
@@ -62,6 +65,30 @@ def link_line(state: GroundState, url: str | Text, status: str, now_s: float) ->
     return t
 
 
+def vehicle_line(state: GroundState, url: str | Text, status: str, now_s: float) -> Text:
+    """The top line of the other screens: armed, mode, altitude, battery, then the link (what
+    must stay on screen at 60×20, README "The ground station"), most important first; in a
+    replay its bar (``url``, :mod:`gcs.replay`) after them."""
+    v = state.vehicle
+    if v is None:
+        return link_line(state, url, status, now_s)
+    t = armed_badge(v.armed)
+    t.append(f" {v.mode_name}", style="bold")
+    t.append(f" · alt {_num(v.alt_m, '.1f', ' m')} · ")
+    batt = battery_text(v.battery_v, v.battery_a, v.battery_pct)  # "15.8 V  12.4 A  82 %"
+    volts, _, amps_pct = batt.plain.partition("  ")
+    t.append(f"{volts} {amps_pct.rpartition('  ')[2]}", style=batt.style)
+    t.append(" · hb ")
+    t.append_text(age_text(v.heartbeat_age_s(now_s)))
+    if isinstance(url, Text):  # a replay: where in the log, rather than the link's figures
+        t.append(" ·")
+        t.append_text(url)
+        return t
+    t.append(f" · loss {state.link.loss_pct:.1f}% · #{v.sysid} "
+             f"{TYPE_NAMES.get(v.mav_type, f'type {v.mav_type}')}")  # fmt: skip
+    return t
+
+
 def armed_badge(armed: bool) -> Text:
     return (
         Text(" ARMED ", style="bold white on red")
@@ -70,26 +97,40 @@ def armed_badge(armed: bool) -> Text:
     )
 
 
-def flight_text(v: VehicleView | None) -> Text:
-    """Armed/mode, altitude, climb, heading, speed, throttle, battery."""
-    t = Text()
+def sticks_row(sticks: tuple) -> Row:
+    """The keyboard sticks in one line (the flight column's, when the sticks panel is hidden):
+    ``sticks`` as the app passes them (roll, pitch, yaw, throttle 0..1, active[, model])."""
+    throttle, active = sticks[3], sticks[4]
+    model = f" · {sticks[5]}" if len(sticks) > 5 and sticks[5] else ""
+    if not active:
+        return Row(HIGH, Text(f"sticks released{model}", style="dim"))
+    t = Text("sticks ")
+    t.append(" ACTIVE ", style="bold black on bright_green")
+    t.append(f" {_num(100.0 * throttle, '.0f', ' %')}{model}")
+    return Row(HIGH, t)
+
+
+def flight_rows(v: VehicleView | None) -> list[Row]:
+    """Armed/mode, altitude, climb, heading, speed, throttle, battery: one row a line, each
+    with its priority (gcs/widgets/status_column.py: a short panel keeps the MUST rows)."""
     if v is None:
-        t.append("waiting for a heartbeat…", style="yellow")
-        return t
-    t.append_text(armed_badge(v.armed))
-    t.append(f"  {v.mode_name}\n", style="bold")
-    t.append(f"alt   {_num(v.alt_m, '7.2f', ' m')}\n")
-    t.append(f"climb {_num(v.climb_mps, '+7.2f', ' m/s')}\n")
-    t.append(f"hdg   {_num(v.heading_deg, '7.0f', '°')}\n")
-    t.append(f"speed {_num(v.groundspeed_mps, '7.1f', ' m/s')}\n")
-    t.append(f"thr   {_num(v.throttle_pct, '7.0f', ' %')}\n")
+        return [Row(MUST, Text("waiting for a heartbeat…", style="yellow"))]
+    head = armed_badge(v.armed)
+    head.append(f"  {v.mode_name}", style="bold")
     batt = battery_text(v.battery_v, v.battery_a, v.battery_pct)  # "15.8 V  12.4 A  82 %"
     volts, _, amps_pct = batt.plain.partition("  ")
-    t.append("batt  ")
-    t.append(f"{volts:>7}", style=batt.style)
-    t.append("\n      ")
-    t.append(amps_pct, style=batt.style)
-    return t
+    volts_row = Text("batt  ")
+    volts_row.append(f"{volts:>7}", style=batt.style)
+    return [
+        Row(MUST, head),
+        Row(MUST, Text(f"alt   {_num(v.alt_m, '7.2f', ' m')}")),
+        Row(HIGH, Text(f"climb {_num(v.climb_mps, '+7.2f', ' m/s')}")),
+        Row(LOW, Text(f"hdg   {_num(v.heading_deg, '7.0f', '°')}")),
+        Row(LOW, Text(f"speed {_num(v.groundspeed_mps, '7.1f', ' m/s')}")),
+        Row(LOW, Text(f"thr   {_num(v.throttle_pct, '7.0f', ' %')}")),
+        Row(MUST, volts_row),
+        Row(HIGH, Text("      ").append(amps_pct, style=batt.style)),
+    ]
 
 
 def wall_stamp(t_s: float) -> str:
@@ -108,6 +149,15 @@ def status_line(line: StatusLine, stamp: Callable[[float], str] = wall_stamp) ->
     return t
 
 
+def last_message(message: Text | str, state: GroundState,
+                 stamp: Callable[[float], str]) -> Text | str:  # fmt: skip
+    """The message line of the screens without the log: the GCS's own message while it is held
+    (a command's result), else the vehicle's last STATUSTEXT."""
+    if str(message) or not state.log:
+        return message
+    return status_line(state.log[-1], stamp)
+
+
 class FlightScreen(Screen):
     """The main screen (see module)."""
 
@@ -117,24 +167,37 @@ class FlightScreen(Screen):
         Binding("pagedown", "log_page(1)", "log", show=False),
     ]
     _log_seen = 0
+    _log_width = 0  # the log's width when its lines were written
     _log_state: GroundState | None = None  # a replay's seek back gives the link a new state
 
+    # By priority (gcs/layout.py): the flight column (armed, mode, altitude, battery), the
+    # link line, the messages and the message line stay at every size; the motors and sticks
+    # go below 80 columns, the attitude below 60, the GPS line below 20 rows, "why not ready?"
+    # below 60 columns on short screens.
     DEFAULT_CSS = """
     FlightScreen { layout: vertical; }
     #link { height: 1; background: $boost; }
-    #flight, #ready { height: 1fr; }
     #top { height: 3fr; min-height: 13; }
     #horizon { width: 2fr; min-width: 24; border: round $primary; }
-    #middle { width: 1fr; min-width: 26; max-width: 48; }
+    #middle { width: 1fr; min-width: 24; max-width: 48; }
     #motors { height: 1fr; min-height: 8; border: round $primary; }
     #sticks { height: 5; }
-    #flight { width: 1fr; min-width: 22; border: round $primary; padding: 0 1; }
-    #bottom { height: 2fr; min-height: 6; }
+    #flight { width: 1fr; min-width: 24; height: 1fr; border: round $primary;
+              padding: 0 0 0 1; }  /* inner 21: " DISARMED   STABILIZE" */
+    #bottom { height: 2fr; min-height: 4; }
     #log { width: 2fr; border: round $primary; scrollbar-size-vertical: 1; }
-    #ready { width: 1fr; min-width: 24; border: round $primary; padding: 0 1; }
+    #ready { width: 1fr; min-width: 24; height: 1fr; border: round $primary; padding: 0 1; }
     #message { height: 1; color: $warning; }
     #cmdline { height: 1; border: none; display: none; }
     #cmdline.open { display: block; }
+    FlightScreen.-w-medium #middle { display: none; }
+    FlightScreen.-w-medium #flight { width: 24; }
+    FlightScreen.-w-narrow #horizon, FlightScreen.-w-narrow #middle { display: none; }
+    FlightScreen.-w-narrow #ready, FlightScreen.-w-medium #ready { min-width: 18; }
+    FlightScreen.-h-medium #top { min-height: 10; }
+    FlightScreen.-h-short #top { min-height: 5; }
+    FlightScreen.-h-short #bottom { min-height: 3; }
+    FlightScreen.-h-short.-w-narrow #ready, FlightScreen.-h-short #gps { display: none; }
     """
 
     def compose(self) -> ComposeResult:
@@ -145,13 +208,14 @@ class FlightScreen(Screen):
             with Vertical(id="middle"):
                 yield Motors(id="motors")
                 yield Sticks(id="sticks")
-            yield TextPanel(id="flight")
+            yield StatusColumn(id="flight")
         with Horizontal(id="bottom"):
             yield RichLog(id="log", max_lines=500, wrap=True, markup=False, min_width=20)
             yield TextPanel(id="ready")
         yield TextPanel(id="message")
         yield TypedInput(placeholder=": command (help lists them, esc closes)", id="cmdline")
-        yield Footer(compact=True)
+        yield KeyFooter()
+        yield TooSmall()
 
     def on_mount(self) -> None:
         # the log is read, not navigated: it must not take the arrows (the pitch/roll sticks)
@@ -197,14 +261,20 @@ class FlightScreen(Screen):
             mo.pwm_us, mo.armed = v.servo_pwm_us, v.armed
         st = self.query_one(Sticks)
         st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks
-        self.query_one("#flight", TextPanel).update(flight_text(v))
+        rows = flight_rows(v)
+        if not self.query_one("#middle").display:  # the sticks panel is hidden (narrow)
+            rows.append(sticks_row(sticks))
+        self.query_one("#flight", StatusColumn).update(rows)
         asker = getattr(self.app, "prearm_asker", None)
         self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s, asker))
         log = self.query_one(RichLog)
-        if state is not self._log_state:  # a replay rebuilt its state: show the new log
-            if self._log_state is not None:
-                log.clear()
-            self._log_state, self._log_seen = state, 0
+        width = log.scrollable_content_region.width
+        if state is not self._log_state or width != self._log_width:
+            # a replay rebuilt its state, or the terminal was resized: write again what the
+            # log keeps (wrapped at this width)
+            log.clear()
+            self._log_state, self._log_width = state, width
+            self._log_seen = max(0, state.log_count - len(state.log))
         lines, self._log_seen = state.new_log_lines(self._log_seen)
         first = self._log_seen - len(lines)  # the count of the first of these
         report_from = getattr(self.app, "report_from", -1)  # a long answer's first line
@@ -217,4 +287,4 @@ class FlightScreen(Screen):
             # longer than the log shows: from its first line, PgDn for the rest
             log.auto_scroll = False
             log.scroll_to(y=start_y, animate=False, immediate=True)
-        self.query_one("#message", TextPanel).update(message)
+        self.query_one("#message", TextPanel).update(last_message(message, state, self.stamp))

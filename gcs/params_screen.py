@@ -14,8 +14,12 @@ from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Input, ProgressBar, Static
+from textual.widgets import DataTable, Input, ProgressBar, Static
 
+from gcs.flight_screen import FlightScreen, last_message, vehicle_line
+from gcs.layout import TooSmall
+from gcs.widgets.footer import KeyFooter
+from gcs.widgets.panel import TextPanel
 from gcs.widgets.typed_input import TypedInput
 from protocol.ground.param_client import (
     CONFIRMED,
@@ -80,6 +84,7 @@ def value_refusal(name: str, text: str) -> str:
 class ParamsScreen(Screen):
     DEFAULT_CSS = """
     ParamsScreen { layout: vertical; }
+    ParamsScreen #vehicle { height: 1; background: $boost; }
     #ptop { height: 1; }
     #pprogress { width: 30; }
     #pcount { width: 1fr; padding-left: 1; }
@@ -118,6 +123,7 @@ class ParamsScreen(Screen):
         self._file_action = ""
 
     def compose(self) -> ComposeResult:
+        yield TextPanel(id="vehicle")
         with Horizontal(id="ptop"):
             yield ProgressBar(total=1.0, show_eta=False, id="pprogress")
             yield Static(id="pcount")
@@ -128,7 +134,8 @@ class ParamsScreen(Screen):
             yield TypedInput(id="pedit")
         yield Static(id="pmessage")
         yield Static(id="pchange")
-        yield Footer(compact=True)
+        yield KeyFooter()
+        yield TooSmall()
 
     def on_mount(self) -> None:
         table = self.query_one(DataTable)
@@ -146,7 +153,8 @@ class ParamsScreen(Screen):
             + (f" · filter '{self.filter_text}'" if self.filter_text else "")
             + (" · changed from default" if self.changed_only else "")
         )
-        self.query_one("#pmessage", Static).update(message)
+        self.query_one("#vehicle", TextPanel).update(vehicle_line(state, url, status, now_s))
+        self.query_one("#pmessage", Static).update(last_message(message, state, FlightScreen.stamp))
         self.query_one("#pchange", Static).update(change_text(client))
         self._fill(client)
 

@@ -24,14 +24,17 @@ from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
 from textual.screen import Screen
-from textual.widgets import Footer, Input, Static
+from textual.widgets import Input, Static
 from textual_plotext import PlotextPlot
 
 from gcs import step_tests as st
 from gcs import tuning as tn
-from gcs.flight_screen import armed_badge
+from gcs.flight_screen import FlightScreen, last_message, vehicle_line
+from gcs.layout import TooSmall
 from gcs.step_runner import StepTestRunner
 from gcs.step_tests import PushResult, StepResult, StepTest
+from gcs.widgets.footer import KeyFooter
+from gcs.widgets.panel import TextPanel
 from gcs.widgets.typed_input import TypedInput
 from protocol.ground.link import STREAMS_HZ, mavlink
 from protocol.ground.param_client import PENDING
@@ -52,7 +55,8 @@ class TuningScreen(StepTestRunner, Screen):
 
     DEFAULT_CSS = """
     TuningScreen { layout: vertical; }
-    #head { height: 1; background: $boost; }
+    TuningScreen #vehicle { height: 1; background: $boost; }
+    #head { height: 1; }
     #main { height: 1fr; }
     #plot { width: 1fr; min-width: 30; border: round $primary; }
     #side { width: 36; }
@@ -61,6 +65,12 @@ class TuningScreen(StepTestRunner, Screen):
     #message { height: 1; color: $warning; }
     TuningScreen #cmdline { dock: bottom; height: 1; border: none; display: none; }
     TuningScreen #cmdline.open { display: block; }
+    TuningScreen.-w-medium #side { width: 30; }
+    TuningScreen.-w-narrow #main { layout: vertical; }
+    TuningScreen.-w-narrow #plot { width: 1fr; min-width: 0; min-height: 6; }
+    TuningScreen.-w-narrow #side { width: 1fr; height: auto; }
+    TuningScreen.-w-narrow #result, TuningScreen.-h-short #result { display: none; }
+    TuningScreen.-h-short.-w-narrow #plot { display: none; }
     """
     AUTO_FOCUS = "#plot"  # not the hidden command line: it would swallow the keys
     BINDINGS: ClassVar[list[BindingType]] = [
@@ -97,6 +107,7 @@ class TuningScreen(StepTestRunner, Screen):
         return self.app  # type: ignore[return-value]
 
     def compose(self) -> ComposeResult:
+        yield TextPanel(id="vehicle")
         yield Static(id="head")
         with Horizontal(id="main"):
             plot = PlotextPlot(id="plot")
@@ -107,7 +118,8 @@ class TuningScreen(StepTestRunner, Screen):
                 yield Static(id="result")
         yield Static(id="message")
         yield TypedInput(placeholder=": command (help lists them, esc closes)", id="cmdline")
-        yield Footer(compact=True)
+        yield KeyFooter()
+        yield TooSmall()
 
     # ------------------------------------------------------------------ lifecycle
     def on_mount(self) -> None:
@@ -193,21 +205,20 @@ class TuningScreen(StepTestRunner, Screen):
         v = state.vehicle
         if not self.is_mounted or not self.query("#head"):
             return  # being torn down
+        link_url = self.gcs.link.url  # a replay's bar (url) is on the head line, not twice
+        self.query_one("#vehicle", TextPanel).update(vehicle_line(state, link_url, status, now_s))
         self.query_one("#head", Static).update(self._head(v, url, status, now_s))
         self.query_one("#gains", Static).update(self._gain_text())
         self.query_one("#result", Static).update(self._result_text(now_s))
-        self.query_one("#message", Static).update(message)
+        self.query_one("#message", Static).update(last_message(message, state, FlightScreen.stamp))
 
     def _head(self, v: VehicleView | None, url: str, status: str, now_s: float) -> Text:
         t = Text()
         if v is None:
-            t.append(f" {url}: {status} · no vehicle yet", style="yellow")
-            return t
-        if isinstance(url, Text):  # a replay's bar (gcs.replay)
+            return t  # the line above says "no vehicle yet"
+        if isinstance(url, Text):  # a replay's bar (gcs.replay); armed and mode: the line above
             t.append_text(url)
-        t.append_text(armed_badge(v.armed))
-        t.append(f" {v.mode_name} ", style="bold")
-        t.append(f"· {self.axis.upper()} {self.view} ", style="bold cyan")
+        t.append(f" {self.axis.upper()} {self.view} ", style="bold cyan")
         t.append(
             f"· att {tn.rate_hz(v.history['roll_deg'].t_s, now_s):.0f} Hz · step {self.size_deg:g}°"
         )

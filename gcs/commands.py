@@ -30,7 +30,6 @@ if TYPE_CHECKING:
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 SHOW_MAX = 100  # :param show lists this many in the messages log (the parameter screen: all)
 FORCE_MAGIC = 21196.0
-QUADPILOT_UID_TAG = 0x5150  # AUTOPILOT_VERSION.uid >> 16 of our vehicle ("QP")
 PX4 = mavlink.MAV_AUTOPILOT_PX4
 # what the command line may do in a replay (read-only: nothing here sends); the rest is refused
 READ_ONLY_ACTIONS = (c.ParamShow, c.ParamSave, c.ParamDiff, c.Vehicle, c.Link, c.Tune, c.ShowLog,

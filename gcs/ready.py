@@ -18,9 +18,9 @@ import math
 
 from rich.text import Text
 
-from gcs.commands import QUADPILOT_UID_TAG
 from protocol.ground.link import CommandResult, mavlink
 from protocol.ground.state import VehicleView
+from protocol.names import QUADPILOT_UID_TAG
 
 RUN_PREARM_CHECKS = mavlink.MAV_CMD_RUN_PREARM_CHECKS
 ASK_EVERY_S = 5.0

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+QUADPILOT_UID_TAG = 0x5150  # our vehicle's AUTOPILOT_VERSION.uid >> 16 ("QP"): how a GCS knows it
+
 
 def result_name(result: int) -> str:
     """``MAV_MISSION_UNSUPPORTED`` for 3 (``MAV_MISSION_RESULT 99`` when unknown)."""

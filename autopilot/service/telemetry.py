@@ -19,6 +19,7 @@ from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
 from protocol.hil import GpsFix, gps_fix_wire
 from protocol.modes import MODE_TABLE, FlightMode, ModeInfo
+from protocol.names import QUADPILOT_UID_TAG
 
 RAD2DEG = 180.0 / math.pi
 DEG2RAD = math.pi / 180.0
@@ -361,7 +362,7 @@ def autopilot_version(sysid: int) -> object:
     major, minor, patch = VERSION
     sw = (major << 24) | (minor << 16) | (patch << 8) | 255  # FIRMWARE_VERSION_TYPE_OFFICIAL
     return mavlink.MAVLink_autopilot_version_message(
-        CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5150_0000 + sysid
+        CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, (QUADPILOT_UID_TAG << 16) + sysid
     )
 
 

@@ -21,6 +21,7 @@ from protocol.ground.link import mavlink
 from protocol.ground.mode_tables import ModeEntry, find_mode, px4_split
 from protocol.ground.param_client import RequestList, RequestRead, SetParam
 from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
+from protocol.names import QUADPILOT_UID_TAG
 from protocol.params import declarations
 
 if TYPE_CHECKING:

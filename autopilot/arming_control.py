@@ -28,12 +28,16 @@ from autopilot.arming import (
 )
 from autopilot.geofence import CIRCLE, ZONES
 from autopilot.types import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING
-from protocol.modes import mode_name
+from protocol.modes import FlightMode, mode_name
 
 if TYPE_CHECKING:
     from autopilot.vehicle import Vehicle
 
 RAD2DEG = 180.0 / math.pi
+# Armed by a GCS or script command in these modes, the throttle stick is not checked: the
+# vehicle flies itself there (ArduCopter's AP_Arming_Copter::arm_checks, MAVLink and scripting
+# arming in Guided or Auto).
+COMMAND_ARMS_ANY_THROTTLE = (int(FlightMode.GUIDED), int(FlightMode.AUTO))
 
 
 class ArmingControl:
@@ -52,8 +56,10 @@ class ArmingControl:
         self.batt_min_v = p["BATT_ARM_VOLT"]
         self.thr_dead_band = p["PILOT_THR_DZ"]
 
-    def prearm_failures(self) -> list[PreArmFailure]:
-        """The pre-arm checks that fail right now (those enabled in ARMING_CHECK)."""
+    def prearm_failures(self, by_command: bool = False) -> list[PreArmFailure]:
+        """The pre-arm checks that fail right now (those enabled in ARMING_CHECK); for an arm
+        ``by_command`` (a GCS or script, not the sticks) in GUIDED or AUTO the throttle stick is
+        not checked."""
         v = self.v
         fails: list[PreArmFailure] = []
         mask = self.check_mask
@@ -73,11 +79,12 @@ class ArmingControl:
             fail(PreArm.GYRO)
         mode = v.modes.get(v.mode)
         # The throttle stick: above idle in a manual-throttle mode, or asking to climb (above
-        # the dead band) where it is a climb rate.
+        # the dead band) where it is a climb rate; not checked for a command in GUIDED/AUTO.
         climb_rate_stick = mode is not None and not mode.manual_throttle
         throttle_limit = 0.5 + self.thr_dead_band if climb_rate_stick else STICK_LOW
         pilot = v._pilot_ok
-        if pilot and v.stick_throttle > throttle_limit:
+        check_throttle = not (by_command and v.mode in COMMAND_ARMS_ANY_THROTTLE)
+        if check_throttle and pilot and v.stick_throttle > throttle_limit:
             fail(PreArm.THROTTLE)
         if v.failsafe.rc_enabled and not pilot:
             fail(PreArm.RC)
@@ -107,13 +114,14 @@ class ArmingControl:
                 fail(PreArm.MODE, f"{mode_name(v.mode)}: {why}")
         return fails
 
-    def arm(self, force: bool = False) -> ArmResult:
-        """Arm, running the pre-arm checks unless ``force``."""
+    def arm(self, force: bool = False, by_command: bool = False) -> ArmResult:
+        """Arm, running the pre-arm checks unless ``force``; ``by_command``: asked by a GCS or
+        script (MAV_CMD_COMPONENT_ARM_DISARM), not by the stick combo."""
         v = self.v
         if v.armed:
             return ArmResult(True, (), "already armed")
         if not force:
-            fails = self.prearm_failures()
+            fails = self.prearm_failures(by_command)
             if fails:
                 for f in fails:
                     v._event(SEVERITY_CRITICAL, f.message)

@@ -77,16 +77,17 @@ class VehicleCommands:
         return ev
 
     # ------------------------------------------------------------------ commands
-    def prearm_failures(self) -> list[PreArmFailure]:
+    def prearm_failures(self, by_command: bool = False) -> list[PreArmFailure]:
         """The pre-arm checks that fail right now (see ``arming_control``)."""
-        return self.arming.prearm_failures()
+        return self.arming.prearm_failures(by_command)
 
     def prearm_ok(self) -> bool:
         return not self.arming.prearm_failures()
 
-    def arm(self, force: bool = False) -> ArmResult:
-        """Arm, running the pre-arm checks unless ``force`` (see ``arming_control``)."""
-        return self.arming.arm(force)
+    def arm(self, force: bool = False, by_command: bool = False) -> ArmResult:
+        """Arm, running the pre-arm checks unless ``force``; ``by_command``: a GCS's or script's
+        arm command, not the stick combo (see ``arming_control``)."""
+        return self.arming.arm(force, by_command)
 
     def disarm(self, force: bool = False, reason: str = "") -> ArmResult:
         """Disarm; in the air only with ``force`` (see ``arming_control``)."""

@@ -166,7 +166,7 @@ class CommandServer:
         if command == CMD_ARM:
             force = _num(p[1]) in FORCE_CODES
             if _num(p[0], -1) == 1.0:
-                return (ACCEPTED if v.arm(force=force).ok else FAILED), []
+                return (ACCEPTED if v.arm(force=force, by_command=True).ok else FAILED), []
             if _num(p[0], -1) == 0.0:
                 return (ACCEPTED if v.disarm(force=force).ok else FAILED), []
             self._why = f"param1 {p[0]:g} (1 arm, 0 disarm)"

@@ -246,6 +246,31 @@ def test_the_throttle_check_follows_the_modes_stick() -> None:
     assert not too_high(0.5) and not too_high(0.0) and too_high(0.7)
 
 
+def test_an_arm_command_in_guided_skips_the_throttle_check_the_sticks_do_not() -> None:
+    """ArduCopter's arm_checks: a GCS's or script's arm (MAV_CMD_COMPONENT_ARM_DISARM, here
+    through the service's command handler) in GUIDED is not refused for the throttle stick; in
+    the pilot-flown modes it is, and so is any arm not by command."""
+    from autopilot.service import scheduler as sch
+    from autopilot.service.command_server import ACCEPTED, FAILED, CommandServer
+
+    loop = _loop()
+    loop.run_until(loop.position_ready, 10.0, "a position")
+    v = loop.vehicle
+    cs = CommandServer(v, sch.Scheduler(), lambda msgid: None, lambda: True, lambda c, p: None)
+    arm_command = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # param1 1: arm, no force
+    loop.sticks(throttle=0.9)  # far above the dead band
+    loop.run_for(0.1)
+    for mode in (nm.LOITER, nm.GUIDED):
+        loop.set_mode(mode)
+        assert not v.arm().ok  # not by command: checked
+    loop.set_mode(nm.LOITER)
+    assert cs.handle((255, 190), 400, arm_command)[0] == FAILED and not v.armed
+    assert any("Throttle too high" in e.text for e in v.pop_events())
+    loop.set_mode(nm.GUIDED)
+    assert [f.text for f in v.prearm_failures(by_command=True)] == []
+    assert cs.handle((255, 190), 400, arm_command)[0] == ACCEPTED and v.armed
+
+
 def test_a_critical_battery_lands_now_even_in_rtl() -> None:
     from autopilot.failsafe import Failsafe
 

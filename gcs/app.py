@@ -32,6 +32,7 @@ from gcs.ready import RUN_PREARM_CHECKS, PrearmAsker
 from gcs.replay import BINDINGS as REPLAY_BINDINGS
 from gcs.replay import ReplayControls, refused_keys
 from gcs.results import REASON_GRACE_S, ParamEchoes, ShownResult, result_line
+from gcs.stick_control import StickControl
 from gcs.sticks import SEND_HZ, KeyboardSticks
 from protocol.ground.link import GcsLink, mavlink
 from protocol.ground.mission_sync import MissionSync
@@ -83,6 +84,7 @@ class GcsApp(ReplayControls, App):
         super().__init__()
         self.link = link
         self.sticks = KeyboardSticks()
+        self.stick_control = StickControl(self)  # throttle model, countdown, x / q questions
         self.params = ParamClient()
         self.runner = CommandRunner(self)
         self.missions = MissionSync(link)  # a link listener: transfers run in its loop
@@ -193,7 +195,8 @@ class GcsApp(ReplayControls, App):
         update = getattr(screen, "update_view", None)
         if update is None:
             return
-        sticks = (*self.sticks.values(now), self.sticks.active)
+        self.stick_control.tick(now)
+        sticks = (*self.sticks.values(now), self.sticks.active, self.sticks.model_label)
         with self.link.lock, contextlib.suppress(NoMatches):  # a screen torn down: nothing
             update(self.link.state, self.replay_text() or self.link.url, self.link.status,
                    sticks, now, message)  # fmt: skip
@@ -260,6 +263,7 @@ class GcsApp(ReplayControls, App):
     # ------------------------------------------------------------------ sticks
     def send_sticks(self) -> None:
         now = self.link.clock()
+        self.stick_control.tick(now)
         if self.sticks.active:
             self.runner.send_sticks(self.sticks, now)
             self._sticks_sent_active = True
@@ -273,17 +277,23 @@ class GcsApp(ReplayControls, App):
         self._sticks_sent_active = False
 
     def action_stick(self, axis: str, direction: float) -> None:
-        self.sticks.press(axis, direction, self.link.clock())
+        now = self.link.clock()
+        self.stick_control.tick(now)  # the throttle model of the mode flown now
+        self.sticks.press(axis, direction, now)
 
     def action_throttle(self, steps: int) -> None:
-        self.sticks.throttle_by(steps)
+        now = self.link.clock()
+        self.stick_control.tick(now)
+        self.sticks.throttle_by(steps, now)
 
     def action_centre(self) -> None:
         self.sticks.centre()
 
     def action_release_sticks(self) -> None:
-        self.release_sticks_now()
-        self.say("sticks released: the vehicle's own RC has control")
+        self.stick_control.release()  # in the air: asks first
+
+    async def action_quit(self) -> None:
+        self.stick_control.quit()  # armed in the air: asks first
 
     # ------------------------------------------------------------------ vehicle actions
     def action_arm(self) -> None:

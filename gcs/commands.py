@@ -270,12 +270,12 @@ class CommandRunner:
             self.link.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, label="rtl")
         elif isinstance(a, c.Sticks):
             if a.state == "on":
-                app.sticks.active = True
+                app.sticks.activate()  # at idle throttle
                 app.say("sticks active: arrows roll/pitch, a/d yaw, w/s throttle, x release")
             else:
                 app.action_release_sticks()
         elif isinstance(a, c.Throttle):
-            app.sticks.set_throttle(a.pct / 100.0)
+            app.sticks.set_throttle(a.pct / 100.0, self.link.clock())
         elif isinstance(a, c.Rate):
             self._rate(a.message, a.hz)
         elif isinstance(a, c.Vehicle):
@@ -298,7 +298,7 @@ class CommandRunner:
         elif isinstance(a, c.Help):
             app.say(c.HELP.get(a.verb or "", "verbs: " + " ".join(c.VERBS)))
         elif isinstance(a, c.Quit):
-            app.exit()
+            app.stick_control.quit()  # armed in the air: asks first
 
     def _rate(self, name: str, hz: float) -> None:
         msgid = getattr(mavlink, f"MAVLINK_MSG_ID_{name}", None)

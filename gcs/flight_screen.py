@@ -92,6 +92,14 @@ def flight_text(v: VehicleView | None) -> Text:
     return t
 
 
+def auto_disarm_text(left_s: float, source: str) -> Text:
+    """Landed with the motors armed: the seconds before the vehicle disarms itself."""
+    t = Text("auto-disarm in ", style="bold yellow")
+    t.append(f"{math.ceil(left_s):.0f} s", style="bold yellow reverse")
+    t.append(f"\n(landed; {source})\n" if source else "\n", style="dim")
+    return t
+
+
 def wall_stamp(t_s: float) -> str:
     """Local wall time (HH:MM:SS) of a monotonic time."""
     return time.strftime("%H:%M:%S", time.localtime(time.time() - (time.monotonic() - t_s)))
@@ -196,10 +204,16 @@ class FlightScreen(Screen):
             mo = self.query_one(Motors)
             mo.pwm_us, mo.armed = v.servo_pwm_us, v.armed
         st = self.query_one(Sticks)
-        st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks
+        st.roll, st.pitch, st.yaw, st.throttle, st.active = sticks[:5]
+        st.model = sticks[5] if len(sticks) > 5 else ""
         self.query_one("#flight", TextPanel).update(flight_text(v))
         asker = getattr(self.app, "prearm_asker", None)
-        self.query_one("#ready", TextPanel).update(not_ready_text(v, now_s, asker))
+        ready = not_ready_text(v, now_s, asker)
+        control = getattr(self.app, "stick_control", None)
+        left = control.auto_disarm_left_s(now_s) if control is not None else None
+        if left is not None:
+            ready.append_text(auto_disarm_text(left, control.countdown.source))
+        self.query_one("#ready", TextPanel).update(ready)
         log = self.query_one(RichLog)
         if state is not self._log_state:  # a replay rebuilt its state: show the new log
             if self._log_state is not None:

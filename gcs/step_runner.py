@@ -87,7 +87,7 @@ class StepTestRunner:
                     app.say("no step: take the sticks first (w/s throttle): in this mode the "
                             "step would also command the throttle", ok=False)  # fmt: skip
                     return
-                app.sticks.set_throttle(0.5)  # mid stick: hold altitude
+                app.sticks.set_throttle(0.5, now)  # mid stick: hold altitude
                 self._own_sticks = True
             app.sticks.hold(self.axis, size / angle_max, now + HOLD_S, now)
             target = max(-angle_max, min(angle_max, size))

@@ -268,6 +268,7 @@ def _run_gcs(args: argparse.Namespace, ep: Endpoints, children: dict) -> int:
                 app.exit(message=f"quadpilot sitl: {name} exited ({proc.returncode}); stopping")
 
     app.watchers.append(watch)
+    app.stick_control.stops_vehicle_on_quit = True  # q in the air says so before it quits
     app.run()
     return 1 if any(p.poll() is not None for p in children.values()) else 0
 

@@ -109,12 +109,14 @@ def render_sticks(
     yaw: float | None,
     throttle: float | None,
     active: bool,
+    model: str = "",
 ) -> Text:
     """Render both stick boxes and the status line, ``height`` lines × ``width`` cells.
 
     ``roll``, ``pitch`` and ``yaw`` are −1..1, ``throttle`` 0..1 (values are
     clamped; None/NaN shows "?"). The last line reads "STICKS ACTIVE"
-    (highlighted) or "sticks released".
+    (highlighted) or "sticks released", with the throttle model in force (``model``, e.g.
+    ``thr: climb-rate``) where it fits.
     """
     width, height = max(0, int(width)), max(0, int(height))
     canvas = Canvas(width, height)
@@ -129,14 +131,23 @@ def render_sticks(
     right0 = width - box_w
     _draw_box(canvas, right0, box_w, box_h, "PIT/ROLL" if wide else "P/R", roll, pitch, active)
     if height >= 2:
+        kind = model.removeprefix("thr: ")
         if active:
             pct = 100.0 * float(throttle) if finite(throttle) and throttle is not None else None
-            label = f" STICKS ACTIVE · thr {_fmt(pct, '.0f')} % "
-            if len(label) > width:
-                label = " STICKS ACTIVE "
-            canvas.put_centered(height - 1, label[:width], _ACTIVE)
+            p = _fmt(pct, ".0f")
+            labels = [f" STICKS ACTIVE · thr {p} % ", " STICKS ACTIVE "]
+            if kind:  # the model first: it says what w/s do
+                labels[:0] = [f" STICKS ACTIVE · {model} {p} % ", f" ACTIVE · {model} {p} % ",
+                              f" ACTIVE · {model} ", f" ACTIVE · {kind} "]  # fmt: skip
+            style = _ACTIVE
         else:
-            canvas.put_centered(height - 1, "sticks released", _RELEASED)
+            labels = ["sticks released"]
+            if kind:
+                labels[:0] = [f"sticks released · {model}", f"released · {model}",
+                              f"released · {kind}"]  # fmt: skip
+            style = _RELEASED
+        label = next((x for x in labels if len(x) <= width), labels[-1])
+        canvas.put_centered(height - 1, label[:width], style)
     if height >= 4 and box_w >= 12:  # numeric values inside the bottom borders
         for digits, pad in ((2, " "), (1, "")):
             left = f"{pad}T{_fmt(throttle, f'.{digits}f')} Y{_fmt(yaw, f'+.{digits}f')}{pad}"
@@ -154,7 +165,7 @@ def _fmt(value: float | None, fmt: str) -> str:
 
 class Sticks(Widget):
     """Mode-2 stick display; set ``roll``, ``pitch``, ``yaw`` (−1..1),
-    ``throttle`` (0..1) and ``active``."""
+    ``throttle`` (0..1), ``active`` and ``model`` (the throttle model's label)."""
 
     DEFAULT_CSS = """
     Sticks {
@@ -169,9 +180,9 @@ class Sticks(Widget):
     yaw: reactive[float] = reactive(0.0)
     throttle: reactive[float] = reactive(0.0)
     active: reactive[bool] = reactive(False)
+    model: reactive[str] = reactive("")
 
     def render(self) -> Text:
         size = self.size
-        return render_sticks(
-            size.width, size.height, self.roll, self.pitch, self.yaw, self.throttle, self.active
-        )
+        return render_sticks(size.width, size.height, self.roll, self.pitch, self.yaw,
+                             self.throttle, self.active, self.model)  # fmt: skip

@@ -161,6 +161,7 @@ class VehicleView:
     battery_pct: float = NAN
     servo_pwm_us: tuple[float, float, float, float] = (NAN, NAN, NAN, NAN)
     rc_pwm_us: tuple[int, ...] = ()
+    rc_rssi: int = -1  # RC_CHANNELS.rssi: 0 no RC, 255 unknown, -1 not heard yet
     sensors_present: int = 0
     sensors_enabled: int = 0
     sensors_health: int = 0
@@ -332,6 +333,7 @@ class VehicleView:
         elif t == "RC_CHANNELS":
             n = max(0, min(18, m.chancount or 8))  # type: ignore[attr-defined]
             self.rc_pwm_us = tuple(getattr(m, f"chan{i}_raw") for i in range(1, n + 1))
+            self.rc_rssi = m.rssi  # type: ignore[attr-defined]
         elif t == "EXTENDED_SYS_STATE":
             self.landed_state = m.landed_state  # type: ignore[attr-defined]
         elif t == "STATUSTEXT":

@@ -296,8 +296,15 @@ def test_keyboard_sticks_reach_the_vehicle(
                 await pilot.press("x")
                 await wait_for(pilot, lambda: veh.rc_history[-1] == RELEASE, 2.0, "release")
             else:
-                mc = veh.last_of("MANUAL_CONTROL")
-                assert (mc.target, mc.z) == (veh.sysid, 50)
+                # PX4 in Position: the throttle a climb rate that springs back to mid (hold);
+                # the generic vehicle's mode is unknown: a manual throttle, one step up, kept
+                z = 500 if identity == "px4" else 50
+                await wait_for(pilot, lambda: veh.last_of("MANUAL_CONTROL").z == z, 5.0,
+                               f"throttle z {z}")  # fmt: skip
+                assert veh.last_of("MANUAL_CONTROL").target == veh.sysid
+                if identity == "px4":
+                    with veh.lock:
+                        assert any(z == 800 for _, _, z, _ in veh.mc_history), "no climb"
                 with veh.lock:
                     assert any(y == -500 for _, y, _, _ in veh.mc_history), "no roll left"
                     assert any(r == 500 for _, _, _, r in veh.mc_history), "no yaw right"

@@ -402,7 +402,7 @@ def test_stick_step_in_alt_hold() -> None:
             test = screen.test
             assert test is not None and test.kind == "stick"
             assert test.requested_deg == 10.0
-            assert app.sticks.active and app.sticks.throttle == 0.5  # mid stick: hold altitude
+            assert app.sticks.active and app.sticks.throttle(time.monotonic()) == 0.5  # mid: hold
             roll, *_ = app.sticks.values(time.monotonic())
             assert roll == pytest.approx(10.0 / 30.0)
             screen.action_push()  # one test at a time

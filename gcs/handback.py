@@ -65,29 +65,35 @@ def failsafe_action(values: Mapping[str, float]) -> str:
     return "what its failsafe setting says (not read yet)"
 
 
-def successor(watch: ReceiverWatch, values: Mapping[str, float]) -> tuple[bool, str]:
-    """(a receiver takes over, who flies it then — a sentence)."""
+def successor(watch: ReceiverWatch, values: Mapping[str, float],
+              climb_rate: bool = False) -> tuple[bool, str]:  # fmt: skip
+    """(a receiver takes over, who flies it then — a sentence). ``climb_rate``: the mode reads
+    the throttle as a climb rate (a low receiver throttle is then a descent)."""
     if watch.heard:
-        thr = f" (its throttle was {(watch.throttle_us - 1000) / 10:.0f} % when last seen)"
-        return True, ("The vehicle's own RC receiver takes over, its sticks as they are"
-                      + (thr if watch.throttle_us else "") + ".")  # fmt: skip
+        thr = ""
+        if watch.throttle_us:
+            pct = (watch.throttle_us - 1000) / 10
+            thr = f" (its throttle was {pct:.0f} % when last seen"
+            thr += ": in this mode a descent)" if climb_rate and pct < 40 else ")"
+        return True, f"The vehicle's own RC receiver takes over, its sticks as they are{thr}."
     return False, ("Nobody will fly it: no RC receiver is heard, so it is an RC-loss failsafe: "
                    + failsafe_action(values) + ".")  # fmt: skip
 
 
-def handback_question(watch: ReceiverWatch, values: Mapping[str, float]) -> tuple[str, str]:
+def handback_question(watch: ReceiverWatch, values: Mapping[str, float],
+                      climb_rate: bool = False) -> tuple[str, str]:  # fmt: skip
     """The question ``x`` asks in the air: (question, detail)."""
-    _, who = successor(watch, values)
+    _, who = successor(watch, values, climb_rate)
     return "Hand the sticks back in the air?", who
 
 
 def quit_question(sticks_active: bool, watch: ReceiverWatch, values: Mapping[str, float],
-                  stops_vehicle: bool) -> tuple[str, str]:  # fmt: skip
+                  stops_vehicle: bool, climb_rate: bool = False) -> tuple[str, str]:  # fmt: skip
     """The question ``q`` asks while the vehicle is armed in the air: (question, detail)."""
     if stops_vehicle:
         detail = "quadpilot sitl stops the sim and the autopilot with the GCS: the flight ends."
     elif sticks_active:
-        detail = "The GCS's sticks go back first. " + successor(watch, values)[1]
+        detail = "The GCS's sticks go back first. " + successor(watch, values, climb_rate)[1]
     else:
         detail = "Its own RC keeps control; the GCS's telemetry and commands stop."
     return "Quit while the vehicle is flying?", detail

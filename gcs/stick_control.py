@@ -71,8 +71,9 @@ class StickControl:
             v = self._vehicle()
             flying = v is not None and v.armed and v.in_air
             values = self._values()
-            question = handback_question(self.receiver, values)
-            receiver, who = successor(self.receiver, values)
+            climb = self.app.sticks.climb_rate
+            question = handback_question(self.receiver, values, climb)
+            receiver, who = successor(self.receiver, values, climb)
         if not app.sticks.active:
             app.say("the sticks are not active (any stick key takes them)")
             return
@@ -99,7 +100,7 @@ class StickControl:
             v = self._vehicle()
             flying = v is not None and v.armed and v.in_air
             question = quit_question(app.sticks.active, self.receiver, self._values(),
-                                     self.stops_vehicle_on_quit)  # fmt: skip
+                                     self.stops_vehicle_on_quit, app.sticks.climb_rate)  # fmt: skip
         if not flying:
             app.exit()
             return

@@ -3,7 +3,7 @@
 
 An armed ArduCopter disarms by itself after ``DISARM_DELAY`` seconds on the ground with the
 throttle low (``Copter::auto_disarm_check``), and quadpilot does the same (README, "The two
-commands"; ``autopilot/arming.py``). The GCS shows the seconds left, from these sources:
+commands" and "The ground station"; ``autopilot/arming.py``). The GCS shows the seconds left, from these sources:
 
 * the delay: the vehicle's own ``DISARM_DELAY`` parameter as its PARAM_VALUE reported it (PX4:
   ``COM_DISARM_LAND``); until the parameter download has it, ArduCopter's default 10 s

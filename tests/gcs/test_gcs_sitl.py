@@ -3,8 +3,9 @@ loopback (the ``sitl`` fixture of tests/gcs/conftest.py: free ports; every proce
 PID at the end, whatever happens).
 
 One flight, as an operator would: wait for the vehicle and its parameters, arm with the sticks
-at idle, ALT_HOLD by its mode key, climb on the throttle key and see the altitude rise, hold,
-change a gain and see it confirmed by the vehicle, come down, land and disarm.
+at idle, ALT_HOLD by its mode key, climb on the throttle key held and see the altitude rise,
+hold (the key let go: mid-stick), change a gain and see it confirmed by the vehicle, come down
+on the throttle key held, land and disarm.
 """
 
 from __future__ import annotations
@@ -50,15 +51,22 @@ def test_fly_our_vehicle_from_the_keyboard(sitl: int, tmp_path: Path) -> None:
             await wait_for(pilot, lambda: v.armed, "armed")
             assert "ACCEPTED" in str(app._message)
 
-            # ALT_HOLD on its key, then climb with the throttle key
+            # ALT_HOLD on its key, then climb with the throttle key held (a climb rate there)
             await pilot.press("2")
             await wait_for(pilot, lambda: v.mode_name == "ALT_HOLD", "ALT_HOLD")
-            for _ in range(16):  # 0 → 80 %
-                await pilot.press("w")
-            await wait_for(pilot, lambda: v.alt_m > 1.0, "climbing above 1 m", 30.0)
-            for _ in range(6):  # back to 50 %: hold the height
-                await pilot.press("s")
-            assert app.sticks.throttle == pytest.approx(0.5)
+            await wait_for(pilot, lambda: app.sticks.climb_rate, "the climb-rate throttle")
+
+            async def hold(key: str, done: Callable[[], bool], what: str) -> None:
+                for _ in range(300):  # held as a key repeat holds it, however slow
+                    if done():
+                        return
+                    await pilot.press(key)
+                    await pilot.pause(0.1)
+                raise AssertionError(f"never {what}")
+
+            await hold("w", lambda: v.alt_m > 1.0, "climbed above 1 m")
+            await wait_for(pilot, lambda: app.sticks.values(app.link.clock())[3] == 0.5,
+                           "the throttle back at mid-stick: hold the height")  # fmt: skip
             await wait_for(pilot, lambda: v.in_air, "in the air (EXTENDED_SYS_STATE)")
 
             # a gain change, confirmed only by the vehicle's echo
@@ -84,10 +92,8 @@ def test_fly_our_vehicle_from_the_keyboard(sitl: int, tmp_path: Path) -> None:
             assert v.roll_deg > 5.0, "never rolled right"
             await wait_for(pilot, lambda: abs(v.roll_deg) < 3.0, "back to level")
 
-            # come down: throttle to 0, land, disarm (on the ground: no question asked)
-            for _ in range(10):
-                await pilot.press("s")
-            await wait_for(pilot, lambda: not v.in_air, "landed", 40.0)
+            # come down: s held until it lands, disarm (on the ground: no question asked)
+            await hold("s", lambda: not v.in_air, "landed")
             if v.armed:
                 await pilot.press("D")
                 await wait_for(pilot, lambda: not v.armed, "disarmed")

@@ -1,6 +1,6 @@
 """End to end in a real terminal: ``quadpilot sitl`` (sim + autopilot + the GCS) in tmux at
-80×24, keys sent with ``send-keys``, the screen read with ``capture-pane`` (the map opened on
-its key, too). A private tmux server
+80×24, keys sent with ``send-keys``, the screen read with ``capture-pane``: the README's flight
+followed literally (take off, fly, land, disarm), the map opened on its key, a mission. A private tmux server
 (``-L``) per test, killed at the end with everything in it; every process of the pane (the
 launcher and its children, seen while the test ran) is then killed by its PID if still alive.
 """
@@ -8,8 +8,10 @@ launcher and its children, seen while the test ran) is then killed by its PID if
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
@@ -53,6 +55,21 @@ class Tmux:
     def keys(self, *keys: str) -> None:
         self.run("send-keys", "-t", "qp", *keys)
 
+    def press_until(self, key: str, cond: Callable[[str], bool], what: str, presses: int,
+                    gap_s: float) -> str:  # fmt: skip
+        """``key`` pressed again every ``gap_s`` (a person's presses, or a held key's repeats)
+        until ``cond`` holds on the screen; at most ``presses`` times."""
+        text = ""
+        for _ in range(presses):
+            self.keys(key)
+            deadline = time.monotonic() + gap_s
+            while time.monotonic() < deadline:
+                text = self.screen()
+                if cond(text):
+                    return text
+                time.sleep(0.05)  # polling the terminal: there is no event to wait on
+        raise AssertionError(f"{presses} × {key}: never {what}; screen:\n{text}")
+
     def wait_for(self, cond: Callable[[str], bool], what: str, timeout_s: float = 20.0) -> str:
         deadline = time.monotonic() + timeout_s
         text = ""
@@ -92,25 +109,50 @@ def sitl_in_tmux(tmp_path: Path, *flags: str):  # type: ignore[no-untyped-def]
         (sock_dir / tm.name).unlink(missing_ok=True)  # the dead server's socket file
 
 
+def _number(screen: str, pattern: str) -> float:
+    """A figure read off the screen (NaN when it is not there)."""
+    found = re.search(pattern, screen)
+    return float(found.group(1)) if found else math.nan
+
+
 def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
+    """The README's flight, key for key: A, s, 2, w a few times, the arrows, s held until it
+    lands, D; then the map, the command line and q."""
     with sitl_in_tmux(tmp_path) as (tm, _seen):
-        tm.keys("s")  # sticks active at idle throttle: the vehicle has pilot input
-        tm.wait_for(lambda s: "ready to arm" in s, "ready to arm")
+        tm.wait_for(lambda s: "ready to arm" in s, "ready to arm")  # the sim's radio: no sticks
         tm.keys("A")
         screen = tm.wait_for(lambda s: "ARMED " in s and "DISARMED" not in s, "armed")
         assert "arm: ACCEPTED" in screen
+        tm.keys("s")  # the keyboard's sticks take over, at idle throttle
+        tm.wait_for(lambda s: "ACTIVE · thr: manual" in s, "sticks active, manual throttle")
+        tm.keys("2")
+        tm.wait_for(lambda s: "ALT_HOLD" in s and "thr: climb-rate" in s, "ALT_HOLD")
+        alt = r"alt\s+(-?\d+\.\d+) m"
+        tm.press_until("w", lambda s: _number(s, alt) > 1.0, "lifted off, above 1 m", 8, 0.4)
+        # ("w a few times": each press a short climb, then mid-stick: the height held)
+        tm.keys("q")  # in the air: it asks, and no keeps the GCS
+        tm.wait_for(lambda s: "Quit while the vehicle is flying?" in s, "the quit question")
+        tm.keys("n")
+        tm.wait_for(lambda s: "quit cancelled" in s, "still running")
+        roll = r"R\s+([-+]\d+\.\d)°"  # the attitude panel's readout
+        tm.press_until("Right", lambda s: _number(s, roll) > 5.0, "banked right", 20, 0.1)
+        tm.wait_for(lambda s: abs(_number(s, roll)) < 3.0, "level again")
+        # s held (the terminal repeating it) until it has landed
+        tm.press_until("s", lambda s: "Landed" in s, "landed", 300, 0.1)
+        tm.wait_for(lambda s: "auto-disarm in" in s, "the auto-disarm countdown")
         tm.keys("D")  # on the ground: disarms without a question
         tm.wait_for(lambda s: "DISARMED" in s, "disarmed")
         tm.keys("g")  # the map: north up, home (the vehicle on it), a scale bar; g: back
         tm.wait_for(lambda s: "N↑" in s and "┤" in s and "m/col" in s, "the map")
-        tm.wait_for(lambda s: "home 0 m" in s and "H" in s, "home on the map")
+        tm.wait_for(lambda s: re.search(r"home \d+ m", s) is not None and "H" in s,
+                    "home on the map (flown a few metres from it)")  # fmt: skip
         tm.keys("g")
         tm.wait_for(lambda s: "why not ready?" in s, "the flight screen again")
         tm.keys(":")  # the command line; what is typed there is not a hotkey
         tm.wait_for(lambda s: ": command (help" in s, "the command line open")
-        tm.keys("-l", "mode ALT_HOLD")
+        tm.keys("-l", "mode STABILIZE")
         tm.keys("Enter")
-        tm.wait_for(lambda s: "ALT_HOLD" in s, "ALT_HOLD")
+        tm.wait_for(lambda s: "mode STABILIZE: ACCEPTED" in s, "STABILIZE")
         tm.keys("q")
         tm.wait_for(lambda s: "#" not in s or "quad" not in s, "the GCS to quit", 10.0)
         deadline = time.monotonic() + 10.0

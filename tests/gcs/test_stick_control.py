@@ -50,7 +50,7 @@ def _run(app, body) -> None:  # type: ignore[no-untyped-def]
     asyncio.run(main())
 
 
-def test_the_sticks_panel_shows_the_throttle_model_of_the_mode() -> None:
+def test_the_sticks_panel_shows_the_model_and_on_the_ground_x_and_q_ask_nothing() -> None:
     for mode, label, throttle in ((2, "climb-rate", 0.5), (0, "manual", 0.0)):
         app = fed_app(_messages(landed=True, mode=mode))
 
@@ -61,6 +61,10 @@ def test_the_sticks_panel_shows_the_throttle_model_of_the_mode() -> None:
             await wait_for(pilot, lambda: label in app.screen.query_one(Sticks).render().plain,
                            2.0, f"{label} on the sticks panel")  # fmt: skip
             assert app.sticks.model_label == f"thr: {label}"
+            await pilot.press("x")  # on the ground: handed back, no question
+            assert not isinstance(app.screen, ConfirmScreen) and not app.sticks.active
+            await pilot.press("q")  # on the ground: quits at once
+            await wait_for(pilot, lambda: not app.is_running, 2.0, "the app to quit")
 
         _run(app, body)
 
@@ -106,17 +110,7 @@ def test_x_in_the_air_names_the_receiver_when_one_was_heard_and_the_failsafe_set
     _run(app, body_fs)
 
 
-def test_x_on_the_ground_hands_back_without_a_question() -> None:
-    app = fed_app(_messages(landed=True))
-
-    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
-        await pilot.press("w", "x")
-        assert not isinstance(app.screen, ConfirmScreen) and not app.sticks.active
-
-    _run(app, body)
-
-
-def test_q_while_flying_asks_and_no_keeps_the_gcs_running() -> None:
+def test_q_and_quit_while_flying_ask_and_no_keeps_the_gcs_running() -> None:
     app = fed_app(_messages())
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]
@@ -125,17 +119,11 @@ def test_q_while_flying_asks_and_no_keeps_the_gcs_running() -> None:
         assert "Quit while the vehicle is flying?" in app.screen.question
         await pilot.press("n")
         assert app.is_running and "quit cancelled" in str(app._message)
-        await pilot.press("q", "y")
-        await wait_for(pilot, lambda: not app.is_running, 2.0, "the app to quit")
-
-    _run(app, body)
-
-
-def test_q_on_the_ground_quits_at_once() -> None:
-    app = fed_app(_messages(landed=True))
-
-    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
-        await pilot.press("q")
+        await pilot.press("colon")  # `:quit` asks the same
+        app.screen.query_one("#cmdline").value = "quit"  # type: ignore[attr-defined]
+        await pilot.press("enter")
+        assert isinstance(app.screen, ConfirmScreen) and "flying" in app.screen.question
+        await pilot.press("y")
         await wait_for(pilot, lambda: not app.is_running, 2.0, "the app to quit")
 
     _run(app, body)

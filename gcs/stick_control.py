@@ -98,7 +98,7 @@ class StickControl:
             return  # one question at a time
         with app.link.lock:
             v = self._vehicle()
-            flying = v is not None and v.armed and v.in_air
+            flying = v is not None and v.armed and v.in_air and not app.link.read_only  # a replay
             question = quit_question(app.sticks.active, self.receiver, self._values(),
                                      self.stops_vehicle_on_quit, app.sticks.climb_rate)  # fmt: skip
         if not flying:

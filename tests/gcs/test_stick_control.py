@@ -149,3 +149,15 @@ def test_landed_and_armed_the_auto_disarm_countdown_shows_from_disarm_delay() ->
         await wait_for(pilot, lambda: "auto-disarm in 8 s" in ready(), 2.0, "counting again")
 
     _run(app, body)
+
+
+def test_q_in_a_replay_of_a_flight_quits_at_once() -> None:
+    """Nothing flies in a replay (read-only: nothing is sent), so nothing to ask."""
+    app = fed_app(_messages())  # recorded flying
+    app.link.read_only = True  # as a replay's link is
+
+    async def body(pilot) -> None:  # type: ignore[no-untyped-def]
+        await pilot.press("q")
+        await wait_for(pilot, lambda: not app.is_running, 2.0, "the app to quit")
+
+    _run(app, body)

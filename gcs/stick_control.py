@@ -67,6 +67,8 @@ class StickControl:
     def release(self) -> None:
         """``x``: hand the sticks back; in the air only after a yes, saying who flies then."""
         app = self.app
+        if isinstance(app.screen, ConfirmScreen):
+            return  # one question at a time
         with app.link.lock:
             v = self._vehicle()
             flying = v is not None and v.armed and v.in_air

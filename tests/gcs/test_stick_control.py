@@ -79,6 +79,8 @@ def test_x_in_the_air_asks_and_says_nobody_will_fly_it_without_a_receiver() -> N
         assert "Hand the sticks back" in app.screen.question
         assert "Nobody will fly it" in app.screen.detail
         assert "RC-loss failsafe" in app.screen.detail
+        await pilot.press("x")  # asked already: not twice
+        assert len(app.screen_stack) == 3  # (default, flight, the one question)
         await pilot.press("n")
         assert not isinstance(app.screen, ConfirmScreen) and app.sticks.active
         await pilot.press("x", "y")

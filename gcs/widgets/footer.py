@@ -47,6 +47,7 @@ class KeyFooter(Footer):
     def __init__(self, show_command_palette: bool = True) -> None:
         super().__init__(compact=True, show_command_palette=show_command_palette)
         self._width = 0
+        self.composed_width = -1  # the width the keys shown were picked for (-1: not yet)
 
     def compose(self) -> ComposeResult:
         if not self._bindings_ready:
@@ -78,6 +79,7 @@ class KeyFooter(Footer):
         if quit_key is not None:  # its padding takes the place of the gap
             pinned = key_cells(app.get_key_display(quit_key[0]), quit_key[0].description)
         width = self.size.width or app.size.width
+        self.composed_width = width
         shown = {int(i) for i in pick_keys(cells, width, pinned)}
         for i, (binding, enabled, tooltip) in enumerate(ordered):
             if i in shown:
@@ -89,6 +91,11 @@ class KeyFooter(Footer):
         return FooterKey(binding.key, self.app.get_key_display(binding), binding.description,
                          binding.action, disabled=not enabled, tooltip=tooltip,
                          classes=classes).data_bind(compact=Footer.compact)  # fmt: skip
+
+    @property
+    def settled(self) -> bool:
+        """The keys shown were picked for the width the footer has now."""
+        return self.composed_width == (self.size.width or self.app.size.width)
 
     def on_resize(self) -> None:
         if self.size.width != self._width:

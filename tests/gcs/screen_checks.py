@@ -7,8 +7,25 @@ from __future__ import annotations
 import re
 from typing import Any
 
+from gcs.widgets.footer import KeyFooter
+
 ALT = re.compile(r"alt\s+\d+\.\d+ m")
 SIZES = [(60, 20), (80, 24), (160, 48)]  # the snapshot sizes (README "The ground station")
+
+
+async def settled(pilot: Any, pause_s: float = 0.2) -> None:
+    """Refresh the screens, then wait (bounded) until every footer has picked its keys for
+    its width: a footer recomposes after a resize, later on a loaded machine."""
+    app = pilot.app
+    app.refresh_view()
+    await pilot.pause(pause_s)
+    for _ in range(100):  # 100 × 50 ms at most
+        footers = list(app.screen.query(KeyFooter))
+        if footers and all(f.settled for f in footers):
+            break
+        await pilot.pause(0.05)
+    app.refresh_view()
+    await pilot.pause(0.05)
 
 
 def size_id(size: tuple[int, int]) -> str:

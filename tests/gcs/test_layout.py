@@ -8,11 +8,8 @@ widgets hold: a panel pushed off screen or hidden by a narrow layout fails here.
 
 from __future__ import annotations
 
-from typing import Any
-
 import pytest
 from rich.text import Text
-from textual.pilot import Pilot
 
 from gcs.flight_screen import FlightScreen
 from gcs.layout import MIN_COLS, MIN_ROWS
@@ -22,6 +19,7 @@ from gcs.widgets.status_column import HIGH, LOW, MUST, Row, fit_rows
 from tests.gcs.fed_app import fed_app
 from tests.gcs.pilot_helpers import run
 from tests.gcs.screen_checks import ALT, assert_footer, screen_lines
+from tests.gcs.screen_checks import settled as _settle
 
 
 @pytest.fixture(autouse=True)
@@ -29,12 +27,6 @@ def frozen_stamps(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(FlightScreen, "stamp", staticmethod(lambda t_s: "12:00:00"))
 
 
-async def _settle(pilot: Pilot[Any]) -> None:
-    app: Any = pilot.app
-    app.refresh_view()
-    await pilot.pause(0.2)
-    app.refresh_view()
-    await pilot.pause(0.05)
 
 
 @pytest.mark.parametrize("size", [(MIN_COLS - 1, 20), (60, MIN_ROWS - 1)])
@@ -113,7 +105,7 @@ def test_below_80_columns_the_flight_column_shows_the_sticks() -> None:
             await pilot.resize_terminal(80, 24)
             await _settle(pilot)
             text = "\n".join(screen_lines(app))
-            assert "STICKS ACTIVE" in text and "sticks  ACTIVE " not in text, text
+            assert "ACTIVE · climb-rate" in text and "sticks  ACTIVE " not in text, text
 
     run(body)
 

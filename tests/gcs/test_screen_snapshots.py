@@ -34,6 +34,7 @@ from tests.gcs.screen_checks import (
     screen_lines,
     size_id,
 )
+from tests.gcs.screen_checks import settled as _settle
 
 REAL32 = 9
 STEP_AT_S = NOW_S - 5.0  # the roll step: 0 → 10° at t = 995 s
@@ -153,12 +154,6 @@ def checked(opener: Any, size: tuple[int, int], last_message: str = "Battery low
     return before
 
 
-async def _settle(pilot: Pilot[Any]) -> None:
-    app: Any = pilot.app
-    app.refresh_view()
-    await pilot.pause(0.3)
-    app.refresh_view()
-    await pilot.pause(0.1)
 
 
 async def _open_params(pilot: Pilot[Any]) -> None:

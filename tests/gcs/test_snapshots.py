@@ -17,6 +17,7 @@ from textual.pilot import Pilot
 from gcs.flight_screen import FlightScreen
 from tests.gcs.fed_app import fed_app
 from tests.gcs.screen_checks import SIZES, assert_essentials, assert_footer, screen_lines, size_id
+from tests.gcs.screen_checks import settled as _settle
 
 
 @pytest.fixture(autouse=True)
@@ -69,7 +70,3 @@ def test_flight_screen_sticks_active(snap_compare: Any) -> None:
     assert snap_compare(fed_app(), terminal_size=(80, 24), run_before=before)
 
 
-async def _settle(pilot: Pilot[Any]) -> None:
-    app: Any = pilot.app
-    app.refresh_view()
-    await pilot.pause(0.2)

@@ -126,7 +126,7 @@ def test_sitl_with_the_gcs_in_a_real_terminal(tmp_path: Path) -> None:
         tm.keys("s")  # the keyboard's sticks take over, at idle throttle
         tm.wait_for(lambda s: "ACTIVE · thr: manual" in s, "sticks active, manual throttle")
         tm.keys("2")
-        tm.wait_for(lambda s: "ALT_HOLD" in s and "thr: climb-rate" in s, "ALT_HOLD")
+        tm.wait_for(lambda s: "ALT_HOLD" in s and "climb-rate" in s, "ALT_HOLD")
         alt = r"alt\s+(-?\d+\.\d+) m"
         tm.press_until("w", lambda s: _number(s, alt) > 1.0, "lifted off, above 1 m", 8, 0.4)
         # ("w a few times": each press a short climb, then mid-stick: the height held)

@@ -21,7 +21,6 @@ from pathlib import Path
 import pytest
 
 from protocol.client import connect
-from protocol.hil import CMD_SIM_RC
 from protocol.link import open_link
 from protocol.mission import MissionItem, to_wpl
 from protocol.mission_files import read_mission_file
@@ -202,16 +201,20 @@ def test_the_example_script_flies_the_square(instance, procs):
 
 
 def test_fly_arming_refused_says_the_vehicles_reason(instance, capsys):
+    """A pre-arm check that fails (the battery below BATT_ARM_VOLT) is the vehicle's words on
+    one line. (The throttle stick is not checked when a script arms in GUIDED: ArduCopter.)"""
     url = f"udpin:127.0.0.1:{API_BASE + 10 * int(instance)}"
-    with connect(url) as v:  # the sim's transmitter: throttle up (a climb in GUIDED)
-        v.command(CMD_SIM_RC, (0, 0, 1900))
+    with connect(url) as v:
+        v.param_set("BATT_ARM_VOLT", 30.0)
     try:
         rc, _, err = _mission(capsys, "fly", str(EXAMPLES / "square.plan"), "-I", instance)
     finally:
         with connect(url) as v:
-            v.command(CMD_SIM_RC, (0, 0, 1000))
+            v.param_set("BATT_ARM_VOLT", 14.0)
     assert rc == 1
-    assert err.strip() == "quadpilot mission fly: arming refused: PreArm: Throttle too high"
+    assert err.startswith("quadpilot mission fly: arming refused: PreArm: Battery voltage too "
+                          "low ("), err  # fmt: skip
+    assert err.strip().endswith("< 30.0 V)") and len(err.strip().splitlines()) == 1, err
 
 
 def test_fly_mission_start_refused_says_why_and_leaves_it_disarmed(instance, capsys, tmp_path):

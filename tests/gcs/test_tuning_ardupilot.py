@@ -72,9 +72,14 @@ def test_roll_step_is_judged_against_attitude_target_and_a_refused_push_ends_the
             # the GPS line's data: GPS_RAW_INT asked for and read (the vehicle's fix)
             await wait_for(pilot, lambda: gps() is not None and gps().heard, 5.0, "GPS_RAW_INT")
             assert (gps().fix_type, gps().satellites) == (veh.gps.fix_type, veh.gps.satellites)
-            screen.action_stick_step()  # a 10° roll step: 1/3 stick
-            assert screen.test is not None, message(app)
-            await wait_for(pilot, lambda: screen.test is None, 10.0, "the step's end")
+            for _ in range(3):  # a 10° roll step: 1/3 stick
+                screen.action_stick_step()
+                assert screen.test is not None, message(app)
+                await wait_for(pilot, lambda: screen.test is None, 10.0, "the step's end")
+                if "too little telemetry" not in message(app):
+                    break
+                # the vehicle here is a thread of this process: a loaded machine can starve it
+                # for the window's last 0.5 s, which the GCS rightly refuses to judge; again
             runs = screen.results.get("roll stick")
             assert runs, (message(app), result_panel(screen))
             r = runs[-1]

@@ -7,6 +7,8 @@ from __future__ import annotations
 import re
 from typing import Any
 
+from textual.screen import ModalScreen
+
 from gcs.widgets.footer import KeyFooter
 
 ALT = re.compile(r"alt\s+\d+\.\d+ m")
@@ -19,9 +21,12 @@ async def settled(pilot: Any, pause_s: float = 0.2) -> None:
     app = pilot.app
     app.refresh_view()
     await pilot.pause(pause_s)
+    shown = [app.screen]
+    if isinstance(app.screen, ModalScreen) and len(app.screen_stack) > 1:
+        shown.append(app.screen_stack[-2])  # a dialog: the footer is the screen's under it
     for _ in range(100):  # 100 × 50 ms at most
-        footers = list(app.screen.query(KeyFooter))
-        if footers and all(f.settled for f in footers):
+        footers = [f for s in shown for f in s.query(KeyFooter)]
+        if all(f.settled for f in footers):  # (a screen without one: nothing to wait for)
             break
         await pilot.pause(0.05)
     app.refresh_view()

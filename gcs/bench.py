@@ -180,7 +180,9 @@ class ChildVehicle:
             self.proc.wait(timeout=10)
 
 
-async def _flooded_child(app, presses: int) -> tuple[list[float], float, float, tuple]:  # type: ignore[no-untyped-def]
+async def _flooded_child(
+    app, presses: int, fps_window_s: float = 2.0
+) -> tuple[list[float], float, float, tuple]:  # type: ignore[no-untyped-def]
     """Sticks active, then press A ``presses`` times (0.3 s apart) while flooded; (press
     times, refresh Hz, fps, the window the sticks were active in)."""
     from gcs.tuning_screen import TuningScreen
@@ -203,8 +205,8 @@ async def _flooded_child(app, presses: int) -> tuple[list[float], float, float, 
         t0, n0 = time.perf_counter(), calls["n"]
         for _ in range(presses):
             pressed.append(time.perf_counter())
-            await pilot.press("A")
-            await pilot.pause(0.3)
+            app.simulate_key("A")  # as a terminal delivers it (a Pilot press then waits for an
+            await pilot.pause(0.3)  # idle process, which a flooded GCS never is: 2 s a key)
         t_end = time.perf_counter()
         refresh_hz = (calls["n"] - n0) / (t_end - t0)
         app.push_screen(TuningScreen())
@@ -212,7 +214,7 @@ async def _flooded_child(app, presses: int) -> tuple[list[float], float, float, 
         screen = app.screen
         frames0 = getattr(screen, "plot_frames", 0)
         t1 = time.perf_counter()
-        await pilot.pause(2.0)
+        await pilot.pause(fps_window_s)
         fps = (getattr(screen, "plot_frames", 0) - frames0) / (time.perf_counter() - t1)
     return pressed, refresh_hz, fps, (t0, t_end)
 
@@ -249,7 +251,7 @@ def gcs_figures(quick: bool = False) -> dict[str, float]:
         child = ChildVehicle(port, FLOOD_HZ, 90.0)  # ends when commands() closes its stdin
         try:
             pressed, refresh_hz, fps, (t0, t1) = asyncio.run(
-                _flooded_child(app, 3 if quick else 9)
+                _flooded_child(app, 3 if quick else 9, 1.0 if quick else 2.0)
             )
             commands, sticks = child.heard()
             lat = _latencies_ms(pressed, commands)

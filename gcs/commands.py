@@ -21,7 +21,6 @@ from protocol.ground.link import mavlink
 from protocol.ground.mode_tables import ModeEntry, find_mode, px4_split
 from protocol.ground.param_client import RequestList, RequestRead, SetParam
 from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
-from protocol.names import QUADPILOT_UID_TAG
 from protocol.params import declarations
 
 if TYPE_CHECKING:
@@ -130,7 +129,7 @@ class CommandRunner:
     # ------------------------------------------------------------------ parameters
     def known_params(self, v: VehicleView) -> dict | None:
         """Our declarations when the vehicle is a quadpilot one (AUTOPILOT_VERSION's uid)."""
-        if (v.uid >> 16) == QUADPILOT_UID_TAG:
+        if v.is_quadpilot:
             return {d.name: d for d in declarations()}
         return None
 

@@ -20,7 +20,6 @@ from rich.text import Text
 
 from protocol.ground.link import CommandResult, mavlink
 from protocol.ground.state import VehicleView
-from protocol.names import QUADPILOT_UID_TAG
 
 RUN_PREARM_CHECKS = mavlink.MAV_CMD_RUN_PREARM_CHECKS
 ASK_EVERY_S = 5.0
@@ -35,13 +34,9 @@ SENSOR_NAMES = {
 }  # fmt: skip
 
 
-def is_quadpilot(v: VehicleView) -> bool:
-    return (v.uid >> 16) == QUADPILOT_UID_TAG
-
-
 def waiting_for_sim(v: VehicleView | None) -> str:
     """Why our vehicle has no sensors: "" when it has them (or is not ours)."""
-    if v is None or not is_quadpilot(v):
+    if v is None or not v.is_quadpilot:
         return ""
     for line in reversed(v.status):
         if line.text.startswith(SIM_BACK):

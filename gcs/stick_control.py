@@ -13,7 +13,6 @@ from gcs.sticks import throttle_is_climb_rate
 from protocol.ground import auto_disarm as ad
 from protocol.ground.mode_tables import MULTIROTOR_TYPES
 from protocol.ground.state import VehicleView
-from protocol.names import QUADPILOT_UID_TAG
 
 if TYPE_CHECKING:
     from gcs.app import GcsApp
@@ -53,7 +52,7 @@ class StickControl:
             self.receiver.observe(v, sticks.active)
             values = self._values()
             delay, source = ad.delay_s(values, v.autopilot)
-            ours = (v.uid >> 16) == QUADPILOT_UID_TAG
+            ours = v.is_quadpilot
             thr_us = float(v.rc_pwm_us[2]) if len(v.rc_pwm_us) >= 3 and v.rc_pwm_us[2] else (
                 1000.0 + 1000.0 * sticks.throttle(now_s) if sticks.active else float("nan"))  # fmt: skip
             low = ad.throttle_low(thr_us, climb, ad.dead_band_us(values, ours))

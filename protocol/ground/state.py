@@ -23,6 +23,7 @@ from protocol.attitude import quat_to_euler_deg
 from protocol.ground.gps_state import GpsState
 from protocol.ground.mode_tables import AvailableModes, c_text, mode_name
 from protocol.ground.nav_state import NAV_MESSAGES, NavState
+from protocol.names import QUADPILOT_UID_TAG
 
 NAN = math.nan
 RAD2DEG = 180.0 / math.pi
@@ -183,6 +184,11 @@ class VehicleView:
     @property
     def armed(self) -> bool:
         return bool(self.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def is_quadpilot(self) -> bool:
+        """Our vehicle (AUTOPILOT_VERSION's uid carries QUADPILOT_UID_TAG)."""
+        return (self.uid >> 16) == QUADPILOT_UID_TAG
 
     @property
     def mode_name(self) -> str:

@@ -10,12 +10,13 @@ from pymavlink.dialects.v20 import all as m
 
 from gcs.confirm import ConfirmScreen
 from gcs.widgets.sticks import Sticks
+from protocol.names import QUADPILOT_UID_TAG
 from tests.gcs.fed_app import fed_app, vehicle_messages
 from tests.gcs.pilot_helpers import wait_for
 
 RC_RECEIVER = 0x10000
 SENSORS = 0x1220FC2F  # the fed vehicle's SYS_STATUS bits (no RC receiver among them)
-QUADPILOT_UID = (0x5150 << 16) + 1
+QUADPILOT_UID = (QUADPILOT_UID_TAG << 16) + 1
 
 
 def _messages(landed: bool = False, mode: int = 2, rc: bool = False, ours: bool = False) -> list:

@@ -14,6 +14,7 @@ from textual.widgets import Input, RichLog
 from gcs.app import GcsApp
 from gcs.flight_screen import FlightScreen
 from gcs.picker import ModePicker
+from protocol.names import QUADPILOT_UID_TAG
 from tests.gcs.fed_app import NOW_S, _msg, fed_app, vehicle_messages
 
 PREARM_BIT = 0x10000000
@@ -211,7 +212,7 @@ def test_waiting_for_the_simulator_instead_of_unhealthy_sensors() -> None:
     msgs = disarmed_messages(attitude=False)
     msgs[1] = m.MAVLink_sys_status_message(sensors, sensors, 0, 0, 12600, 0, 90, 0, 0, 0, 0, 0, 0)
     ours = m.MAVLink_autopilot_version_message(0, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
-                                               0x5150 << 16 | 1)  # fmt: skip
+                                               QUADPILOT_UID_TAG << 16 | 1)  # fmt: skip
     app = fed_app([*msgs, ours])
 
     async def body(pilot) -> None:  # type: ignore[no-untyped-def]

@@ -34,6 +34,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import all as mav
 
+from protocol.hil import CMD_SIM_PUSH  # our sim's push (MAV_CMD_USER_1), unknown to ArduCopter
 from protocol.link import open_link
 from tests.gcs.vehicle_attitude import CopterAttitude
 
@@ -115,7 +116,6 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
     ),
 }  # fmt: skip
 ASK_ONLY = (mav.MAVLINK_MSG_ID_ATTITUDE_TARGET,)  # in no stream group; SET_MESSAGE_INTERVAL only
-CMD_SIM_PUSH = 31010  # MAV_CMD_USER_1: our sim's push, unknown to ArduCopter
 
 
 @dataclass

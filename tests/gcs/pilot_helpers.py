@@ -46,3 +46,19 @@ async def settle(pilot: Pilot[Any], seconds: float) -> None:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         await pilot.pause(POLL_S)
+
+
+async def open_list(pilot: Pilot[Any], key: str) -> None:
+    """Press ``key``, which opens a pick list, and wait until the list is drawn: keys typed
+    before that are dropped by design (:mod:`gcs.picker`), an operator's and a Pilot's alike."""
+    from gcs.picker import PickList, SeenOptionList
+
+    app = pilot.app
+
+    def drawn() -> bool:
+        screen = app.screen
+        lists = screen.query(SeenOptionList) if isinstance(screen, PickList) else ()
+        return bool(lists) and lists.first().drawn_s is not None
+
+    await pilot.press(key)
+    await wait_for(pilot, drawn, 2.0, f"the list {key!r} opens, drawn")

@@ -7,7 +7,7 @@ import asyncio
 
 from gcs.confirm import ConfirmScreen
 from tests.gcs.fed_app import fed_app
-from tests.gcs.pilot_helpers import poll
+from tests.gcs.pilot_helpers import open_list, poll
 
 
 async def _type(pilot, line: str) -> None:  # type: ignore[no-untyped-def]
@@ -79,14 +79,15 @@ def test_mode_list_picks_a_mode() -> None:
 
     async def body() -> None:
         async with app.run_test(size=(80, 24)) as pilot:
-            await pilot.press("m")
+            await open_list(pilot, "m")
             assert isinstance(app.screen, ModePicker)
             options = app.screen.query_one("#picklist")
             assert options.get_option_at_index(options.highlighted).id == "ALT_HOLD"
             await pilot.press("up", "enter")  # the one above: STABILIZE
             await poll(pilot, lambda: app.link.pending_commands() == ["mode STABILIZE"], 2.0)
             assert app.link.pending_commands() == ["mode STABILIZE"]
-            await pilot.press("m", "escape")
+            await open_list(pilot, "m")
+            await pilot.press("escape")
             assert app.link.pending_commands() == ["mode STABILIZE"]
 
     asyncio.run(body())

@@ -23,7 +23,7 @@ from gcs.picker import VehiclePicker
 from protocol.ground.mode_tables import assign_keys, find_mode, table_for
 from protocol.ground.param_client import CONFIRMED, REFUSED
 from protocol.ground.state import VehicleView
-from tests.gcs.pilot_helpers import poll, run, settle, wait_for
+from tests.gcs.pilot_helpers import open_list, poll, run, settle, wait_for
 from tests.gcs.vehicles import PREARM_TEXT, TestVehicle, f32
 
 SIZE = (80, 24)
@@ -474,18 +474,21 @@ def test_two_vehicles_on_one_port_and_the_picker(
                 assert sorted(app.link.state.vehicles) == [1, 2]
                 assert app.link.state.selected == 1
             await wait_for(pilot, lambda: "2 vehicles" in shown(app, "#link"), 2.0, "count")
-            await pilot.press("v")  # the picker lists both, the current one (#1) highlighted
+            await open_list(pilot, "v")  # the picker lists both, the current one (#1) highlighted
             assert isinstance(app.screen, VehiclePicker)
             await pilot.press("down", "enter")
             assert app.link.state.selected == 2
             assert message(app) == "vehicle 2"
             await wait_for(pilot, lambda: "PX4" in shown(app, "#link"), 2.0, "PX4 shown")
-            await pilot.press("v", "up", "enter")  # the current one is highlighted
+            await open_list(pilot, "v")
+            await pilot.press("up", "enter")  # the current one is highlighted
             assert app.link.state.selected == 1
             await wait_for(pilot, lambda: "ArduPilot" in shown(app, "#link"), 2.0, "AP shown")
-            await pilot.press("v", "escape")  # escape keeps the current one
+            await open_list(pilot, "v")
+            await pilot.press("escape")  # escape keeps the current one
             assert app.link.state.selected == 1 and not isinstance(app.screen, VehiclePicker)
-            await pilot.press("v", "down", "enter")  # commands go to the selected vehicle only
+            await open_list(pilot, "v")
+            await pilot.press("down", "enter")  # commands go to the selected vehicle only
             await pilot.press("A")
             await wait_for(pilot, lambda: second.armed, 3.0, "vehicle 2 armed")
             await settle(pilot, 0.2)

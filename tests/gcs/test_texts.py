@@ -16,6 +16,7 @@ from gcs.flight_screen import FlightScreen
 from gcs.picker import ModePicker
 from protocol.names import QUADPILOT_UID_TAG
 from tests.gcs.fed_app import NOW_S, _msg, fed_app, vehicle_messages
+from tests.gcs.pilot_helpers import poll
 
 PREARM_BIT = 0x10000000
 TAKEOFF = m.MAV_CMD_NAV_TAKEOFF
@@ -288,6 +289,7 @@ def test_keys_typed_before_a_list_was_drawn_do_not_pick() -> None:
         assert isinstance(app.screen, ModePicker)
         assert app.link.pending_commands() == []  # the enter did not pick
         await pilot.press("up", "enter")  # seen open: keys pick
+        await poll(pilot, lambda: app.link.pending_commands() == ["mode STABILIZE"], 2.0)
         assert app.link.pending_commands() == ["mode STABILIZE"]
 
     run(app, body)

@@ -352,8 +352,10 @@ def test_tuning_screen_renders_and_keys(size: tuple[int, int]) -> None:
             await pilot.press("g")
             assert screen.view == "rate"
             await pilot.press("j")
+            await poll(pilot, lambda: screen.selected == 1, 2.0)
             assert screen.selected == 1
             await pilot.press("k")
+            await poll(pilot, lambda: screen.selected == 0, 2.0)
             assert screen.selected == 0
             await pilot.press("plus")
             change = app.params.last_change()

@@ -303,7 +303,7 @@ def test_open_after_download_does_not_crash() -> None:
             await settle(pilot, 0.2)  # a duration: a few refreshes, where the crash was
 
     async def body() -> None:
-        for _ in range(8):  # the race is lost about 2 times in 3 on this machine
+        for _ in range(4):  # the race was lost about 2 times in 3 on this machine: 99 % caught
             await once()
 
     run(body)

@@ -48,17 +48,17 @@ async def settle(pilot: Pilot[Any], seconds: float) -> None:
         await pilot.pause(POLL_S)
 
 
-async def open_list(pilot: Pilot[Any], key: str) -> None:
-    """Press ``key``, which opens a pick list, and wait until the list is drawn: keys typed
-    before that are dropped by design (:mod:`gcs.picker`), an operator's and a Pilot's alike."""
+def list_drawn(app: Any) -> bool:
+    """A pick list is the screen and has been drawn (keys typed before that are dropped by
+    design, :mod:`gcs.picker`, an operator's and a Pilot's alike)."""
     from gcs.picker import PickList, SeenOptionList
 
-    app = pilot.app
+    screen = app.screen
+    lists = screen.query(SeenOptionList) if isinstance(screen, PickList) else ()
+    return bool(lists) and lists.first().drawn_s is not None
 
-    def drawn() -> bool:
-        screen = app.screen
-        lists = screen.query(SeenOptionList) if isinstance(screen, PickList) else ()
-        return bool(lists) and lists.first().drawn_s is not None
 
+async def open_list(pilot: Pilot[Any], key: str) -> None:
+    """Press ``key``, which opens a pick list, and wait until the list is drawn."""
     await pilot.press(key)
-    await wait_for(pilot, drawn, 2.0, f"the list {key!r} opens, drawn")
+    await wait_for(pilot, lambda: list_drawn(pilot.app), 2.0, f"the list {key!r} opens, drawn")

@@ -29,8 +29,11 @@ async def settled(pilot: Any, pause_s: float = 0.2) -> None:
         if all(f.settled for f in footers):  # (a screen without one: nothing to wait for)
             break
         await pilot.pause(0.05)
-    app.refresh_view()
-    await pilot.pause(0.05)
+    for _ in range(100):  # and until the terminal shows it (drawn later on a loaded machine)
+        app.refresh_view()
+        await pilot.pause(0.05)
+        if not footers or screen_lines(app)[-1].strip():
+            break
 
 
 def size_id(size: tuple[int, int]) -> str:

@@ -16,7 +16,7 @@ from gcs.flight_screen import FlightScreen
 from gcs.picker import ModePicker
 from protocol.names import QUADPILOT_UID_TAG
 from tests.gcs.fed_app import NOW_S, _msg, fed_app, vehicle_messages
-from tests.gcs.pilot_helpers import poll
+from tests.gcs.pilot_helpers import list_drawn, poll, wait_for
 
 PREARM_BIT = 0x10000000
 TAKEOFF = m.MAV_CMD_NAV_TAKEOFF
@@ -285,7 +285,7 @@ def test_keys_typed_before_a_list_was_drawn_do_not_pick() -> None:
         assert driver is not None
         for key, char in (("m", "m"), ("up", None), ("enter", "\r")):  # one burst, as typed
             driver.send_message(events.Key(key, char))
-        await pilot.pause(0.3)
+        await wait_for(pilot, lambda: list_drawn(app), 2.0, "the list drawn")
         assert isinstance(app.screen, ModePicker)
         assert app.link.pending_commands() == []  # the enter did not pick
         await pilot.press("up", "enter")  # seen open: keys pick
@@ -405,7 +405,6 @@ def test_fed_vehicle_is_armed_and_ready_panel_says_armed() -> None:
 def test_against_an_arducopter_like_vehicle(make_vehicle, make_app) -> None:  # type: ignore[no-untyped-def]
     """Over real UDP, a test vehicle that behaves as ArduCopter: no AVAILABLE_MODES, an
     arming-instant ``Arm:`` refusal, RUN_PREARM_CHECKS, NAV_TAKEOFF FAILED outside GUIDED."""
-    from tests.gcs.pilot_helpers import wait_for
 
     async def main() -> None:
         app = make_app()

@@ -76,6 +76,11 @@ def _sim_summary(rate_hz: float, speedup: str, sim_seconds: float) -> dict[str, 
     """The numeric ``key=value`` fields of the sim's exit summary after ``sim_seconds``."""
     with _processes(rate_hz, speedup, sim_seconds) as (_ap, sim, _port):
         out, _ = sim.communicate(timeout=sim_seconds * 10 + 60)
+    return _sim_figures(out)
+
+
+def _sim_figures(out: str) -> dict[str, float]:
+    """The numeric fields of the last ``sim: t=…`` summary line in the sim's output."""
     lines = [ln for ln in out.splitlines() if ln.startswith("sim: t=")]
     if not lines:
         raise RuntimeError(f"sim printed no summary: {out[-400:]!r}")

@@ -100,8 +100,8 @@ class GroundHandler:
             m = msg
             value = m.param_value  # type: ignore[attr-defined]
             pv, reason = svc.params.set(m.param_id, value)  # type: ignore[attr-defined]
-            if pv is not None:
-                reply(pv, addr)
+            if pv is not None and not svc.param_store.hold((link, addr), pv):
+                reply(pv, addr)  # else sent once the set is on disk (Service.send_param_echoes)
             if reason:
                 svc.statustext(SEVERITY_WARNING, reason)
         elif t == "REQUEST_DATA_STREAM":

@@ -14,8 +14,9 @@ the messages; the service sends them and passes the wall clock in).
   mission is home (ArduPilot's convention) once the vehicle has one.
 * MISSION_CLEAR_ALL (one type, or MAV_MISSION_TYPE_ALL), MISSION_SET_CURRENT (→ MISSION_CURRENT).
 
-Every change of a list is handed to ``save(mission_type, items)`` (the service writes the
-state dir atomically). The mission itself is handed to an :class:`Executor` — the vehicle's
+Every change of a list is handed to ``save(mission_type, items)`` before it is in force or
+acknowledged (the service writes the state dir atomically, fsync'd: a MISSION_ACK ACCEPTED means
+the list is on disk); a save that fails (``OSError``) is MAV_MISSION_ERROR, the old list kept. The mission itself is handed to an :class:`Executor` — the vehicle's
 AUTO mode, which owns the current item (MISSION_CURRENT, MISSION_SET_CURRENT) — or, without a
 vehicle, to a :class:`ListExecutor` that only keeps the number.
 """
@@ -212,12 +213,15 @@ class MissionServer:
         bad = pm.list_problem(up.items, mtype)
         if bad is not None:
             return self._fail(up, bad[0], sender, bad[1])
+        try:
+            self.save(mtype, up.items)  # on disk before it is in force and acknowledged
+        except OSError as exc:
+            return self._fail(up, mavlink.MAV_MISSION_ERROR, sender, f"cannot save: {exc}")
         self.lists[mtype] = up.items
         if mtype == pm.MISSION:
             self.executor.load(up.items)
         self.upload = None
         self.uploads_done += 1
-        self.save(mtype, up.items)
         return [self._ack(sender, mtype, MAV_MISSION_ACCEPTED)]
 
     def _fail(self, up: Upload, result: int, sender: tuple[int, int], why: str) -> list[object]:
@@ -243,8 +247,12 @@ class MissionServer:
         if not types:
             return self._ack(sender, mtype, mavlink.MAV_MISSION_UNSUPPORTED)
         for t in types:
+            try:
+                self.save(t, [])
+            except OSError as exc:
+                self.notify(f"{pm.TYPE_NAMES[t].capitalize()} clear failed: cannot save: {exc}")
+                return self._ack(sender, mtype, mavlink.MAV_MISSION_ERROR)
             self.lists[t] = []
-            self.save(t, [])
         if pm.MISSION in types:
             self.executor.load([])
         return self._ack(sender, mtype, MAV_MISSION_ACCEPTED)

@@ -1,6 +1,7 @@
 """The vehicle's mission, fence and rally lists on disk: ``<state dir>/{mission,fence,rally}-
-<sysid>.waypoints`` (QGC WPL 110, what MAVProxy's ``wp load`` reads), loaded at start and
-written atomically on every change; the mission goes to the vehicle's AUTO mode, the fence
+<sysid>.waypoints`` (QGC WPL 110, what MAVProxy's ``wp load`` reads), loaded at start (stale
+temp files of a write interrupted by a crash removed first) and written atomically — temp file,
+fsync, rename, fsync of the directory — on every change, before the MISSION_ACK; the mission goes to the vehicle's AUTO mode, the fence
 and rally lists to its geofence; and the home item (item 0 of the mission, as ArduPilot
 reports it) from the vehicle's home."""
 
@@ -28,6 +29,11 @@ def open_missions(
     lists: dict[int, list[pm.MissionItem]] = {}
     for t in pm.TYPES:
         path = list_path(state_dir, sysid, t)
+        for tmp in path.parent.glob(path.name + ".*.tmp"):  # write_atomic's, killed mid-write
+            try:
+                tmp.unlink()
+            except OSError as exc:
+                boot_messages.append((SEVERITY_WARNING, f"cannot remove {tmp.name}: {exc}"))
         if not path.exists():
             continue
         try:
@@ -46,8 +52,9 @@ def open_missions(
 
     def save(mission_type: int, items: list[pm.MissionItem]) -> None:
         write_atomic(list_path(state_dir, sysid, mission_type), pm.to_wpl(items))
-        if mission_type != pm.MISSION:
-            vehicle.fence.load(server.lists[pm.FENCE], server.lists[pm.RALLY])
+        if mission_type != pm.MISSION:  # the server puts ``items`` in force after this
+            new = {**server.lists, mission_type: items}
+            vehicle.fence.load(new[pm.FENCE], new[pm.RALLY])
 
     def home() -> pm.MissionItem | None:
         nav, pos = vehicle.nav, vehicle.pos

@@ -3,8 +3,10 @@
 * ``PARAM_REQUEST_LIST`` queues every index for that requester; :meth:`ParamServer.pump` hands
   out a few per loop iteration, so a download never floods a link.
 * ``PARAM_REQUEST_READ`` by name, or by index (``param_index`` ≥ 0; −1 means "by name").
-* ``PARAM_SET`` is always answered with ``PARAM_VALUE``: the new value when accepted (and the
-  file saved), the old one plus a STATUSTEXT with the reason when refused.
+* ``PARAM_SET`` is always answered with ``PARAM_VALUE``: the new value when accepted, the old
+  one plus a STATUSTEXT with the reason when refused. An accepted set is handed to ``journal``
+  (:class:`~autopilot.service.param_store.ParamStore.record`); the service sends the echo only
+  once it is on disk.
 
 Every value travels as ``MAV_PARAM_TYPE_REAL32`` (integers too, as ArduPilot does). A float32
 on the wire (0.15 → 0.15000000596…) is read back as the shortest decimal with the same float32,
@@ -32,23 +34,23 @@ REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 
 
 class ParamServer:
-    """Answers the parameter protocol for one registry. ``save`` is called after every
-    accepted change (it writes the .parm file); ``Key`` identifies a requester (link+address)."""
+    """Answers the parameter protocol for one registry. ``journal(name, value)`` is called
+    after every accepted set (it makes it durable); ``Key`` identifies a requester
+    (link+address)."""
 
     def __init__(
         self,
         params: ParamRegistry,
-        save: Callable[[], None] | None = None,
+        journal: Callable[[str, float], None] | None = None,
         live: Mapping[str, Callable[[], float]] | None = None,
     ) -> None:
         self.params = params
-        self.save = save
+        self.journal = journal
         self.live: dict[str, Callable[[], float]] = dict(live or {})
         for name in self.live:
             if name not in params:
                 raise ValueError(f"live parameter {name!r} is not in the registry")
         self.queues: OrderedDict[Hashable, list[int]] = OrderedDict()
-        self.save_errors = 0
 
     def value(self, name: str) -> float:
         """What PARAM_VALUE reports: the live value when there is a finite one, else the
@@ -90,12 +92,8 @@ class ParamServer:
             if math.isfinite(v) and v != bound and f32(v) == f32(bound):
                 v = bound
         r = p.set(name, v)
-        if r.ok and self.save is not None:
-            try:
-                self.save()
-            except OSError:
-                self.save_errors += 1
-                return self.value_msg(name), f"{name} set but not saved: cannot write file"
+        if r.ok and self.journal is not None:
+            self.journal(name, r.value)
         return self.value_msg(name), "" if r.ok else r.reason
 
     # ---- streaming -----------------------------------------------------------------------

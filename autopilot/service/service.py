@@ -29,6 +29,7 @@ from autopilot.service.ground import GroundHandler
 from autopilot.service.links import Endpoint
 from autopilot.service.missions import open_missions
 from autopilot.service.param_server import ParamServer
+from autopilot.service.param_store import ParamStore
 from autopilot.service.pilot import PilotMapper
 from autopilot.service.sim_link import SIM_TIMEOUT_S, SimLinkTexts
 from autopilot.types import SEVERITY_WARNING
@@ -56,7 +57,6 @@ DEFAULT_SIM = "udpin:127.0.0.1:4560"
 DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
 HIL_STATE_QUATERNION_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 WALL_HEARTBEAT_S = 1.0
-SAVE_DELAY_S = 0.1  # parameter file written this long after the last accepted set
 PARAM_BUDGET = 8  # PARAM_VALUEs per loop iteration
 SPIN_S = lockstep_spin_s()  # see Service.run
 
@@ -72,16 +72,14 @@ class Service:
         self.log = log or (lambda text: None)
         self.parm_path = Path(state_dir) / f"params-{sysid}.parm"
         reg = make_registry(preset)
-        self.boot_messages: list[tuple[int, str]] = []
-        if self.parm_path.exists():
-            for err in reg.load_parm(self.parm_path):
-                self.boot_messages.append((SEVERITY_WARNING, f"Params: {err}"))
+        self.param_store = ParamStore(self.parm_path, reg)  # echoes held until on disk
+        self.boot_messages = [(SEVERITY_WARNING, f"Params: {e}") for e in self.param_store.open()]
         self.vehicle = Vehicle(reg)
         self.pilot = PilotMapper()
         self.simstate = tm.SimState()
         self.scheduler = sch.Scheduler()
         self.params = ParamServer(  # MOT_THST_HOVER reads live: the learned hover throttle
-            reg, self.mark_params_dirty,
+            reg, self.param_store.record,
             live={"MOT_THST_HOVER": lambda: self.vehicle.alt.hover_throttle},
         )  # fmt: skip
         self.missions = open_missions(state_dir, sysid, self.vehicle, self.boot_messages)
@@ -125,23 +123,15 @@ class Service:
         self._chunk_id = 0
         self.steps = 0
         self.running = True
-        self._params_dirty_since = -1.0
 
     # ------------------------------------------------------------------ parameter file
-    def mark_params_dirty(self) -> None:
-        """Called on every accepted PARAM_SET: the file is written (atomically) once the sets
-        pause for ``SAVE_DELAY_S``, so a burst of sets does not fsync inside the lockstep."""
-        if self._params_dirty_since < 0:
-            self._params_dirty_since = time.monotonic()
-
-    def save_params(self, now: float, force: bool = False) -> None:
-        since = self._params_dirty_since
-        if since >= 0 and (force or now - since >= SAVE_DELAY_S):
-            self._params_dirty_since = -1.0
-            try:
-                self.vehicle.params.save_parm(self.parm_path)
-            except OSError as exc:
-                self.statustext(SEVERITY_WARNING, f"Params: cannot save: {exc}")
+    def send_param_echoes(self, now: float) -> None:
+        """The PARAM_SET echoes whose values are now on disk (:mod:`.param_store`)."""
+        released, error = self.param_store.poll(now)
+        if error:
+            self.statustext(SEVERITY_WARNING, error)
+        for (link, addr), msg in released:
+            link.send(msg, addr)
 
     # ------------------------------------------------------------------ helpers
     def build(self, msgid: int) -> object | None:
@@ -328,7 +318,7 @@ class Service:
         if self.sim.udp is not None:
             sim_ready.register(self.sim.udp.fileno(), select.POLLIN)
         clock = time.perf_counter
-        fd_list = list(fds)
+        fd_list = [*fds, self.param_store.wake_r]  # the param writer wakes the loop
         while self.running:
             timeout = 0.0005 if self.params.pending() else (0.05 if all_udp else 0.005)
             if SPIN_S > 0.0 and self._step_gap_s < SPIN_S:
@@ -360,13 +350,14 @@ class Service:
             for (link, addr), msg in self.missions.tick(now):  # one clock read for both
                 link.send(msg, addr)
             self.check_sim_timeout(now)
-            if self._params_dirty_since >= 0:
-                self.save_params(now)
+            if self.param_store.busy() or self.param_store.journal_lines:
+                self.send_param_echoes(now)
             if now >= end:
                 break
 
     def close(self) -> None:
-        self.save_params(time.monotonic(), force=True)
+        for (link, addr), msg in self.param_store.close():
+            link.send(msg, addr)
         for link in [self.sim, *self.ground]:
             link.close()
 

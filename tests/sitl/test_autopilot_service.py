@@ -28,6 +28,7 @@ from autopilot.params import make_registry
 from autopilot.service import scheduler as sch
 from autopilot.service.command_server import ACCEPTED, DENIED, UNSUPPORTED, CommandServer
 from autopilot.service.param_server import ParamServer, f32, from_wire
+from autopilot.service.param_store import load_state
 from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
 from protocol.hil import (
@@ -81,11 +82,11 @@ def test_pilot_mapping_rc_override_and_manual_control() -> None:
 
 def test_param_server_set_read_list() -> None:
     reg = make_registry()
-    saved = []
-    ps = ParamServer(reg, lambda: saved.append(1))
+    saved: list[tuple[str, float]] = []
+    ps = ParamServer(reg, lambda name, value: saved.append((name, value)))
     assert from_wire(f32(0.15)) == 0.15
     msg, reason = ps.set(b"ANGLE_MAX\x00", f32(35.5))
-    assert reason == "" and msg.param_value == 35.5 and saved == [1]
+    assert reason == "" and msg.param_value == 35.5 and saved == [("ANGLE_MAX", 35.5)]
     msg, reason = ps.set("ANGLE_MAX", math.nan)
     assert "NaN" in reason and msg.param_value == 35.5
     msg, reason = ps.set("PILOT_THR_DZ", f32(0.4))  # the max, as float32
@@ -419,6 +420,8 @@ def _param_set(rig: Rig, name: str, value: float):
 
 def test_param_set_accepted_refused_and_persisted(rig: Rig, state_dir: Path) -> None:
     assert _param_set(rig, "ANGLE_MAX", 35.0).param_value == 35.0
+    reg = make_registry()  # the echo came: the value is on disk already (.parm + journal)
+    assert load_state(state_dir / f"params-{SYSID}.parm", reg)[0] == [] and reg["ANGLE_MAX"] == 35
     rig.texts.clear()
     assert _param_set(rig, "ANGLE_MAX", math.nan).param_value == 35.0
     assert _param_set(rig, "ANGLE_MAX", 500.0).param_value == 35.0
@@ -426,7 +429,7 @@ def test_param_set_accepted_refused_and_persisted(rig: Rig, state_dir: Path) -> 
     assert any("NaN" in t for t in rig.texts) and any("out of range" in t for t in rig.texts)
     parm = state_dir / f"params-{SYSID}.parm"
 
-    def saved() -> bool:  # written SAVE_DELAY_S after the last accepted set, by the loop
+    def saved() -> bool:  # the journal compacted into the .parm once the sets pause
         return parm.exists() and any(
             line.split() == ["ANGLE_MAX", "35"] for line in parm.read_text().splitlines()
         )

@@ -82,7 +82,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from quadpilot.bench_launcher import launcher_figures
     from sim.bench import GOALS, format_bench, run_bench
 
-    figures = run_bench(repeats=args.repeats, quick=args.quick)
+    trials = args.sigkill_trials if args.sigkill_trials is not None else 0 if args.quick else 200
+    figures = run_bench(repeats=args.repeats, quick=args.quick, sigkill_trials=trials)
     figures.update(launcher_figures(quick=args.quick))
     figures.update(gcs_figures(quick=args.quick))
     GOALS.update(GCS_GOALS)
@@ -183,6 +184,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--repeats", type=int, default=7, help="repeated runs per figure (7)")
     b.add_argument("--quick", action="store_true", help="fewer iterations (smoke test)")
+    b.add_argument(
+        "--sigkill-trials", type=int, default=None, metavar="N",
+        help="autopilots SIGKILLed during PARAM_SET bursts, then reloaded (200; --quick: 0)",
+    )  # fmt: skip
     b.set_defaults(func=cmd_bench)
 
     pa = sub.add_parser(

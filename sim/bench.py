@@ -11,6 +11,10 @@
   listener; what users run, through ``quadpilot sitl``, is ``rtf_udp_*`` of
   :mod:`quadpilot.bench_launcher`), the paced ``--speedup 1`` figures, ``param_download_ms``,
   ``command_ack_rtt_ms``: the SITL processes over loopback UDP (:mod:`sim.bench_sitl`).
+* ``param_set_durable_ms`` (PARAM_SET → echo, the echo waiting for the fsync),
+  ``param_journal_append_ms`` / ``param_atomic_write_ms`` (the durable write alone),
+  ``param_burst_late_steps_pct`` (late steps of a paced run taking 100-set bursts) and, with
+  ``sigkill_trials`` > 0, the ``sigkill_*`` counts: :mod:`sim.bench_durable`.
 * ``core_compiled``: whether the flight core ran compiled (mypyc) or as pure Python
   (``QUADPILOT_PURE=1``); run both to compare.
 """
@@ -23,7 +27,7 @@ import time
 import autopilot
 from autopilot.nav_modes import GUIDED, LOITER
 from autopilot.types import PilotInput
-from sim import bench_sitl
+from sim import bench_durable, bench_sitl
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig
 from sim.world import bench_physics
 
@@ -79,7 +83,9 @@ def _rtf(rate_hz: float, sim_seconds: float) -> float:
     return sim_seconds / (time.perf_counter() - t0)
 
 
-def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
+def run_bench(
+    repeats: int = 7, quick: bool = False, sigkill_trials: int = 0
+) -> dict[str, float | bool]:
     n = 2_000 if quick else 20_000
     sim_s = 1.0 if quick else 20.0
     repeats = max(1, repeats if not quick else 1)  # quick: a smoke test of every figure
@@ -108,6 +114,10 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
     }
     figures.update(bench_sitl.paced_figures(0.5 if quick else 5.0, min(repeats, 3)))
     figures.update(bench_sitl.ground_figures(repeats=1 if quick else 5))
+    figures.update(bench_durable.durable_write_ms(20 if quick else 200))
+    figures.update(bench_durable.set_figures(3.0 if quick else 6.0))
+    if sigkill_trials > 0:
+        figures.update(bench_durable.sigkill_trials(sigkill_trials).figures())
     figures["repeats"] = repeats
     figures["core_compiled"] = autopilot.COMPILED
     return figures
@@ -122,6 +132,9 @@ GOALS = {
     "param_download_ms": ("<=", 100.0),
     "command_ack_rtt_ms": ("<=", 2.0),
     "mission_100_up_down_ms": ("<=", 500.0),
+    "sigkill_corrupt": ("<=", 0.0),
+    "sigkill_acked_lost": ("<=", 0.0),
+    "sigkill_temps_left": ("<=", 0.0),
 }
 
 

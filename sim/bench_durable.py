@@ -9,7 +9,8 @@ disk").
   process on the state dir's file system: one journal line appended + fsync, against the
   atomic rewrite of the whole .parm (temp, fsync, rename, fsync of the directory), medians.
 * ``param_burst_late_steps_pct``: the paced run's late steps (``late_steps_paced_1x_pct`` of
-  :mod:`sim.bench_sitl`) while a ground script sends a burst of 100 PARAM_SETs every second.
+  :mod:`sim.bench_sitl`) while a ground script sends a burst of 100 PARAM_SETs every second;
+  ``param_burst_loop_ms``: the loop time (main thread) such a burst takes, in process.
 * :func:`sigkill_trials` (``quadpilot bench --sigkill-trials N``): N times, a preloaded
   autopilot (:class:`~autopilot.service.service.Service`, forked from this process, real UDP
   sockets) takes PARAM_SET bursts and is SIGKILLed at a seeded random moment (a quarter of the
@@ -199,14 +200,16 @@ def sigkill_trials(
         start_s = 0.05  # how long a start takes, measured on the first trials
         for k in range(n + 1):  # the last start only checks what the n-th crash left
             res.temps_seen += len(stale_temps(parm))
-            at_start = k < n and k > 0 and rng.random() < 0.25
-            compact_lines = rng.choice((8, 32, 512))
+            plan = random.Random(seed * 100_003 + k)  # this trial's plan, whatever the timing
+            at_start = 0 < k < n and plan.random() < 0.25
+            compact_lines = plan.choice((8, 32, 512))
+            kill_s = plan.uniform(0.0, 1.0)
             gcs = Gcs(gcs_port)
             t_fork = time.monotonic()
             pid = _fork_autopilot(Path(state_dir), sim_port, gcs_port, compact_lines)
             try:
                 if at_start:
-                    time.sleep(rng.uniform(0.0, start_s))  # a kill mid-start, on purpose
+                    time.sleep(kill_s * start_s)  # a kill mid-start, on purpose
                     res.killed_at_start += 1
                     continue
                 if not _wait_up(gcs, pid, 20.0):
@@ -220,7 +223,8 @@ def sigkill_trials(
                     res.problems.append(f"trial {k}: left after start: {left[0].name}")
                 if k == n:
                     break
-                _burst_and_kill(rng, gcs, pid, settable, parm, res, max_kill_s)
+                kill_after_s = 0.002 + kill_s * (max_kill_s - 0.002)
+                _burst_and_kill(rng, gcs, pid, settable, parm, res, kill_after_s)
             finally:
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(pid, signal.SIGKILL)
@@ -233,13 +237,12 @@ def sigkill_trials(
     return res
 
 
-def _burst_and_kill(rng, gcs, pid, settable, parm, res, max_kill_s) -> None:  # type: ignore[no-untyped-def]
+def _burst_and_kill(rng, gcs, pid, settable, parm, res, kill_after_s) -> None:  # type: ignore[no-untyped-def]
     from autopilot.params import make_registry
     from autopilot.service.param_store import load_state
 
     sent: dict[str, list[float]] = {}  # name → values sent, in order
     acked: dict[str, int] = {}  # name → index (in sent[name]) of the last echo received
-    kill_after_s = rng.uniform(0.002, max_kill_s)
     t0 = time.monotonic()
 
     def take(msgs: list[object]) -> None:
@@ -249,7 +252,7 @@ def _burst_and_kill(rng, gcs, pid, settable, parm, res, max_kill_s) -> None:  # 
             vals = sent.get(m.param_id)  # type: ignore[attr-defined]
             if not vals:
                 continue
-            for i in range(len(vals) - 1, -1, -1):
+            for i in range(len(vals)):
                 if f32(vals[i]) == f32(m.param_value):  # type: ignore[attr-defined]
                     acked[m.param_id] = max(acked.get(m.param_id, -1), i)  # type: ignore[attr-defined]
                     res.acked += 1
@@ -259,7 +262,10 @@ def _burst_and_kill(rng, gcs, pid, settable, parm, res, max_kill_s) -> None:  # 
         for _ in range(rng.randint(1, 20)):  # a burst of sets, then a short pause
             name, lo, hi, integer = rng.choice(settable)
             v = _random_value(rng, lo, hi, integer)
-            sent.setdefault(name, []).append(v)
+            vals = sent.setdefault(name, [])
+            if f32(v) in {f32(x) for x in vals}:
+                continue  # each value once a trial: an echo names the set it answers
+            vals.append(v)
             gcs.param_set(name, v)
         take(gcs.recv(rng.uniform(0.0, 0.004)))
     os.kill(pid, signal.SIGKILL)
@@ -303,6 +309,42 @@ def durable_write_ms(repeats: int = 200) -> dict[str, float]:
     }
 
 
+def burst_loop_ms(burst: int = 100, repeats: int = 5) -> float:
+    """The main thread's time for a burst of ``burst`` PARAM_SETs in a real Service (in this
+    process, real UDP): reading, checking and recording them, then sending their echoes —
+    the loop time a burst takes from the lockstep (the fsyncs run on the writer thread, and
+    the waits for them are not counted). Median of ``repeats`` bursts."""
+    from autopilot.params import make_registry
+    from autopilot.service.service import Service
+
+    rng = random.Random(7)
+    settable = _settable(make_registry())
+    times: list[float] = []
+    gcs_port = _free_udp_port()
+    with tempfile.TemporaryDirectory() as d:
+        svc = Service(f"udpin:127.0.0.1:{_free_udp_port()}", [f"udpin:127.0.0.1:{gcs_port}"],
+                      SYSID, Path(d))  # fmt: skip
+        gcs = Gcs(gcs_port)
+        try:
+            for _ in range(repeats):
+                for _ in range(burst):
+                    name, lo, hi, integer = rng.choice(settable)
+                    gcs.param_set(name, _random_value(rng, lo, hi, integer))
+                busy_s, echoes = 0.0, 0
+                deadline = time.monotonic() + 10.0
+                while echoes < burst and time.monotonic() < deadline:
+                    t0 = time.perf_counter()
+                    svc.serve_ground()
+                    svc.send_param_echoes(time.monotonic())
+                    busy_s += time.perf_counter() - t0
+                    echoes += sum(m.get_type() == "PARAM_VALUE" for m in gcs.recv(0.001))  # type: ignore[attr-defined]
+                times.append(busy_s * 1e3)
+        finally:
+            gcs.close()
+            svc.close()
+    return round(statistics.median(times), 3)
+
+
 def set_figures(sim_seconds: float = 5.0, burst: int = 100) -> dict[str, float]:
     """``param_set_durable_ms`` (single sets, one at a time) and ``param_burst_late_steps_pct``
     (``burst`` sets at once every second) against a paced SITL pair."""
@@ -322,7 +364,7 @@ def set_figures(sim_seconds: float = 5.0, burst: int = 100) -> dict[str, float]:
                     break
             end = time.monotonic() + sim_seconds - 0.5
             next_burst = time.monotonic() + 0.5
-            while time.monotonic() < end:
+            while time.monotonic() < end and sim.poll() is None:
                 if time.monotonic() >= next_burst:
                     next_burst += 1.0
                     for _ in range(burst):
@@ -347,6 +389,7 @@ def set_figures(sim_seconds: float = 5.0, burst: int = 100) -> dict[str, float]:
         out, _ = sim.communicate(timeout=sim_seconds * 10 + 60)
     run = _sim_figures(out)
     return {
+        "param_burst_loop_ms": burst_loop_ms(burst),
         "param_set_durable_ms": round(statistics.median(rtts), 3) if rtts else float("nan"),
         "param_burst_late_steps_pct": round(100.0 * run["late_steps"] / max(run["steps"], 1), 3),
     }

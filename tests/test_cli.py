@@ -134,7 +134,9 @@ def test_bench_quick_json() -> None:
                 "rtf_paced_1x", "armable_after_start_s", "param_download_ms",
                 "rtf_udp_pair_400hz", "rtf_udp_1khz", "mission_100_up_down_ms"):  # fmt: skip
         assert _number(figures[key]) and figures[key] > 0.0, figures  # speed is not asserted
-    for key in ("late_steps_paced_1x_pct", "max_lag_paced_1x_ms"):
+    for key in ("param_set_durable_ms", "param_journal_append_ms", "param_atomic_write_ms"):
+        assert _number(figures[key]) and figures[key] > 0.0, figures
+    for key in ("late_steps_paced_1x_pct", "max_lag_paced_1x_ms", "param_burst_late_steps_pct"):
         assert _number(figures[key]) and figures[key] >= 0.0, figures
 
 

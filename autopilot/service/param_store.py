@@ -232,18 +232,20 @@ class ParamStore:
         job = self._job
         if job is not None and not job.done and not (self._thread and self._thread.is_alive()):
             self._run(job)
+            job.done = True
         if job is not None and job.done:
             self.durable = job.seq
             self._job = None
         if self._job is None and (self._pending or self.journal_lines):
             snap = _Job(self.recorded, snapshot=self.registry.as_dict())
             self._run(snap)
+            snap.done = True
             if not snap.error:
                 self.durable = snap.seq
                 self._pending.clear()
                 self.journal_lines = 0
-        released = [(r, m) for _, r, m in self._held]
-        self._held.clear()
+        released = [(r, m) for seq, r, m in self._held if seq <= self.durable]
+        self._held.clear()  # the rest were not saved: unanswered, the GCS sends them again
         if self._fd >= 0:
             os.close(self._fd)
             self._fd = -1
@@ -272,7 +274,8 @@ class ParamStore:
                     return  # closing
             self._run(job)
             with contextlib.suppress(OSError):  # a full pipe: the loop is waking anyway
-                os.write(self._wake_w, b"!")
+                os.write(self._wake_w, b"!")  # before ``done``: poll() drains it once done
+            job.done = True
 
     def _run(self, job: _Job) -> None:
         """Append + fsync, or compact: rewrite the .parm atomically, then empty the journal."""
@@ -289,7 +292,6 @@ class ParamStore:
             self.fsyncs += 1
         except OSError as exc:
             job.error = f"Params: not saved: {exc}"
-        job.done = True
 
     def _journal_fd(self) -> int:
         if self._fd < 0:

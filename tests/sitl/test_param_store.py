@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import signal
 import time
 from collections.abc import Callable, Iterator
@@ -113,6 +114,7 @@ def test_echo_held_until_its_line_is_on_disk_and_burst_grouped(tmp_path: Path) -
         time.sleep(0.001)
     assert store.journal_lines == 0 and journal_path(parm).read_bytes() == b""
     assert read_parm(parm)[0]["ANGLE_MAX"] == 44.75
+    assert not store.busy() and select.select([store.wake_r], [], [], 0.0)[0] == []  # no spin
     store.close()
 
 

@@ -31,6 +31,7 @@ from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
 from autopilot.service.command_server import ACCEPTED, DENIED, CommandServer
 from autopilot.service.param_server import ParamServer
+from autopilot.service.param_store import load_state
 from autopilot.service.pilot import PilotMapper
 from autopilot.vehicle import Vehicle
 from protocol.modes import MODE_TABLE, FlightMode
@@ -472,6 +473,6 @@ def test_condition_yaw_and_live_hover_throttle_in_flight(rig: Rig, state_dir: Pa
     listed = rig.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_index == idx, 20)
     assert by_name == by_index.param_value == listed.param_value
     assert abs(by_name - 0.6) > 1e-3
-    parm = state_dir / f"params-{SYSID}.parm"  # saved by the loop soon after the set
-    lines = [ln.split() for ln in parm.read_text().splitlines()] if parm.exists() else []
-    assert ["MOT_THST_HOVER", "0.6"] in lines  # the file keeps the registry's value
+    kept = make_registry()  # on disk since the set's echo (.parm + journal)
+    assert load_state(state_dir / f"params-{SYSID}.parm", kept)[0] == []
+    assert kept["MOT_THST_HOVER"] == 0.6  # the files keep the registry's value

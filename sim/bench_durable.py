@@ -345,7 +345,9 @@ def burst_loop_ms(burst: int = 100, repeats: int = 5) -> float:
     return round(statistics.median(times), 3)
 
 
-def set_figures(sim_seconds: float = 5.0, burst: int = 100) -> dict[str, float]:
+def set_figures(
+    sim_seconds: float = 5.0, burst: int = 100, loop_repeats: int = 5
+) -> dict[str, float]:
     """``param_set_durable_ms`` (single sets, one at a time) and ``param_burst_late_steps_pct``
     (``burst`` sets at once every second) against a paced SITL pair."""
     from autopilot.params import make_registry
@@ -389,7 +391,7 @@ def set_figures(sim_seconds: float = 5.0, burst: int = 100) -> dict[str, float]:
         out, _ = sim.communicate(timeout=sim_seconds * 10 + 60)
     run = _sim_figures(out)
     return {
-        "param_burst_loop_ms": burst_loop_ms(burst),
+        "param_burst_loop_ms": burst_loop_ms(burst, loop_repeats),
         "param_set_durable_ms": round(statistics.median(rtts), 3) if rtts else float("nan"),
         "param_burst_late_steps_pct": round(100.0 * run["late_steps"] / max(run["steps"], 1), 3),
     }

@@ -265,3 +265,26 @@ def test_sigkill_trials_nothing_acknowledged_is_lost(tmp_path: Path) -> None:
     assert (res.corrupt, res.acked_lost, res.temps_left) == (0, 0, 0)
     assert res.trials == 12 and res.acked >= 12  # the trials did acknowledge sets
     assert res.killed_at_start >= 1  # and some crashed a start (replay, compaction)
+
+
+def test_killed_the_moment_a_mission_is_accepted_the_mission_is_kept(
+    forked: Callable[[], tuple[int, Gcs]], tmp_path: Path
+) -> None:
+    """MISSION_ACK ACCEPTED means "on disk": a SIGKILL right after it loses nothing."""
+    from protocol import mission_client as mc
+    from protocol.link import open_link
+
+    pid, gcs = forked()
+    port = gcs.dest[1]
+    gcs.close()
+    link = open_link(f"udpout:127.0.0.1:{port}", 255, 190)
+    try:
+        items = _square()
+        assert mc.upload(link, (1, 1), items) == mav.MAV_MISSION_ACCEPTED
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+    finally:
+        link.close()
+    path = list_path(tmp_path, 1, pm.MISSION)
+    got, errors = pm.from_wpl(path.read_text(), pm.MISSION)
+    assert errors == [] and [(i.x, i.y) for i in got] == [(i.x, i.y) for i in items]

@@ -398,8 +398,10 @@ def transfer_text(label: str, done: int, total: int, width_cells: int = 20) -> T
     return t
 
 
-def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0) -> GcsApp:
-    """The GCS on ``url`` (or replaying ``replay``), recording a .tlog unless replaying."""
+def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0,
+              signing_key: bytes | None = None) -> GcsApp:  # fmt: skip
+    """The GCS on ``url`` (or replaying ``replay``), recording a .tlog unless replaying;
+    ``signing_key``: MAVLink 2 signing from the start (README "Signing")."""
     from protocol.ground.replay import ReplayPlayer
     from protocol.ground.tlog import TlogWriter
 
@@ -408,11 +410,12 @@ def build_app(url: str, state_dir: Path, replay: Path | None = None, speed: floa
         note = f"replaying {replay} (read-only)"
     else:
         tlog = TlogWriter.open(Path(state_dir) / "logs" / time.strftime("%Y-%m-%d"), prefix="")
-        link = GcsLink(url=url, tlog=tlog)
+        link = GcsLink(url=url, tlog=tlog, signing_key=signing_key)
         note = f"recording {tlog.path}"
     return GcsApp(link, note)
 
 
-def run_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0) -> int:
-    build_app(url, state_dir, replay, speed).run()
+def run_app(url: str, state_dir: Path, replay: Path | None = None, speed: float = 1.0,
+            signing_key: bytes | None = None) -> int:  # fmt: skip
+    build_app(url, state_dir, replay, speed, signing_key).run()
     return 0

@@ -27,8 +27,27 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="replay speed (1 = as recorded, 0 = as fast as possible)")  # fmt: skip
     p.add_argument("--state-dir", type=Path, default=None, metavar="DIR",
                    help="where logs/ goes (default $XDG_DATA_HOME/quadpilot)")  # fmt: skip
+    add_signing_flags(p)
     p.set_defaults(func=run)
     return p
+
+
+def add_signing_flags(p: argparse.ArgumentParser) -> None:
+    """``--signing-passphrase TEXT`` | ``--signing-key FILE``: MAVLink 2 signing (README
+    "Signing"); the same flags on ``quadpilot autopilot``, ``gcs`` and ``sitl``."""
+    key = p.add_mutually_exclusive_group()
+    key.add_argument("--signing-passphrase", metavar="TEXT",
+                     help="sign with the key SHA-256(TEXT) (MAVProxy's `signing setup TEXT`)")  # fmt: skip
+    key.add_argument("--signing-key", type=Path, metavar="FILE",
+                     help="sign with the key in FILE (32 bytes, or 64 hex digits)")  # fmt: skip
+
+
+def signing_key_of(args: argparse.Namespace) -> bytes | None:
+    """The key the signing flags give (None: neither); ``ValueError``/``OSError`` if bad."""
+    from protocol.signing import key_from_flags
+
+    return key_from_flags(getattr(args, "signing_passphrase", None),
+                          getattr(args, "signing_key", None))  # fmt: skip
 
 
 def state_dir_or_default(path: Path | None) -> Path:
@@ -47,7 +66,9 @@ def run(args: argparse.Namespace) -> int:
         print("quadpilot gcs: --speed must be >= 0", file=sys.stderr)
         return 2
     try:
-        return run_app(args.connect, state_dir_or_default(args.state_dir), args.replay, args.speed)
+        key = signing_key_of(args)
+        return run_app(args.connect, state_dir_or_default(args.state_dir), args.replay, args.speed,
+                       key)  # fmt: skip
     except (OSError, ValueError) as exc:
         print(f"quadpilot gcs: {exc}", file=sys.stderr)
         return 2

@@ -17,6 +17,7 @@ from typing import Any, Literal, get_args
 from gcs.cmdline_args import _args, _Bad, _number
 from gcs.cmdline_nav import NAV_HELP, NAV_PARSERS, NAV_SUBWORDS, NavAction
 from gcs.cmdline_replay import REPLAY_HELP, REPLAY_PARSERS, REPLAY_SUBWORDS, ReplayAction
+from gcs.cmdline_signing import SIGNING_HELP, SIGNING_PARSERS, SIGNING_SUBWORDS, SigningAction
 
 # --- actions ---------------------------------------------------------------------------------
 
@@ -167,6 +168,7 @@ Action = (
     Arm | Disarm | SetMode | ListModes | ParamSet | ParamShow | ParamFetch | ParamLoad | ParamSave
     | ParamDiff | ParamUndo | Push | Wind | Takeoff | Land | Rtl | Sticks | Throttle | Rate
     | Vehicle | Link | Tune | Step | ShowLog | Help | Quit | NavAction | ReplayAction
+    | SigningAction
 )  # fmt: skip
 
 
@@ -193,6 +195,7 @@ HELP: dict[str, str] = {
     "rate": "rate NAME HZ — set a message's stream rate (e.g. rate ATTITUDE 50; 0 stops it)",
     "vehicle": "vehicle N — talk to system id N",
     "link": "link [URL] — show or change the connection (e.g. udpin:0.0.0.0:14550)",
+    **SIGNING_HELP,
     "tune": "tune AXIS — tuning view for roll|pitch|yaw",
     "step": "step [SIZE_DEG] — command an attitude step on the tuned axis",
     "log": "log — show the telemetry log path",
@@ -214,6 +217,7 @@ _SUBWORDS: dict[str, tuple[str, ...]] = {
     "help": VERBS,
     **NAV_SUBWORDS,
     **REPLAY_SUBWORDS,
+    **SIGNING_SUBWORDS,
 }
 _IDENT = re.compile(r"[A-Z][A-Z0-9_]*\Z")
 _PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}\Z")
@@ -405,6 +409,7 @@ _PARSERS: dict[str, Callable[[list[str]], Action]] = {
     "quit": _no_args("quit", Quit),
     **NAV_PARSERS,
     **REPLAY_PARSERS,
+    **SIGNING_PARSERS,
 }
 
 

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 from gcs import cmdline as c
 from gcs.cmdline_nav import FenceList, NavAction, WpList
 from gcs.cmdline_replay import Pause, Seek, Speed
+from gcs.cmdline_signing import SigningAction, SigningStatus
 from gcs.confirm import ConfirmScreen
 from gcs.mission_commands import MissionCommands
 from gcs.sticks import KeyboardSticks
@@ -33,7 +34,8 @@ FORCE_MAGIC = 21196.0
 PX4 = mavlink.MAV_AUTOPILOT_PX4
 # what the command line may do in a replay (read-only: nothing here sends); the rest is refused
 READ_ONLY_ACTIONS = (c.ParamShow, c.ParamSave, c.ParamDiff, c.Vehicle, c.Link, c.Tune, c.ShowLog,
-                     c.Help, c.Quit, WpList, FenceList, Seek, Speed, Pause)  # fmt: skip
+                     c.Help, c.Quit, WpList, FenceList, Seek, Speed, Pause,
+                     SigningStatus)  # fmt: skip
 
 
 class CommandRunner:
@@ -182,6 +184,10 @@ class CommandRunner:
             return
         if isinstance(a, Seek | Speed | Pause):
             app.replay_command(a)
+        elif isinstance(a, SigningAction):
+            from gcs.signing_commands import run_signing
+
+            run_signing(app, a)
         elif isinstance(a, NavAction):
             self.nav.run(a)
         elif isinstance(a, c.Arm):

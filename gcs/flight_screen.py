@@ -28,13 +28,15 @@ from gcs.widgets.status_column import HIGH, LOW, MUST, Row, StatusColumn
 from gcs.widgets.sticks import Sticks
 from gcs.widgets.typed_input import TypedInput
 from protocol.ground.gps_state import GpsState
-from protocol.ground.state import GroundState, StatusLine, VehicleView
+from protocol.ground.link import GCS_COMPID, GCS_SYSID
+from protocol.ground.state import GroundState, LinkHealth, StatusLine, VehicleView
 
 SEVERITY_STYLE = {
     0: "bold white on red", 1: "bold red", 2: "bold red", 3: "red", 4: "yellow", 5: "cyan",
     6: "default", 7: "dim",
 }  # fmt: skip
 AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "generic", 8: "none"}
+BY_US = f" by {GCS_SYSID}/{GCS_COMPID}"  # a vehicle naming who commanded it (README "Signing")
 TYPE_NAMES = {2: "quad", 13: "hexa", 14: "octo", 1: "plane", 10: "rover", 3: "coax", 4: "heli"}
 
 
@@ -54,14 +56,26 @@ def link_line(state: GroundState, url: str | Text, status: str, now_s: float) ->
         t.append(f" {url} ", style="bold")
     if v is None:
         t.append(f" {status} · no vehicle yet", style="yellow")
+        t.append_text(signing_text(lk))
     else:
         t.append("hb ")
         t.append_text(age_text(v.heartbeat_age_s(now_s)))
         t.append(f" · {lk.rate_hz(now_s):.0f} msg/s · loss {lk.loss_pct:.1f}%")
+        t.append_text(signing_text(lk))
         t.append(f" · #{v.sysid} {TYPE_NAMES.get(v.mav_type, f'type {v.mav_type}')}"
                  f" {AUTOPILOT_NAMES.get(v.autopilot, f'ap {v.autopilot}')}")  # fmt: skip
         if len(state.vehicles) > 1:
             t.append(f" · {len(state.vehicles)} vehicles (v: pick)", style="cyan")
+    return t
+
+
+def signing_text(lk: LinkHealth) -> Text:
+    """`` · signing: on, 12 rejected`` while the link signs (nothing when it does not)."""
+    if not lk.signing:
+        return Text("")
+    t = Text(" · signing: on", style="green")
+    if lk.signing_rejected:
+        t.append(f", {lk.signing_rejected} rejected", style="yellow")
     return t
 
 
@@ -153,7 +167,10 @@ def recorded_stamp(t_s: float) -> str:
 
 def status_line(line: StatusLine, stamp: Callable[[float], str] = wall_stamp) -> Text:
     t = Text(f"{stamp(line.t_s)} ", style="dim")
-    t.append(line.text, style=SEVERITY_STYLE.get(line.severity, "default"))
+    text = line.text  # "Mode LOITER by 255/190" (this GCS's ids) → "Mode LOITER by you"
+    if BY_US in text:
+        text = text.replace(BY_US, " by you")
+    t.append(text, style=SEVERITY_STYLE.get(line.severity, "default"))
     return t
 
 

@@ -130,6 +130,10 @@ def commands(args: argparse.Namespace, ep: Endpoints) -> dict[str, list[str]]:
         autopilot += ["--out", url]
     if args.state_dir:
         autopilot += ["--state-dir", args.state_dir]
+    if getattr(args, "signing_passphrase", None) is not None:
+        autopilot += ["--signing-passphrase", args.signing_passphrase]
+    elif getattr(args, "signing_key", None) is not None:
+        autopilot += ["--signing-key", str(args.signing_key)]
     return {"autopilot": autopilot, "sim": sim}
 
 
@@ -179,6 +183,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", action="append", default=[], metavar="URL", type=url_arg,
                    help="an extra ground endpoint for the autopilot (repeatable)")  # fmt: skip
     p.add_argument("--state-dir", help="where the vehicle keeps its parameters")
+    from gcs.cli import add_signing_flags
+
+    add_signing_flags(p)  # to the autopilot and the GCS (README "Signing")
     p.add_argument("--pin", choices=("split", "same", "none"), default="split",
                    help="CPU pinning: a core each (default), both on one core, or none")  # fmt: skip
     p.set_defaults(func=run)
@@ -191,6 +198,13 @@ def run(args: argparse.Namespace) -> int:
     if args.free_run and str(args.speedup).strip().lower() == "max":
         print("quadpilot sitl: --free-run needs --speedup N (it paces to the wall clock), "
               "not max", file=sys.stderr)  # fmt: skip
+        return 2
+    try:
+        from gcs.cli import signing_key_of
+
+        signing_key_of(args)
+    except (OSError, ValueError) as exc:
+        print(f"quadpilot sitl: {exc}", file=sys.stderr)
         return 2
     ep = Endpoints(args.instance)
     cores = sorted(os.sched_getaffinity(0))
@@ -255,10 +269,15 @@ def _run_gcs(args: argparse.Namespace, ep: Endpoints, children: dict) -> int:
     from pathlib import Path
 
     from gcs.app import build_app
-    from gcs.cli import state_dir_or_default
+    from gcs.cli import signing_key_of, state_dir_or_default
+    from protocol.signing import KeyStore
 
     state = state_dir_or_default(Path(args.state_dir) if args.state_dir else None)
-    app = build_app(f"udpin:0.0.0.0:{ep.gcs_port}", state)
+    key = signing_key_of(args)
+    if key is None:  # the vehicle signs with a stored key: so does its GCS, on this machine
+        with contextlib.suppress(OSError, ValueError):
+            key = KeyStore(state, ep.sysid).load().key
+    app = build_app(f"udpin:0.0.0.0:{ep.gcs_port}", state, signing_key=key)
     app.note(f"SITL -I {ep.instance}: sysid {ep.sysid}; scripts (pymavlink, MAVSDK) on "
              f"udpin:0.0.0.0:{ep.api_port}; q quits and stops the sim and the autopilot")  # fmt: skip
 

@@ -1,14 +1,17 @@
 """Ground messages → the servers. Messages addressed to another system or component are
 counted (``LinkStats.wrong_target``) and ignored; replies go back on the link and to the
-address the request came from."""
+address the request came from. What a command changed (mode, armed) and a parameter set by a
+system other than the one in control are announced with the sender
+(:mod:`autopilot.service.authority`)."""
 
 from __future__ import annotations
 
 import time
 from typing import TYPE_CHECKING
 
-from autopilot.service.command_server import SET_MODE_MSG
+from autopilot.service.command_server import CMD_ARM, FORCE_CODES, SET_MODE_MSG
 from autopilot.types import SEVERITY_WARNING
+from protocol.params import param_name
 
 if TYPE_CHECKING:
     from autopilot.service.links import Endpoint
@@ -73,8 +76,11 @@ class GroundHandler:
                 conf = 0
                 frame = m.frame  # type: ignore[attr-defined]
             cs = svc.commands
+            was = svc.authority.before()
             result, replies = cs.handle((link, addr, *sender), m.command, params, conf, frame)  # type: ignore[attr-defined]
             svc.flush_events()  # the reasons (PreArm: …) before the result
+            force = m.command == CMD_ARM and params[1] in FORCE_CODES  # type: ignore[attr-defined]
+            svc.authority.after_command(sender, was, force)
             for r in replies:
                 reply(r, addr)
             reply(cs.ack(m.command, result, sender), addr)  # type: ignore[attr-defined]
@@ -86,8 +92,10 @@ class GroundHandler:
                 reply(r, addr)
         elif t == "SET_MODE":
             cs = svc.commands
+            was = svc.authority.before()
             result = cs.set_mode_message(msg.base_mode, msg.custom_mode)  # type: ignore[attr-defined]
             svc.flush_events()
+            svc.authority.after_command(sender, was)
             reply(cs.ack(SET_MODE_MSG, result, sender), addr)
         elif t == "PARAM_REQUEST_LIST":
             svc.params.request_list((link, addr))
@@ -104,6 +112,10 @@ class GroundHandler:
                 reply(pv, addr)
             if reason:
                 svc.statustext(SEVERITY_WARNING, reason)
+            elif pv is not None:
+                svc.authority.after_param_set(sender, param_name(m.param_id))  # type: ignore[attr-defined]
+        elif t == "SETUP_SIGNING":
+            svc.statustext(*svc.signing.setup(link, msg, addr))
         elif t == "REQUEST_DATA_STREAM":
             m = msg
             rate = m.req_message_rate  # type: ignore[attr-defined]

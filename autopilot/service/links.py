@@ -6,7 +6,11 @@ writes UDP itself, one datagram at a time, so that
 * every message is known with the address it came from (replies go to whoever wrote);
 * a truncated or garbage datagram never leaks bytes into the parse of the next one (the parser
   is reset per datagram) and never raises: it is counted in :attr:`Endpoint.bad`;
-* a ``udpin`` endpoint only sends telemetry to addresses that have sent valid MAVLink 2.
+* a ``udpin`` endpoint only sends telemetry to addresses that have sent valid MAVLink 2;
+* with MAVLink 2 signing on (:meth:`Endpoint.set_signing`: pymavlink signs and checks), every
+  message sent is signed and a message refused for its signature (unsigned, badly signed or
+  replayed; HEARTBEAT and RADIO_STATUS are taken unsigned) is counted in
+  :attr:`LinkStats.signing_rejected` (README "Signing").
 
 Non-UDP endpoints (``tcp:``, ``tcpin:``, serial) use pymavlink's own byte stream.
 """
@@ -20,10 +24,12 @@ from dataclasses import dataclass, field
 
 from protocol.fastframe import crc16
 from protocol.link import open_link
+from protocol.signing import allow_unsigned, guard_stream_timestamps
 
 UDP_MAX = 65535
 MAX_DATAGRAMS_PER_POLL = 64
 MAGIC_V2 = 0xFD
+INVALID_SIGNATURE = "Invalid signature"  # pymavlink's BAD_DATA reason for a refused signature
 _HEADER_V1_PLUS_CRC = 8
 
 
@@ -32,6 +38,7 @@ class LinkStats:
     received: int = 0  # valid MAVLink 2 messages
     bad: int = 0  # garbage, bad CRC, truncated, MAVLink 1, parse errors
     wrong_target: int = 0  # valid, but addressed to another system/component
+    signing_rejected: int = 0  # signing on: unsigned, badly signed or replayed (not in ``bad``)
     sent: int = 0
     send_errors: int = 0
 
@@ -111,6 +118,9 @@ class Endpoint:
 
     def _valid(self, m: object) -> bool:
         try:
+            if m.get_type() == "BAD_DATA" and getattr(m, "reason", "") == INVALID_SIGNATURE:  # type: ignore[attr-defined]
+                self.stats.signing_rejected += 1
+                return False
             if m.get_type() == "BAD_DATA" or m.get_msgbuf()[0] != MAGIC_V2:  # type: ignore[attr-defined]
                 self.stats.bad += 1
                 return False
@@ -132,6 +142,21 @@ class Endpoint:
             if self._valid(m):
                 yield m, None
 
+    # ------------------------------------------------------------------ signing
+    @property
+    def signing(self) -> bool:
+        return self.mav.signing.secret_key is not None
+
+    def set_signing(self, key: bytes | None, timestamp: int = 0, link_id: int = 0) -> None:
+        """Sign everything sent and refuse what is not signed with ``key`` (None: off), from
+        ``timestamp`` (10 µs since 2015), as link ``link_id`` of this system."""
+        if key is None:
+            self.conn.disable_signing()
+            return
+        self.conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=allow_unsigned,
+                                initial_timestamp=timestamp, link_id=link_id)  # fmt: skip
+        guard_stream_timestamps(self.mav)
+
     # ------------------------------------------------------------------ send
     def send(self, msg: object, addr: object = None) -> None:
         """Send to ``addr`` (a reply) or, with None, to every destination of this link."""
@@ -152,7 +177,8 @@ class Endpoint:
 
     def reframe(self, frame: bytes, crc_extra: int) -> bytes:
         """An unsigned MAVLink 2 ``frame`` packed by another link (same system and component),
-        with this link's sequence number (advanced) and the CRC recomputed."""
+        with this link's sequence number (advanced) and the CRC recomputed (never for a signed
+        link: a signature covers the sequence number, see ``Service.broadcast``)."""
         mav = self.mav
         b = bytearray(frame)
         b[4] = mav.seq

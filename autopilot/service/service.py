@@ -24,12 +24,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.params import make_registry
 from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
+from autopilot.service.authority import Authority
 from autopilot.service.command_server import CommandServer
 from autopilot.service.ground import GroundHandler
 from autopilot.service.links import Endpoint
 from autopilot.service.missions import open_missions
 from autopilot.service.param_server import ParamServer
 from autopilot.service.pilot import PilotMapper
+from autopilot.service.signing import VehicleSigning
 from autopilot.service.sim_link import SIM_TIMEOUT_S, SimLinkTexts
 from autopilot.types import SEVERITY_WARNING
 from autopilot.vehicle import Vehicle
@@ -51,6 +53,7 @@ from protocol.hil import (
 )
 from protocol.link import lockstep_spin_s, url_arg
 from protocol.paths import default_state_dir
+from protocol.signing import KeyStore, key_from_flags
 
 DEFAULT_SIM = "udpin:127.0.0.1:4560"
 DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
@@ -66,7 +69,7 @@ class Service:
 
     def __init__(
         self, sim_url: str, outs: list[str], sysid: int, state_dir: Path, preset: str = "tuned",
-        log=None,
+        log=None, signing_key: bytes | None = None,
     ) -> None:  # fmt: skip
         self.sysid = sysid
         self.log = log or (lambda text: None)
@@ -103,6 +106,8 @@ class Service:
         ]
         self._sim_decoders = {d.msg_id: d for d in decoders}
         self.ground = [Endpoint(u, sysid, 1) for u in outs]
+        self.authority = Authority(self.vehicle, self.statustext)
+        self.signing = VehicleSigning(KeyStore(state_dir, sysid), self.ground, signing_key)
         self.handler = GroundHandler(self)
         # Ground datagrams waiting when a sample arrives are served before it is stepped: a
         # script that sends RC override / a command and then lets the sim step sees it applied
@@ -158,10 +163,11 @@ class Service:
 
     def broadcast(self, msg: object) -> None:
         """To every ground link, packed once: the other links get the same frame with their
-        own sequence number (and CRC) patched in."""
+        own sequence number (and CRC) patched in; signed, each link packs (and signs) its own."""
         links = self.ground
-        if len(links) == 1:
-            links[0].send(msg)
+        if len(links) == 1 or self.signing.on:
+            for link in links:
+                link.send(msg)
             return
         first = links[0]
         buf = first.pack(msg)
@@ -360,6 +366,8 @@ class Service:
             for (link, addr), msg in self.missions.tick(now):  # one clock read for both
                 link.send(msg, addr)
             self.check_sim_timeout(now)
+            for severity, text in self.signing.tick(now):
+                self.statustext(severity, text)
             if self._params_dirty_since >= 0:
                 self.save_params(now)
             if now >= end:
@@ -367,6 +375,8 @@ class Service:
 
     def close(self) -> None:
         self.save_params(time.monotonic(), force=True)
+        with contextlib.suppress(OSError):
+            self.signing.close()
         for link in [self.sim, *self.ground]:
             link.close()
 
@@ -404,6 +414,16 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
         "--preset", default="tuned", choices=["tuned", "paper-table6"],
         help="gain preset applied before the saved parameters (default tuned)",
     )  # fmt: skip
+    key = p.add_mutually_exclusive_group()
+    key.add_argument(
+        "--signing-passphrase", metavar="TEXT",
+        help="MAVLink 2 signing with the key SHA-256(TEXT), as MAVProxy's `signing setup TEXT`; "
+        "stored in the state dir (README \"Signing\")",
+    )  # fmt: skip
+    key.add_argument(
+        "--signing-key", type=Path, metavar="FILE",
+        help="MAVLink 2 signing with the key in FILE (32 bytes, or 64 hex digits); stored",
+    )  # fmt: skip
     p.add_argument("-v", "--verbose", action="store_true", help="print STATUSTEXTs and stats")
     p.set_defaults(func=run)
 
@@ -416,8 +436,9 @@ def run(args: argparse.Namespace) -> int:
     state_dir = args.state_dir if args.state_dir is not None else default_state_dir()
     log = (lambda text: print(text, file=sys.stderr, flush=True)) if args.verbose else None
     try:
+        key = key_from_flags(args.signing_passphrase, args.signing_key)
         svc = Service(args.sim, list(args.out or DEFAULT_OUTS), args.sysid, state_dir,
-                      args.preset, log)  # fmt: skip
+                      args.preset, log, key)  # fmt: skip
     except (OSError, ValueError) as exc:
         print(f"quadpilot autopilot: {exc}", file=sys.stderr)
         return 2

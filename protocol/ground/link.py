@@ -17,6 +17,11 @@ a ``.tlog``), records every frame, and keeps :class:`protocol.ground.state.Groun
 * The UI reads the state under :attr:`GcsLink.lock` at its own pace; it never waits for the link.
 * A replay (``replay``: a :class:`protocol.ground.replay.ReplayPlayer`) is read-only: nothing is
   sent, no command is tracked, and :attr:`GcsLink.clock` is the recorded time.
+* MAVLink 2 signing (``signing_key``, :meth:`GcsLink.set_signing`, :meth:`GcsLink.setup_signing`;
+  pymavlink signs and checks, :mod:`protocol.signing`): everything sent is signed; a message not
+  signed with the key is dropped (HEARTBEAT and RADIO_STATUS are taken unsigned) and counted in
+  ``state.link.signing_rejected``; the timestamp is kept up with the clock every
+  ``SIGNING_CLOCK_S``, as MAVProxy's signing module does.
 """
 
 from __future__ import annotations
@@ -36,6 +41,12 @@ from pymavlink.dialects.v20 import all as mavlink
 from protocol.ground.state import GroundState, VehicleView
 from protocol.ground.tlog import TlogWriter
 from protocol.link import mavutil, open_link
+from protocol.signing import (
+    allow_unsigned,
+    guard_stream_timestamps,
+    is_zero_key,
+    signing_timestamp,
+)
 
 DIALECT = "all"  # ArduPilot's messages and the newer common ones (AVAILABLE_MODES …)
 GCS_SYSID = 255
@@ -45,6 +56,8 @@ HEARTBEAT_S = 1.0
 COMMAND_RETRY_S = 1.0
 COMMAND_ATTEMPTS = 3
 STREAM_ANSWER_S = 1.5  # no ACK to SET_MESSAGE_INTERVAL by then → REQUEST_DATA_STREAM
+SIGNING_CLOCK_S = 10.0  # the signing timestamp is pushed up to the clock this often (MAVProxy)
+INVALID_SIGNATURE = "Invalid signature"  # pymavlink's BAD_DATA reason for a refused signature
 
 # What the screens need, Hz (SET_MESSAGE_INTERVAL); the legacy streams cover the same.
 STREAMS_HZ: dict[int, float] = {
@@ -133,6 +146,7 @@ class GcsLink:
     replay: object | None = None
     request_streams: bool = True
     clock: Callable[[], float] = time.monotonic
+    signing_key: bytes | None = None  # MAVLink 2 signing with this key (None: unsigned)
 
     def __post_init__(self) -> None:
         self.lock = threading.RLock()
@@ -149,6 +163,8 @@ class GcsLink:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="gcs-link", daemon=True)
         self._next_hb = 0.0
+        self._next_signing_clock = 0.0
+        self.state.link.signing = self.signing_key is not None
         self.read_only = self.replay is not None
         self.reset_listeners: list[Callable[[], None]] = []  # after a replay's seek back
         self.replay_gcs_frames = 0  # the ground station's own messages passed over in a replay
@@ -188,6 +204,8 @@ class GcsLink:
                 self._conn = open_link(self.url, GCS_SYSID, GCS_COMPID, dialect=DIALECT, **extra)
                 self._conn.mav.robust_parsing = True
                 self._conn.mav.set_send_callback(self._on_sent)
+                with self.lock:
+                    self._apply_signing(self._conn)
             except Exception as exc:
                 self.status = f"cannot open {self.url}: {exc}"
                 self._stop.wait(RECONNECT_S)
@@ -241,7 +259,10 @@ class GcsLink:
         kind = msg.get_type()  # type: ignore[attr-defined]
         with self.lock:
             if kind == "BAD_DATA":
-                self.state.link.on_bad()
+                if getattr(msg, "reason", "") == INVALID_SIGNATURE:
+                    self.state.link.signing_rejected += 1
+                else:
+                    self.state.link.on_bad()
                 return
             if record and self.tlog is not None:
                 self.tlog.write(bytes(msg.get_msgbuf()))  # type: ignore[attr-defined]
@@ -263,6 +284,12 @@ class GcsLink:
         with self.lock:
             if self.tlog is not None:
                 self.tlog.flush_due()
+            if now >= self._next_signing_clock:
+                self._next_signing_clock = now + SIGNING_CLOCK_S
+                conn = self._conn
+                sig = conn.mav.signing if conn is not None else None
+                if sig is not None and sig.sign_outgoing:
+                    sig.timestamp = max(sig.timestamp, signing_timestamp())
             for key, queue in list(self._pending.items()):
                 for pc in list(queue):
                     if now - pc.sent_s < COMMAND_RETRY_S:
@@ -324,6 +351,37 @@ class GcsLink:
                 st.refused += 1
                 if not st.legacy and st.refused >= len(STREAMS_HZ) // 2:
                     self._legacy_streams(src)
+
+    # ------------------------------------------------------------------ signing
+    def _apply_signing(self, conn: mavutil.mavfile) -> None:
+        key = self.signing_key
+        if key is None:
+            conn.disable_signing()
+        else:  # the timestamp from the clock (pymavlink's default, as MAVProxy)
+            conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=allow_unsigned)
+            guard_stream_timestamps(conn.mav)
+        self.state.link.signing = key is not None
+
+    def set_signing(self, key: bytes | None) -> None:
+        """Sign with ``key`` from now on and refuse what is not signed with it (None: off)."""
+        with self.lock:
+            self.signing_key = key
+            self.state.link.signing = key is not None
+            if self._conn is not None:
+                self._apply_signing(self._conn)
+
+    def setup_signing(self, key: bytes) -> bool:
+        """SETUP_SIGNING with ``key`` to the selected vehicle (sent as the link is now: signed
+        or not), then the link signs with it; an all-zero key turns signing off on both
+        (MAVProxy's ``signing setup`` / ``signing remove``). False: no vehicle or no link."""
+        v = self.state.vehicle
+        if v is None or self.read_only:
+            return False
+        ts = signing_timestamp()
+        sent = self._send(lambda mav: mav.setup_signing_send(v.sysid, v.compid, list(key), ts))
+        if sent:
+            self.set_signing(None if is_zero_key(key) else key)
+        return sent
 
     # ------------------------------------------------------------------ sending
     def _send(self, fn: Callable[[Any], None]) -> bool:

@@ -50,6 +50,8 @@ class LinkHealth:
     bad: int = 0
     lost: int = 0
     last_rx_s: float = -math.inf
+    signing: bool = False  # MAVLink 2 signing on (protocol.ground.link)
+    signing_rejected: int = 0  # messages refused for their signature (not in ``bad``)
     _seq: dict[tuple[int, int], int] = field(default_factory=dict)
     _last_s: dict[tuple[int, int], float] = field(default_factory=dict)
     _times: deque[float] = field(default_factory=deque)

@@ -5,11 +5,12 @@
   Without MAVLink 2 signing anyone who reaches a ground port can command the vehicle (as with
   ArduPilot); these texts say who did.
 * Every mode change and every arm or disarm made by a command (COMMAND_LONG/COMMAND_INT, SET_MODE)
-  is announced with its sender: ``Mode LOITER by 77/190``, ``Armed by 255/190``,
-  ``Disarmed by 255/190`` — INFO from the one in control, WARNING from any other.
-* From a system other than the one in control, a disarm in flight is CRITICAL
-  (``Disarmed in flight by 77/190 (force)``) and every parameter it sets is a WARNING
-  (``Param ATC_RAT_RLL_P set by 77/190``).
+  names its sender in the core's own text: ``Mode LOITER by 77/190``, ``Arming motors by
+  255/190``, ``Disarming motors by 255/190`` — as the core says them (INFO) from the one in
+  control, WARNING from any other system.
+* A disarm in flight says so: ``Disarmed in flight by 77/190 (force)``, CRITICAL from a system
+  other than the one in control (WARNING from it); a parameter set by another system is a
+  WARNING ``Param ATC_RAT_RLL_P set by 77/190``.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from protocol.modes import mode_name
 
 MY_GCS_PARAM = "SYSID_MYGCS"  # declared with the GCS failsafe (ArduPilot's name)
 DEFAULT_GCS_SYSID = 255
+MODE_PREFIX = "Mode "
+ARM_PREFIXES = ("Arming motors", "Disarming motors")
 
 
 @dataclass(frozen=True)
@@ -32,11 +35,12 @@ class Before:
     mode: int
     armed: bool
     flying: bool
+    events: int  # the core's events already queued
 
 
 class Authority:
-    """Announces, with its sender, what a ground command changed (see module); ``say(severity,
-    text)`` sends a STATUSTEXT."""
+    """Names the sender of what a ground command changed (see module); ``say(severity, text)``
+    sends a STATUSTEXT. Call :meth:`after_command` before the core's events are flushed."""
 
     def __init__(self, vehicle: Vehicle, say: Callable[[int, str], None]) -> None:
         self.vehicle = vehicle
@@ -51,23 +55,31 @@ class Authority:
 
     def before(self) -> Before:
         v = self.vehicle
-        return Before(v.mode, v.armed, v.armed and not v.land.landed)
+        return Before(v.mode, v.armed, v.armed and not v.land.landed, len(v.events))
 
     def after_command(self, sender: tuple[int, int], was: Before, force: bool = False) -> None:
-        """After a command from ``sender`` (sysid, compid) was acted on: say what it changed."""
+        """After a command from ``sender`` (sysid, compid) was acted on: its mode and arming
+        texts name it (a change the core did not announce is announced here)."""
         v = self.vehicle
         who = f"{sender[0]}/{sender[1]}"
         mine = self.in_control(sender)
-        normal = SEVERITY_INFO if mine else SEVERITY_WARNING
-        if v.armed != was.armed:
-            if v.armed:
-                self.say(normal, f"Armed by {who}" + (" (force)" if force else ""))
-            else:
-                text = f"Disarmed{' in flight' if was.flying else ''} by {who}"
-                text += " (force)" if force else ""
-                self.say(SEVERITY_CRITICAL if was.flying and not mine else normal, text)
-        if v.mode != was.mode:
-            self.say(normal, f"Mode {mode_name(v.mode)} by {who}")
+        severity = SEVERITY_INFO if mine else SEVERITY_WARNING
+        mode_said = arm_said = False
+        for ev in v.events[was.events :]:
+            is_mode = ev.text.startswith(MODE_PREFIX) and " " not in ev.text[len(MODE_PREFIX) :]
+            if is_mode and v.mode != was.mode and not mode_said:  # "Mode LOITER", not "… refused"
+                ev.text, ev.severity, mode_said = f"{ev.text} by {who}", severity, True
+            elif ev.text.startswith(ARM_PREFIXES) and v.armed != was.armed and not arm_said:
+                arm_said = True
+                if not v.armed and was.flying:
+                    ev.text = f"Disarmed in flight by {who}" + (" (force)" if force else "")
+                    ev.severity = SEVERITY_WARNING if mine else SEVERITY_CRITICAL
+                else:
+                    ev.text, ev.severity = f"{ev.text} by {who}", severity
+        if v.armed != was.armed and not arm_said:
+            self.say(severity, f"{'Armed' if v.armed else 'Disarmed'} by {who}")
+        if v.mode != was.mode and not mode_said:
+            self.say(severity, f"Mode {mode_name(v.mode)} by {who}")
 
     def after_param_set(self, sender: tuple[int, int], name: str) -> None:
         """A parameter set was accepted: named when its sender is not the one in control."""

@@ -78,9 +78,9 @@ class GroundHandler:
             cs = svc.commands
             was = svc.authority.before()
             result, replies = cs.handle((link, addr, *sender), m.command, params, conf, frame)  # type: ignore[attr-defined]
-            svc.flush_events()  # the reasons (PreArm: …) before the result
             force = m.command == CMD_ARM and params[1] in FORCE_CODES  # type: ignore[attr-defined]
-            svc.authority.after_command(sender, was, force)
+            svc.authority.after_command(sender, was, force)  # names the sender in the events
+            svc.flush_events()  # the reasons (PreArm: …) before the result
             for r in replies:
                 reply(r, addr)
             reply(cs.ack(m.command, result, sender), addr)  # type: ignore[attr-defined]
@@ -94,8 +94,8 @@ class GroundHandler:
             cs = svc.commands
             was = svc.authority.before()
             result = cs.set_mode_message(msg.base_mode, msg.custom_mode)  # type: ignore[attr-defined]
-            svc.flush_events()
             svc.authority.after_command(sender, was)
+            svc.flush_events()
             reply(cs.ack(SET_MODE_MSG, result, sender), addr)
         elif t == "PARAM_REQUEST_LIST":
             svc.params.request_list((link, addr))

@@ -28,7 +28,7 @@ OTHER = passphrase_to_key("battery staple")
 
 
 def test_the_key_is_mavproxys_sha256_of_the_passphrase() -> None:
-    assert KEY == hashlib.sha256(b"correct horse").digest() and len(KEY) == 32
+    assert hashlib.sha256(b"correct horse").digest() == KEY and len(KEY) == 32
     signing = pytest.importorskip("MAVProxy.modules.mavproxy_signing")
     assert signing.SigningModule.passphrase_to_key(None, "correct horse") == KEY
     with pytest.raises(ValueError):

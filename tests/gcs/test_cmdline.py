@@ -48,6 +48,14 @@ from gcs.cmdline_nav import (
     WpSet,
 )
 from gcs.cmdline_replay import Pause, Seek, Speed
+from gcs.cmdline_signing import (
+    SigningKey,
+    SigningOff,
+    SigningPassphrase,
+    SigningRemove,
+    SigningSetup,
+    SigningStatus,
+)
 
 GOOD = [
     ("arm", Arm()),
@@ -131,6 +139,13 @@ GOOD = [
     ("speed 0.5x", Speed(0.5)),
     ("speed max", Speed(0.0)),
     ("pause", Pause()),
+    ("signing", SigningStatus()),
+    ("signing setup s3cret", SigningSetup("s3cret")),
+    ("signing SETUP 'two words'", SigningSetup("two words")),
+    ("signing key ~/k.key", SigningKey("~/k.key")),
+    ("signing passphrase s3cret", SigningPassphrase("s3cret")),
+    ("signing off", SigningOff()),
+    ("signing remove", SigningRemove()),
 ]
 
 
@@ -233,6 +248,10 @@ BAD = [
     ("speed -1", "X must be 0..100"),
     ("speed fast", "X must be a number"),
     ("pause now", "unexpected 'now'"),
+    ("signing setup", "expected: signing setup PASSPHRASE"),
+    ("signing key", "expected: signing key FILE"),
+    ("signing off now", "unexpected 'now'"),
+    ("signing on", "unknown sub-command 'on'"),
 ]
 
 

@@ -15,6 +15,7 @@ from protocol.client.reader import Reader
 from protocol.client.telemetry import Telemetry
 from protocol.link import open_link
 from protocol.modes import FlightMode, mode_number
+from protocol.signing import allow_unsigned, guard_stream_timestamps
 
 FORCE_CODE = 21196.0  # COMPONENT_ARM_DISARM p2: arm/disarm whatever the checks say
 HOME_POSITION_ID = mavlink.MAVLINK_MSG_ID_HOME_POSITION
@@ -26,16 +27,20 @@ GCS_COMPID = 190  # MAV_COMP_ID_MISSIONPLANNER, as MAVProxy and the quadpilot GC
 def connect(
     url: str, *, sysid: int | None = None, timeout_s: float = 10.0,
     source_system: int = GCS_SYSID, source_component: int = GCS_COMPID,
-    heartbeat_timeout_s: float = 5.0,
+    heartbeat_timeout_s: float = 5.0, signing_key: bytes | None = None,
 ) -> Vehicle:  # fmt: skip
     """Open ``url`` (any pymavlink connection string; the SITL scripts port is
     ``udpin:127.0.0.1:14540``, +10 per instance) and wait up to ``timeout_s`` for the heartbeat
     of vehicle ``sysid`` (None: the first vehicle heard). Raises :class:`ConnectTimeout`, or
     ``ValueError`` / ``OSError`` for a URL that cannot be opened. ``heartbeat_timeout_s``: a
     longer silence during a wait is :class:`LinkLostError` (the vehicle sends 1 Hz of its clock,
-    so give a vehicle run slower than real time more)."""
+    so give a vehicle run slower than real time more). ``signing_key``: MAVLink 2 signing with
+    it (:mod:`protocol.signing`: e.g. ``passphrase_to_key(TEXT)``), as a signed vehicle needs."""
     link = open_link(url, source_system, source_component, dialect="all")
     link.mav.robust_parsing = True
+    if signing_key is not None:
+        link.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=allow_unsigned)
+        guard_stream_timestamps(link.mav)
     reader = Reader(link, sysid)
     reader.start()
     vehicle = Vehicle(reader, heartbeat_timeout_s)

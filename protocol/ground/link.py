@@ -252,6 +252,8 @@ class GcsLink:
         once anything was heard (a GCS that never heard a vehicle leaves no log of its own
         heartbeats, which a ``udpin:`` link sends to nobody until then)."""
         if self.tlog is not None and self.state.link.received:
+            if msg.get_type() == "SETUP_SIGNING":  # type: ignore[attr-defined]
+                return  # it carries the secret key: never in a log file
             self.tlog.write(bytes(msg.get_msgbuf()))  # type: ignore[attr-defined]
 
     def _on_message(self, msg: object, record: bool = True, now_s: float | None = None) -> None:

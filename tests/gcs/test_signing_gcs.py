@@ -71,3 +71,6 @@ def test_signing_setup_typed_in_the_gcs_then_a_wrong_key_counts(procs, tmp_path:
         run(body)
     finally:
         app.link.stop()
+    (tlog,) = (tmp_path / "logs").glob("*/*.tlog")
+    recorded = tlog.read_bytes()
+    assert recorded and passphrase_to_key("s3cret") not in recorded  # SETUP_SIGNING not logged

@@ -159,3 +159,23 @@ def test_timestamp_never_goes_back_across_a_kill(tmp_path) -> None:
         assert data["timestamp"] >= used
     finally:
         links[0].close()
+
+
+def test_sitl_forwards_the_signing_flags_and_refuses_a_bad_key(tmp_path, capsys) -> None:
+    from quadpilot import cli
+    from quadpilot.sitl import Endpoints, commands
+
+    parse = cli.build_parser().parse_args
+    ap = commands(parse(["sitl", "--signing-passphrase", "pw"]), Endpoints(0))["autopilot"]
+    assert ap[ap.index("--signing-passphrase") + 1] == "pw"
+    (tmp_path / "k").write_text(KEY.hex())
+    ap = commands(parse(["sitl", "--signing-key", str(tmp_path / "k")]), Endpoints(0))["autopilot"]
+    assert ap[ap.index("--signing-key") + 1] == str(tmp_path / "k")
+    assert "--signing-key" not in commands(parse(["sitl"]), Endpoints(0))["autopilot"]
+    (tmp_path / "bad").write_text("nope")
+    for argv in (["sitl", "--no-gcs", "--signing-key", str(tmp_path / "bad")],
+                 ["autopilot", "--signing-key", str(tmp_path / "bad")]):  # fmt: skip
+        args = parse(argv)
+        assert args.func(args) == 2
+        err = capsys.readouterr().err
+        assert "not a signing key" in err and "Traceback" not in err and err.count("\n") == 1

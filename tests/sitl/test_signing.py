@@ -20,6 +20,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import protocol.link  # noqa: F401
 from gcs.flight_screen import link_line
+from protocol.client import connect
 from protocol.ground.link import GcsLink
 from protocol.signing import passphrase_to_key, signing_timestamp
 from tests.sitl.clients import MAVPROXY, mavproxy
@@ -181,17 +182,13 @@ def test_mavproxy_and_our_gcs_sign_with_each_other_and_the_rest_is_refused(procs
     assert "signing_rejected=4," in stats, stats  # unsigned, other key, replay, SETUP_SIGNING
 
 
-def test_the_key_and_timestamp_survive_a_restart(procs, tmp_path):
+def test_the_key_and_timestamp_survive_a_kill(procs, tmp_path):
     state = tmp_path / "state"
-    gcs_port, probe = free_udp_port(), Probe()
+    script_port, probe = free_udp_port(), Probe()
     key = passphrase_to_key(PASS1)
-    link = GcsLink(f"udpin:127.0.0.1:{gcs_port}", request_streams=False, signing_key=key)
     try:
-        first = _autopilot(procs, state, [gcs_port, probe.port], "--signing-passphrase", PASS1)
-        link.start()
-        wait_until(lambda: link.state.vehicle is not None, "our GCS hears the vehicle", 15)
-        assert _ask(link, "before") == "before: ACCEPTED"
-        probe.recv(lambda m: m.get_type() == "SYS_STATUS", 10)
+        first = _autopilot(procs, state, [probe.port], "--signing-passphrase", PASS1)
+        probe.recv(lambda m: m.get_type() == "SYS_STATUS" and probe.signed, 15)
         # A peer whose clock is 2 min ahead pulls the vehicle's timestamp up with it (MAVLink:
         # the next timestamp is the max of its own and those received): a restart must start
         # above that, not at the host's clock.
@@ -207,11 +204,11 @@ def test_the_key_and_timestamp_survive_a_restart(procs, tmp_path):
         probe.drain()
         before = probe.max_ts  # the newest timestamp the first run signed with
         probe.unsigned_seen = 0
-        _autopilot(procs, state, [gcs_port, probe.port])  # no flag: the stored key
+        _autopilot(procs, state, [probe.port, script_port])  # no flag: the stored key
         probe.recv(lambda m: True, 15)  # the restarted vehicle's first message
         assert probe.signed and probe.unsigned_seen == 0, "the first message is signed"
         assert probe.last_ts > before, (probe.last_ts, before)
-        assert _ask(link, "after") == "after: ACCEPTED"
+        with connect(f"udpin:127.0.0.1:{script_port}", signing_key=key) as script:  # a script
+            assert script.param_set("RAT_YAW_I", 0.05) == pytest.approx(0.05)
     finally:
-        link.stop()
         probe.close()

@@ -70,7 +70,7 @@ class VehicleSigning:
         self._reported = 0
         self._next_report = 0.0
         self._apply()
-        if self.key is not None or key is not None:
+        if self.key is not None:  # a new key (a flag's) is written at once
             self._save(self.key != stored.key)
 
     @property

@@ -242,6 +242,7 @@ class GcsLink:
         """Start the state afresh (a replay seeking back rebuilds it from the log's start)."""
         with self.lock:
             self.state = GroundState()
+            self.state.link.signing = self.signing_key is not None
             self._pending.clear()
             self._streams.clear()
             for listener in self.reset_listeners:
@@ -359,8 +360,10 @@ class GcsLink:
         key = self.signing_key
         if key is None:
             conn.disable_signing()
-        else:  # the timestamp from the clock (pymavlink's default, as MAVProxy)
-            conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=allow_unsigned)
+        else:  # from the clock (as MAVProxy), never back from one already used (a new key)
+            ts = max(conn.mav.signing.timestamp, signing_timestamp())
+            conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=allow_unsigned,
+                               initial_timestamp=ts)  # fmt: skip
             guard_stream_timestamps(conn.mav)
         self.state.link.signing = key is not None
 

@@ -117,7 +117,7 @@ class VehicleSigning:
         except OSError as exc:
             return SEVERITY_WARNING, f"Signing: key in use but not saved: {exc}"
         if self.key is None:
-            return SEVERITY_INFO, f"Signing off (by {who})"
+            return SEVERITY_INFO, f"Signing off by {who}"
         return SEVERITY_INFO, f"Signing on: key set by {who}"
 
     # ------------------------------------------------------------------ the loop

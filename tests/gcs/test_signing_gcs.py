@@ -66,6 +66,12 @@ def test_signing_setup_typed_in_the_gcs_then_a_wrong_key_counts(procs, tmp_path:
             assert re.search(r"signing: on, \d+ rejected", _link(app)), _link(app)
             await type_command(pilot, app, "signing", paste=True)
             assert app._message.plain.startswith("signing: on, ")
+            await type_command(pilot, app, "signing passphrase s3cret", paste=True)  # here only
+            await type_command(pilot, app, "signing remove", paste=True)  # a zero key: off
+            await wait_for(pilot, lambda: any("Signing off by you" in ln for ln in _log(app)),
+                           15, "signing off on the vehicle")  # fmt: skip
+            assert KeyStore(state, 1).load().key is None
+            await wait_for(pilot, lambda: "signing" not in _link(app), 5, "signing off here")
 
     try:
         run(body)

@@ -174,7 +174,8 @@ def test_sitl_forwards_the_signing_flags_and_refuses_a_bad_key(tmp_path, capsys)
     assert "--signing-key" not in commands(parse(["sitl"]), Endpoints(0))["autopilot"]
     (tmp_path / "bad").write_text("nope")
     for argv in (["sitl", "--no-gcs", "--signing-key", str(tmp_path / "bad")],
-                 ["autopilot", "--signing-key", str(tmp_path / "bad")]):  # fmt: skip
+                 ["autopilot", "--signing-key", str(tmp_path / "bad")],
+                 ["gcs", "--signing-key", str(tmp_path / "bad")]):  # fmt: skip
         args = parse(argv)
         assert args.func(args) == 2
         err = capsys.readouterr().err

@@ -24,12 +24,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.params import make_registry
 from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
+from autopilot.service.authority import Authority
 from autopilot.service.command_server import CommandServer
 from autopilot.service.ground import GroundHandler
 from autopilot.service.links import Endpoint
 from autopilot.service.missions import open_missions
 from autopilot.service.param_server import ParamServer
+from autopilot.service.param_store import ParamStore
 from autopilot.service.pilot import PilotMapper
+from autopilot.service.signing import VehicleSigning
 from autopilot.service.sim_link import SIM_TIMEOUT_S, SimLinkTexts
 from autopilot.types import SEVERITY_WARNING
 from autopilot.vehicle import Vehicle
@@ -51,12 +54,12 @@ from protocol.hil import (
 )
 from protocol.link import lockstep_spin_s, url_arg
 from protocol.paths import default_state_dir
+from protocol.signing import KeyStore, key_from_flags
 
 DEFAULT_SIM = "udpin:127.0.0.1:4560"
 DEFAULT_OUTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
 HIL_STATE_QUATERNION_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 WALL_HEARTBEAT_S = 1.0
-SAVE_DELAY_S = 0.1  # parameter file written this long after the last accepted set
 PARAM_BUDGET = 8  # PARAM_VALUEs per loop iteration
 SPIN_S = lockstep_spin_s()  # see Service.run
 
@@ -66,22 +69,20 @@ class Service:
 
     def __init__(
         self, sim_url: str, outs: list[str], sysid: int, state_dir: Path, preset: str = "tuned",
-        log=None,
+        log=None, signing_key: bytes | None = None,
     ) -> None:  # fmt: skip
         self.sysid = sysid
         self.log = log or (lambda text: None)
         self.parm_path = Path(state_dir) / f"params-{sysid}.parm"
         reg = make_registry(preset)
-        self.boot_messages: list[tuple[int, str]] = []
-        if self.parm_path.exists():
-            for err in reg.load_parm(self.parm_path):
-                self.boot_messages.append((SEVERITY_WARNING, f"Params: {err}"))
+        self.param_store = ParamStore(self.parm_path, reg)  # echoes held until on disk
+        self.boot_messages = [(SEVERITY_WARNING, f"Params: {e}") for e in self.param_store.open()]
         self.vehicle = Vehicle(reg)
         self.pilot = PilotMapper()
         self.simstate = tm.SimState()
         self.scheduler = sch.Scheduler()
         self.params = ParamServer(  # MOT_THST_HOVER reads live: the learned hover throttle
-            reg, self.mark_params_dirty,
+            reg, self.param_store.record,
             live={"MOT_THST_HOVER": lambda: self.vehicle.alt.hover_throttle},
         )  # fmt: skip
         self.missions = open_missions(state_dir, sysid, self.vehicle, self.boot_messages)
@@ -103,6 +104,8 @@ class Service:
         ]
         self._sim_decoders = {d.msg_id: d for d in decoders}
         self.ground = [Endpoint(u, sysid, 1) for u in outs]
+        self.authority = Authority(self.vehicle, self.statustext)
+        self.signing = VehicleSigning(KeyStore(state_dir, sysid), self.ground, signing_key)
         self.handler = GroundHandler(self)
         # Ground datagrams waiting when a sample arrives are served before it is stepped: a
         # script that sends RC override / a command and then lets the sim step sees it applied
@@ -125,23 +128,15 @@ class Service:
         self._chunk_id = 0
         self.steps = 0
         self.running = True
-        self._params_dirty_since = -1.0
 
     # ------------------------------------------------------------------ parameter file
-    def mark_params_dirty(self) -> None:
-        """Called on every accepted PARAM_SET: the file is written (atomically) once the sets
-        pause for ``SAVE_DELAY_S``, so a burst of sets does not fsync inside the lockstep."""
-        if self._params_dirty_since < 0:
-            self._params_dirty_since = time.monotonic()
-
-    def save_params(self, now: float, force: bool = False) -> None:
-        since = self._params_dirty_since
-        if since >= 0 and (force or now - since >= SAVE_DELAY_S):
-            self._params_dirty_since = -1.0
-            try:
-                self.vehicle.params.save_parm(self.parm_path)
-            except OSError as exc:
-                self.statustext(SEVERITY_WARNING, f"Params: cannot save: {exc}")
+    def send_param_echoes(self, now: float) -> None:
+        """The PARAM_SET echoes whose values are now on disk (:mod:`.param_store`)."""
+        released, error = self.param_store.poll(now)
+        if error:
+            self.statustext(SEVERITY_WARNING, error)
+        for (link, addr), msg in released:
+            link.send(msg, addr)
 
     # ------------------------------------------------------------------ helpers
     def build(self, msgid: int) -> object | None:
@@ -158,10 +153,11 @@ class Service:
 
     def broadcast(self, msg: object) -> None:
         """To every ground link, packed once: the other links get the same frame with their
-        own sequence number (and CRC) patched in."""
+        own sequence number (and CRC) patched in; signed, each link packs (and signs) its own."""
         links = self.ground
-        if len(links) == 1:
-            links[0].send(msg)
+        if len(links) == 1 or self.signing.on:
+            for link in links:
+                link.send(msg)
             return
         first = links[0]
         buf = first.pack(msg)
@@ -328,7 +324,7 @@ class Service:
         if self.sim.udp is not None:
             sim_ready.register(self.sim.udp.fileno(), select.POLLIN)
         clock = time.perf_counter
-        fd_list = list(fds)
+        fd_list = [*fds, self.param_store.wake_r]  # the param writer wakes the loop
         while self.running:
             timeout = 0.0005 if self.params.pending() else (0.05 if all_udp else 0.005)
             if SPIN_S > 0.0 and self._step_gap_s < SPIN_S:
@@ -360,13 +356,18 @@ class Service:
             for (link, addr), msg in self.missions.tick(now):  # one clock read for both
                 link.send(msg, addr)
             self.check_sim_timeout(now)
-            if self._params_dirty_since >= 0:
-                self.save_params(now)
+            if self.param_store.busy() or self.param_store.journal_lines:
+                self.send_param_echoes(now)
+            for severity, text in self.signing.tick(now):
+                self.statustext(severity, text)
             if now >= end:
                 break
 
     def close(self) -> None:
-        self.save_params(time.monotonic(), force=True)
+        for (link, addr), msg in self.param_store.close():
+            link.send(msg, addr)
+        with contextlib.suppress(OSError):
+            self.signing.close()
         for link in [self.sim, *self.ground]:
             link.close()
 
@@ -404,6 +405,16 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
         "--preset", default="tuned", choices=["tuned", "paper-table6"],
         help="gain preset applied before the saved parameters (default tuned)",
     )  # fmt: skip
+    key = p.add_mutually_exclusive_group()
+    key.add_argument(
+        "--signing-passphrase", metavar="TEXT",
+        help="MAVLink 2 signing with the key SHA-256(TEXT), as MAVProxy's `signing setup TEXT`; "
+        "stored in the state dir (README \"Signing\")",
+    )  # fmt: skip
+    key.add_argument(
+        "--signing-key", type=Path, metavar="FILE",
+        help="MAVLink 2 signing with the key in FILE (32 bytes, or 64 hex digits); stored",
+    )  # fmt: skip
     p.add_argument("-v", "--verbose", action="store_true", help="print STATUSTEXTs and stats")
     p.set_defaults(func=run)
 
@@ -416,8 +427,9 @@ def run(args: argparse.Namespace) -> int:
     state_dir = args.state_dir if args.state_dir is not None else default_state_dir()
     log = (lambda text: print(text, file=sys.stderr, flush=True)) if args.verbose else None
     try:
+        key = key_from_flags(args.signing_passphrase, args.signing_key)
         svc = Service(args.sim, list(args.out or DEFAULT_OUTS), args.sysid, state_dir,
-                      args.preset, log)  # fmt: skip
+                      args.preset, log, key)  # fmt: skip
     except (OSError, ValueError) as exc:
         print(f"quadpilot autopilot: {exc}", file=sys.stderr)
         return 2

@@ -351,6 +351,33 @@ class Vehicle(VehicleCommands):
             self._event(SEVERITY_INFO, "Home set (GPS)")
         return ok
 
+    def reset_world(self, reason: str) -> None:
+        """The world under the vehicle is a new one (a restarted sim): what the vehicle knew of
+        the old one must not fly the new. Disarmed (forced: the vehicle it flew is gone), and
+        forgotten: the attitude and altitude estimate (recalibrated from the next samples), the
+        position estimate and its origin, home, the controllers' integrators and targets, the
+        land detector (landed), the failsafes' state and the step clock. Kept: the parameters,
+        the mode, and the learned hover throttle (the airframe's, as ArduCopter keeps
+        MOT_THST_HOVER)."""
+        self.disarm(force=True, reason=reason)
+        self.est.reset()
+        self.pos.reset()
+        nav = self.nav
+        nav.home_set = False
+        nav.home_n_m = nav.home_e_m = nav.home_alt_m = 0.0
+        nav.landed = True
+        self._reset_controllers()
+        self.land.reset(True)
+        self.combo = StickCombo()
+        self.combo.hold_s = self.params["ARMING_STICK_S"]
+        self.failsafe.reset()
+        self.failsafe._seen_healthy = False  # booting again: no sensor failsafe while calibrating
+        self._fs_reported = 0
+        self._last_t_us = -1
+        self._landed_idle_since_us = -1
+        self.yaw_target_deg = self.roll_target_deg = self.pitch_target_deg = 0.0
+        self.alt_target_m = self.climb_target_mps = 0.0
+
     def _position_failsafe(self, fs: int) -> int:
         """RC loss or a critical battery in a mode that flies itself, instead of the level
         descent: a critical battery lands now (LAND); RC loss returns home (RTL, when it can;

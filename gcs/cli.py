@@ -46,6 +46,14 @@ def run(args: argparse.Namespace) -> int:
     if not args.speed >= 0:
         print("quadpilot gcs: --speed must be >= 0", file=sys.stderr)
         return 2
+    if args.replay is None:  # a held port, a bad host: one line now, not a retrying screen
+        from protocol.ports import check_endpoint
+
+        try:
+            check_endpoint(args.connect)
+        except (OSError, ValueError) as exc:
+            print(f"quadpilot gcs: {exc}", file=sys.stderr)
+            return 2
     try:
         return run_app(args.connect, state_dir_or_default(args.state_dir), args.replay, args.speed)
     except (OSError, ValueError) as exc:

@@ -4,17 +4,24 @@ Accepts every pymavlink connection syntax: ``udpin:HOST:PORT``, ``udpout:HOST:PO
 ``tcp:HOST:PORT``, ``tcpin:HOST:PORT`` and a serial device ``DEVICE,BAUD`` (pyserial).
 :func:`check_url` is the one validator of these strings (every ``--connect``/``--sim``/``--out``
 flag of the CLI uses it through :func:`url_arg`, and :func:`open_link` calls it first), so a bad
-one is refused with what a good one looks like, before anything starts.
+one is refused with what a good one looks like, before anything starts. :func:`open_link` then
+checks what the string names (:func:`protocol.ports.check_endpoint`: the host resolves, the
+serial device exists, a port to listen on is not held by anyone — pymavlink's ``SO_REUSEADDR``
+would otherwise let a second process share it and steal its datagrams).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
+from typing import NoReturn
 
 os.environ.setdefault("MAVLINK20", "1")
 os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
 
 from pymavlink import mavutil  # after the environment above: pymavlink reads it on import
+
+from protocol.ports import check_endpoint
 
 SPIN_ENV = "QUADPILOT_SPIN_US"
 
@@ -49,9 +56,11 @@ URL_FORMS = (
 )
 
 
-def check_url(url: str) -> str:
+def check_url(url: str, any_port: bool = True) -> str:
     """``url`` stripped if it is a connection string :func:`open_link` can open, else a
-    ``ValueError`` that names the bad string and says what a valid one looks like."""
+    ``ValueError`` that names the bad string and says what a valid one looks like.
+    ``any_port``: port 0 (any free port) is allowed to listen on; a flag of the command line
+    refuses it (the peer would not know where to send)."""
     u = url.strip()
     bad = f"not a connection string: {url!r}; expected {URL_FORMS}"
     if not u:
@@ -59,7 +68,7 @@ def check_url(url: str) -> str:
     scheme, sep, rest = u.partition(":")
     if sep and scheme in NETWORK_SCHEMES:
         host, sep2, port = rest.rpartition(":")
-        lowest = 0 if scheme in LISTEN_SCHEMES else 1
+        lowest = 0 if scheme in LISTEN_SCHEMES and any_port else 1
         if not sep2 or not host or "/" in host or not port.isdigit() \
                 or not lowest <= int(port) <= 65535:  # fmt: skip
             raise ValueError(f"{scheme}: expected {scheme}:HOST:PORT (PORT {lowest}..65535), "
@@ -77,13 +86,25 @@ def check_url(url: str) -> str:
 
 
 def url_arg(text: str) -> str:
-    """:func:`check_url` as an argparse ``type=`` (an ArgumentTypeError: argparse's usage line)."""
-    import argparse
-
+    """:func:`check_url` as an argparse ``type=`` (an ArgumentTypeError; with
+    :class:`ArgumentParser` the error is one line)."""
     try:
-        return check_url(text)
+        return check_url(text, any_port=False)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse, but a bad connection string (a :func:`url_arg` flag) is one line on stderr,
+    ``PROG: error: argument --FLAG: why``, without the usage block: the reason already says what
+    a good one looks like. Other errors keep argparse's usage. Subcommands inherit the class."""
+
+    def error(self, message: str) -> NoReturn:
+        named = message.removeprefix("argument ").partition(": ")[0].split("/")
+        for action in self._actions:
+            if action.type is url_arg and set(named) & set(action.option_strings):
+                self.exit(2, f"{self.prog}: error: {message}\n")
+        super().error(message)
 
 
 def open_link(
@@ -93,11 +114,13 @@ def open_link(
     dialect: str = "ardupilotmega",
     **kwargs: object,
 ) -> mavutil.mavfile:
-    """Open ``url`` speaking MAVLink 2; raises ``ValueError`` with the URL on a bad string.
+    """Open ``url`` speaking MAVLink 2; raises ``ValueError`` with the URL on a bad string, host
+    or device, :class:`~protocol.ports.PortInUse` (an ``OSError``) for a port already bound.
 
     ``dialect``: pymavlink's ArduPilot dialect by default; ``"all"`` also decodes the newer
     common messages it lacks (AVAILABLE_MODES, CURRENT_MODE …), as a ground station wants."""
     url = check_url(url)
+    check_endpoint(url)
     if "," in url and not url.startswith(("udp", "tcp")):
         device, _, baud = url.partition(",")
         kwargs.setdefault("baud", int(baud))

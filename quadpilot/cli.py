@@ -126,7 +126,9 @@ def cmd_params(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    from protocol.link import ArgumentParser  # a bad connection string: one line
+
+    p = ArgumentParser(
         prog="quadpilot",
         description="quadpilot: a MAVLink quadcopter flight stack (flight core, 6-DOF sim).",
     )

@@ -42,6 +42,7 @@ from protocol.mission_files import (
     read_mission_file,
     write_mission_file,
 )
+from protocol.ports import PortInUse
 from quadpilot.sitl import API_PORT
 
 TYPES = {"mission": (pm.MISSION,), "fence": (pm.FENCE,), "rally": (pm.RALLY,),
@@ -112,7 +113,9 @@ def _open(args: argparse.Namespace) -> Vehicle:
         return connect(url, sysid=args.sysid, timeout_s=args.timeout)
     except ConnectTimeout:
         raise Failure(f"no vehicle heartbeat on {url} within {args.timeout:g} s") from None
-    except (OSError, ValueError) as exc:
+    except (PortInUse, ValueError) as exc:  # a bad URL or a port held: a usage error
+        raise Failure(str(exc), 2) from None  # it names the URL
+    except OSError as exc:
         raise Failure(f"cannot open {url}: {exc}") from None
 
 

@@ -72,6 +72,32 @@ def ports_free(instance: int, host: str = "127.0.0.1") -> bool:
     return True
 
 
+def ports_held(ep: Endpoints, gcs: bool, outs: list[str]) -> str:
+    """Why this instance cannot start here (a port it would bind is held, an extra endpoint
+    cannot be opened), or "": checked before any child starts. The ports it binds: the sim
+    link's (the autopilot's) and, with the terminal GCS, the GCS port; the scripts port and,
+    with ``--no-gcs``, the GCS port are for clients to listen on (they may already be)."""
+    from protocol.ports import PortInUse, check_endpoint
+
+    mine = [(f"udpin:127.0.0.1:{ep.sim_port}", "the sim link")]
+    if gcs:
+        mine.append((f"udpin:0.0.0.0:{ep.gcs_port}", "the GCS port"))
+    for url, what in mine:
+        try:
+            check_endpoint(url)
+        except PortInUse as exc:
+            return (f"{exc}: {what} of instance {ep.instance} (another quadpilot sitl -I "
+                    f"{ep.instance}? try another -I)")  # fmt: skip
+        except ValueError as exc:
+            return str(exc)
+    for url in outs:
+        try:
+            check_endpoint(url)
+        except (OSError, ValueError) as exc:
+            return f"--out {exc}"
+    return ""
+
+
 def free_instance(lo: int = 20, hi: int = 200, seed: int | None = None) -> int:
     """An instance number in ``lo..hi`` whose ports are free now (tests, benchmarks)."""
     rng = random.Random(os.getpid() if seed is None else seed)
@@ -193,6 +219,10 @@ def run(args: argparse.Namespace) -> int:
               "not max", file=sys.stderr)  # fmt: skip
         return 2
     ep = Endpoints(args.instance)
+    why = ports_held(ep, not args.no_gcs, args.out)
+    if why:
+        print(f"quadpilot sitl -I {ep.instance}: {why}", file=sys.stderr)
+        return 2
     cores = sorted(os.sched_getaffinity(0))
     pins: dict[str, int | None] = {"autopilot": None, "sim": None}
     if args.pin == "same" or (args.pin == "split" and len(cores) == 1):

@@ -13,7 +13,8 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from protocol import hil
-from protocol.link import url_arg
+from protocol.link import ArgumentParser, url_arg
+from protocol.ports import PortInUse, check_endpoint
 from sim.gps import DEFAULT_HOME, GpsSpec
 from sim.server import SIM_COMPONENT_ID, SimServer
 from sim.transmitter import Transmitter
@@ -334,7 +335,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def build_parser(prog: str = "python -m sim") -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=prog, description=DESCRIPTION)
+    p = ArgumentParser(prog=prog, description=DESCRIPTION)
     add_arguments(p)
     return p
 
@@ -347,6 +348,11 @@ def run(args: argparse.Namespace) -> int:
     if args.free_run and args.speedup is None:
         print("sim: error: argument --free-run: needs --speedup N (it paces to the wall "
               "clock), not max", file=sys.stderr)  # fmt: skip
+        return 2
+    try:  # before the physics is built (a first start compiles it): a bad --out says so now
+        check_endpoint(args.out)
+    except (PortInUse, ValueError) as exc:
+        print(f"sim: {exc}", file=sys.stderr)
         return 2
     try:
         cfg = SimConfig(
@@ -369,7 +375,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         link = open_link(args.out, args.sysid, SIM_COMPONENT_ID)
         transport = transport_for(link)
-    except (OSError, ValueError) as exc:
+    except (PortInUse, ValueError) as exc:  # the URL's own words: a usage error, nothing ran
+        print(f"sim: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
         print(f"sim: cannot open {args.out}: {exc}", file=sys.stderr)
         return 1
     record = None

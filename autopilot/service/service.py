@@ -31,7 +31,8 @@ from autopilot.service.missions import open_missions
 from autopilot.service.param_server import ParamServer
 from autopilot.service.pilot import PilotMapper
 from autopilot.service.sim_link import SIM_TIMEOUT_S, SimLinkTexts
-from autopilot.types import SEVERITY_WARNING
+from autopilot.service.sim_peer import FOREIGN, NEW_SIM_AFTER_S, NEW_WORLD, SimPeer
+from autopilot.types import SEVERITY_CRITICAL, SEVERITY_WARNING
 from autopilot.vehicle import Vehicle
 from protocol.fastframe import (
     HIL_ACTUATOR_CONTROLS,
@@ -49,7 +50,7 @@ from protocol.hil import (
     hil_sensor_to_sensor_frame,
     motor_commands_from_pwm,
 )
-from protocol.link import lockstep_spin_s, url_arg
+from protocol.link import ArgumentParser, lockstep_spin_s, url_arg
 from protocol.paths import default_state_dir
 
 DEFAULT_SIM = "udpin:127.0.0.1:4560"
@@ -66,7 +67,7 @@ class Service:
 
     def __init__(
         self, sim_url: str, outs: list[str], sysid: int, state_dir: Path, preset: str = "tuned",
-        log=None,
+        log=None, new_sim_after_s: float = NEW_SIM_AFTER_S,
     ) -> None:  # fmt: skip
         self.sysid = sysid
         self.log = log or (lambda text: None)
@@ -112,7 +113,7 @@ class Service:
             if link.udp is not None:
                 self._ground_ready.register(link.udp.fileno(), select.POLLIN)
         self.sim_addr: object = None
-        self.foreign_sim_datagrams = 0
+        self.peer = SimPeer(new_sim_after_s)  # which sim is served: its address and clock
         self.last_sensor_wall = -math.inf  # time.monotonic() of the last sample
         self.sim_texts = SimLinkTexts()  # "Sim link lost" / "back", as a pair
         self._step_gap_s = math.inf  # wall time between the last two samples
@@ -182,22 +183,47 @@ class Service:
             self.statustext(ev.severity, ev.text)
 
     # ------------------------------------------------------------------ sim link
+    @property
+    def foreign_sim_datagrams(self) -> int:
+        """Sim-link samples and messages not served: another address, or a clock run back."""
+        return self.peer.foreign + self.peer.discontinuous
+
     def accept_sim_peer(self, addr: object) -> bool:
-        """The sim link serves one sim: while it is attached, a sample from anywhere else is
-        ignored (and counted), so a stray or spoofed datagram cannot take over the lockstep."""
-        if addr == self.sim_addr or not self.sim_attached():
-            self.sim_addr = addr
-            return True
-        self.foreign_sim_datagrams += 1
-        return False
+        """A sim-link message without a clock (GPS, battery, receiver): the served sim's only."""
+        return self.peer.accepts(addr)
+
+    def accept_sim_sample(self, frame: SensorFrame, addr: object) -> bool:
+        """The sim link serves one sim, known by its address and its clock
+        (:mod:`autopilot.service.sim_peer`): a sample from anyone else is never stepped on nor
+        answered; a restarted sim (a new world) is, once the vehicle has forgotten the old one."""
+        t_us = int(frame.time_us)
+        verdict = self.peer.judge(addr, t_us, frame.pressure_alt_m, self.last_sensor_wall)
+        if verdict == FOREIGN:
+            return False
+        self.sim_addr = addr
+        if verdict == NEW_WORLD:
+            self.reset_world(t_us)
+        return True
+
+    def reset_world(self, t_us: int) -> None:
+        """A new sim (a new world, first sample at ``t_us``): disarm, forget the estimate."""
+        armed = self.vehicle.armed
+        self.vehicle.reset_world("sim restarted (new world)")
+        self._last_answer = b""  # that answer was to the old world
+        self.last_t_us = min(self.last_t_us, t_us)
+        self.pilot.restamp(t_us)
+        self.simstate.gps = None
+        self.statustext(SEVERITY_CRITICAL, "Sim restarted (new world): "
+                        + ("disarmed, " if armed else "") + "estimate reset")  # fmt: skip
 
     def on_sim_message(self, msg: object, addr: object) -> None:
-        if not self.accept_sim_peer(addr):
-            return
         t = msg.get_type()  # type: ignore[attr-defined]
         if t == "HIL_SENSOR":
-            self.on_hil_sensor(msg)
-        elif t == "BATTERY_STATUS":
+            self.on_hil_sensor(msg, addr)
+            return
+        if not self.accept_sim_peer(addr):
+            return
+        if t == "BATTERY_STATUS":
             if msg.id == SIM_BATTERY_ID:  # type: ignore[attr-defined]
                 mv = msg.voltages[0]  # type: ignore[attr-defined]
                 ca = msg.current_battery  # type: ignore[attr-defined]
@@ -227,7 +253,7 @@ class Service:
                 return False
             self.on_sim_message(msg, addr)
             return True
-        if self.accept_sim_peer(addr):
+        if self.accept_sim_sample(frame, addr):
             self.on_sensor_frame(frame)
         end = 12 + data[1]
         n = len(data)
@@ -247,8 +273,10 @@ class Service:
                 break
         return True
 
-    def on_hil_sensor(self, msg: object) -> None:
-        self.on_sensor_frame(hil_sensor_to_sensor_frame(msg, self.battery_v, self.battery_a))
+    def on_hil_sensor(self, msg: object, addr: object) -> None:
+        frame = hil_sensor_to_sensor_frame(msg, self.battery_v, self.battery_a)
+        if self.accept_sim_sample(frame, addr):
+            self.on_sensor_frame(frame)
 
     def on_sensor_frame(self, frame: SensorFrame) -> None:
         """Step the core on one sample and answer the sim at once, then telemetry."""
@@ -404,6 +432,12 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
         "--preset", default="tuned", choices=["tuned", "paper-table6"],
         help="gain preset applied before the saved parameters (default tuned)",
     )  # fmt: skip
+    p.add_argument(
+        "--new-sim-after", type=float, default=NEW_SIM_AFTER_S, metavar="S",
+        help="a sim other than the one attached (a new world: its clock or altitude does not "
+        "continue) is served only after the attached one has been silent this long, wall "
+        f"time; the vehicle is then disarmed and its estimate reset (default {NEW_SIM_AFTER_S:g})",
+    )  # fmt: skip
     p.add_argument("-v", "--verbose", action="store_true", help="print STATUSTEXTs and stats")
     p.set_defaults(func=run)
 
@@ -413,11 +447,15 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.sysid <= 255:
         print("quadpilot autopilot: --sysid must be 1..255", file=sys.stderr)
         return 2
+    if not SIM_TIMEOUT_S <= args.new_sim_after < math.inf:
+        print(f"quadpilot autopilot: --new-sim-after must be >= {SIM_TIMEOUT_S:g} s (the sim "
+              "link timeout)", file=sys.stderr)  # fmt: skip
+        return 2
     state_dir = args.state_dir if args.state_dir is not None else default_state_dir()
     log = (lambda text: print(text, file=sys.stderr, flush=True)) if args.verbose else None
     try:
         svc = Service(args.sim, list(args.out or DEFAULT_OUTS), args.sysid, state_dir,
-                      args.preset, log)  # fmt: skip
+                      args.preset, log, args.new_sim_after)  # fmt: skip
     except (OSError, ValueError) as exc:
         print(f"quadpilot autopilot: {exc}", file=sys.stderr)
         return 2
@@ -435,13 +473,15 @@ def run(args: argparse.Namespace) -> int:
         if args.verbose:
             for link in [svc.sim, *svc.ground]:
                 print(f"{link.url}: {link.stats}", file=sys.stderr)
-            print(f"sim samples from a foreign peer: {svc.foreign_sim_datagrams}", file=sys.stderr)
+            peer = svc.peer
+            print(f"sim link: foreign_sim_datagrams={peer.foreign} discontinuous="
+                  f"{peer.discontinuous} new_worlds={peer.new_worlds}", file=sys.stderr)  # fmt: skip
         svc.close()
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="python -m autopilot.service",
         description="The quadpilot vehicle process (as `quadpilot autopilot`).",
     )

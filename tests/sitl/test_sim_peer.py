@@ -4,7 +4,16 @@ and resets its estimate instead of flying it. In-process first, then over real p
 
 from __future__ import annotations
 
+import os
+import select
+import signal
 import socket
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.estimator import STATE_FIELDS
 from autopilot.service.service import Service
@@ -19,9 +28,9 @@ from autopilot.service.sim_peer import (
 )
 from autopilot.types import PilotInput
 from autopilot.vehicle import Vehicle
-from protocol.hil import SensorFrame, sensor_frame_to_hil_sensor
+from protocol.hil import CMD_SIM_RC, SensorFrame, sensor_frame_to_hil_sensor
 from protocol.link import open_link
-from tests.sitl.conftest import free_udp_port
+from tests.sitl.conftest import Proc, Procs, free_udp_port, sim_command
 
 
 def test_a_foreign_sample_cannot_take_over_the_lockstep(tmp_path):
@@ -183,3 +192,205 @@ def test_a_resent_sample_is_answered_again_not_stepped_twice(tmp_path):
 def _estimator_state(svc: Service) -> dict[str, object]:
     est = svc.vehicle.est
     return {f: repr(getattr(est, f)) for f in STATE_FIELDS if not f.startswith("_values")}
+
+
+# ---------------------------------------------------------------------------- real processes
+WALL_S = 30.0  # bound of a wait on the wall clock (a loaded machine slows the lockstep)
+SPEEDUP = "4"  # faster than real time, and few enough messages for a loaded machine
+NEW_SIM_AFTER_TEST_S = 1.5  # --new-sim-after here (the default, 5 s, is judged in-process above)
+ALT_HOLD = 2
+THROTTLE_CLIMB_US, THROTTLE_HOLD_US = 1750, 1500
+
+
+class PeerRig:
+    """``python -m autopilot.service`` (``--new-sim-after 1.5``) and ``python -m sim``
+    (--no-gps-errors: GPS_RAW_INT is the truth, 150 ms late) on loopback, a pymavlink GCS; the
+    sim can be stopped, resumed, killed and replaced. Every process is killed by PID at the end."""
+
+    def __init__(self, tmp: Path) -> None:
+        self.tmp = tmp
+        self.procs = Procs(tmp)
+        self.gcs = open_link("udpin:127.0.0.1:0", 255, 190)
+        self.gcs.mav.robust_parsing = True
+        self.sim_port = free_udp_port()
+        self.texts: list[str] = []
+        self.last: dict[str, object] = {}
+        self.last_ms = 0  # the vehicle clock: the newest time_boot_ms heard
+        self.autopilot = self.procs.start([
+            sys.executable, "-m", "autopilot.service", "--sim", f"udpin:127.0.0.1:{self.sim_port}",
+            "--out", f"udpout:127.0.0.1:{self.gcs.port.getsockname()[1]}",
+            "--state-dir", str(tmp), "-v", "--new-sim-after", str(NEW_SIM_AFTER_TEST_S),
+        ], name="autopilot")  # fmt: skip
+        self.sim = self.start_sim("sim-a")
+
+    def start_sim(self, name: str) -> Proc:
+        return self.procs.start(
+            [*sim_command(self.sim_port, "--speedup", SPEEDUP, "--no-gps-errors"), "--record",
+             str(self.tmp / f"{name}.csv")], name=name,
+        )  # fmt: skip
+
+    def close(self) -> None:
+        self.procs.kill_all()
+        self.gcs.close()
+
+    # --- receive
+    def pump(self, timeout_s: float = 0.05) -> object | None:
+        m = self.gcs.recv_match(blocking=True, timeout=timeout_s)
+        if m is None or m.get_srcSystem() != 1:
+            return None
+        kind = m.get_type()
+        self.last[kind] = m
+        if kind == "STATUSTEXT":  # MAVLink 2 chunks (id, chunk_seq) joined
+            if m.id and m.chunk_seq > 0 and self.texts:
+                self.texts[-1] += m.text
+            else:
+                self.texts.append(m.text)
+        t = getattr(m, "time_boot_ms", None)
+        if t is not None:
+            self.last_ms = max(self.last_ms, t)
+        return m
+
+    def wait(self, cond, what: str, timeout_s: float = WALL_S) -> None:  # type: ignore[no-untyped-def]
+        deadline = time.monotonic() + timeout_s
+        while not cond():
+            assert time.monotonic() < deadline, f"timed out waiting for {what}: {self.texts[-8:]}"
+            self.pump()
+
+    def wait_text(self, part: str, since: int = 0) -> str:
+        self.wait(lambda: any(part in t for t in self.texts[since:]), repr(part))
+        return next(t for t in self.texts[since:] if part in t)
+
+    def vehicle_window(self, seconds: float) -> list:
+        """Every message over ``seconds`` of the vehicle's clock (from now)."""
+        start, got = self.last_ms, []
+        deadline = time.monotonic() + WALL_S
+        while self.last_ms - start < seconds * 1e3:
+            assert time.monotonic() < deadline, f"the vehicle clock stalled: {self.texts[-8:]}"
+            m = self.pump()
+            if m is not None:
+                got.append(m)
+        return got
+
+    def armed(self) -> bool:
+        hb = self.last.get("HEARTBEAT")
+        return hb is not None and bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def height_m(self) -> float:
+        return self.last["GLOBAL_POSITION_INT"].relative_alt * 1e-3  # type: ignore[attr-defined]
+
+    # --- send
+    def command(self, cmd: int, *p: float, tries: int = 1) -> int:
+        result = -1
+        for _ in range(tries):
+            self.gcs.mav.command_long_send(1, 1, cmd, 0, *p, *([0.0] * (7 - len(p))))
+            deadline = time.monotonic() + 5.0
+            while time.monotonic() < deadline:
+                m = self.pump()
+                if m is not None and m.get_type() == "COMMAND_ACK" and m.command == cmd:
+                    result = m.result
+                    break
+            if result == mavlink.MAV_RESULT_ACCEPTED:
+                break
+            self.vehicle_window(0.2)  # retry after 0.2 s of the vehicle's clock (calibrating)
+        return result
+
+    def throttle(self, pwm_us: int) -> None:  # the sim's transmitter (kept by the sim)
+        assert self.command(CMD_SIM_RC, 0, 0, pwm_us, 0, 0, 0) == mavlink.MAV_RESULT_ACCEPTED
+
+    def fly(self) -> None:
+        """ALT_HOLD, armed, climbed to about 2.5 m and holding there."""
+        self.wait(lambda: "HEARTBEAT" in self.last and self.last_ms > 0, "the vehicle")
+        interval = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+        assert self.command(interval, mavlink.MAVLINK_MSG_ID_ATTITUDE, 20_000) == 0  # 50 Hz
+        assert self.command(mavlink.MAV_CMD_DO_SET_MODE, 1, ALT_HOLD) == 0
+        assert self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, tries=40) == 0
+        self.throttle(THROTTLE_CLIMB_US)
+        self.wait(lambda: "GLOBAL_POSITION_INT" in self.last and self.height_m() > 2.3, "2.3 m")
+        self.throttle(THROTTLE_HOLD_US)
+        self.vehicle_window(1.0)
+        assert self.armed() and 2.0 < self.height_m() < 3.5, self.height_m()
+
+
+@pytest.fixture(scope="module")
+def peer_rig(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    rig = PeerRig(tmp_path_factory.mktemp("peer"))
+    try:
+        yield rig
+    finally:
+        rig.close()
+
+
+def test_a_spoofer_while_the_sim_is_stopped_is_never_served(peer_rig: PeerRig) -> None:
+    """The issue's attack: the sim SIGSTOPped in a hover, sensor samples from another port that
+    continue its clock (and claim the vehicle sank, which ALT_HOLD would answer with a climb),
+    for longer than --new-sim-after. None is answered or stepped on: the vehicle clock stays
+    stopped. The sim resumes: the same peer, the same flight, no climb. (A spoof claiming a new
+    world before the timeout is refused too: in-process above, where it cannot race the load.)"""
+    rig = peer_rig
+    rig.fly()
+    gps0_m = rig.last["GPS_RAW_INT"].alt * 1e-3  # type: ignore[attr-defined]
+    height0_m = rig.height_m()
+    os.kill(rig.sim.pid, signal.SIGSTOP)
+    spoofer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        spoofer.bind(("127.0.0.1", 0))
+        n_texts = len(rig.texts)
+        rig.wait_text("Sim link lost", n_texts)
+        stopped_ms = rig.last_ms
+        # The clock continued: 50..75 ms past the last ATTITUDE (50 Hz), so never before the
+        # last sample served and within MAX_STEP_US of it (not a new world, whenever it is
+        # judged); the baro 0.3 m lower than it was (ALT_HOLD would climb).
+        t0_us = stopped_ms * 1000 + 50_000
+        frames = [SensorFrame(time_us=t0_us + (k % 10) * 2500, pressure_alt_m=height0_m - 0.3)
+                  for k in range(400)]  # fmt: skip
+        mav = rig.gcs.mav
+        spoof_end = time.monotonic() + NEW_SIM_AFTER_TEST_S  # past the timeout
+        for k, f in enumerate(frames):
+            spoofer.sendto(bytes(sensor_frame_to_hil_sensor(mav, f).pack(mav)),
+                           ("127.0.0.1", rig.sim_port))  # fmt: skip
+            rig.pump((spoof_end - time.monotonic()) / (len(frames) - k))
+        assert not select.select([spoofer], [], [], 0.5)[0], "a spoofed sample was answered"
+        assert rig.last_ms == stopped_ms, "the vehicle stepped on a spoofed sample"
+    finally:
+        spoofer.close()
+        os.kill(rig.sim.pid, signal.SIGCONT)
+    rig.wait_text("Sim link back", n_texts)
+    after = rig.vehicle_window(2.0)
+    heights = [m.relative_alt * 1e-3 for m in after if m.get_type() == "GLOBAL_POSITION_INT"]
+    gps = [m.alt * 1e-3 for m in after if m.get_type() == "GPS_RAW_INT"]
+    assert heights and gps and rig.armed()
+    assert max(abs(h - height0_m) for h in heights) < 0.5, (height0_m, heights)
+    assert max(abs(g - gps0_m) for g in gps) < 0.5, (gps0_m, gps)  # the truth: no climb
+    assert not any("new world" in t for t in rig.texts)
+
+
+def test_a_restarted_sim_disarms_the_vehicle_instead_of_flying_it(peer_rig: PeerRig) -> None:
+    """The sim killed in a hover, a new one started (a new world: its clock starts again, its
+    vehicle on the ground): after NEW_SIM_AFTER_S of silence it is served, the vehicle is
+    disarmed and says why, and the new vehicle never leaves the ground (its truth)."""
+    rig = peer_rig
+    if not (rig.armed() and rig.height_m() > 2.0):
+        rig.fly()
+    os.kill(rig.sim.pid, signal.SIGKILL)
+    rig.sim.wait(10)
+    killed_at = time.monotonic()
+    n_texts = len(rig.texts)
+    rig.sim = rig.start_sim("sim-b")
+    text = rig.wait_text("estimate reset", n_texts)  # the whole text (it comes in two chunks)
+    assert text == "Sim restarted (new world): disarmed, estimate reset"
+    assert time.monotonic() - killed_at >= NEW_SIM_AFTER_TEST_S  # not before the old one timed out
+    after = rig.vehicle_window(2.0)  # the new world's clock
+    hbs = [m for m in after if m.get_type() == "HEARTBEAT"]
+    assert hbs and not any(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED for m in hbs)
+    os.kill(rig.sim.pid, signal.SIGTERM)  # the record is written out on exit
+    rig.sim.wait(10)
+    rows = (rig.tmp / "sim-b.csv").read_text().splitlines()[1:]
+    t_s = [int(r.split(",")[0]) * 1e-6 for r in rows]
+    up_m = [-float(r.split(",")[3]) for r in rows]
+    rpm = [max(float(x) for x in r.split(",")[11:15]) for r in rows]
+    assert t_s[-1] > 2.0 and max(up_m) < 0.05 and max(rpm) == 0.0, (t_s[-1], max(up_m), max(rpm))
+    os.kill(rig.autopilot.pid, signal.SIGTERM)  # its last words: the sim link's counts
+    rig.autopilot.wait(10)
+    counts = rig.autopilot.stderr().rsplit("sim link: ", 1)[1].split()
+    stats = dict(w.split("=") for w in counts[:3])
+    assert int(stats["new_worlds"]) == 1 and int(stats["foreign_sim_datagrams"]) > 0, stats

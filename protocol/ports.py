@@ -6,6 +6,8 @@ listen on (``udpin:``, ``udp:``, ``tcpin:``) is free. The last needs a probe: py
 a port already bound the same way *succeeds* — the newcomer then silently takes the datagrams
 (two ``quadpilot autopilot`` on one sim port, the second stealing the sim). A bind without the
 option fails while anything holds the port, so the probe binds that way first, then closes.
+(TCP needs no such care: ``SO_REUSEADDR`` never lets two sockets listen on one port; the probe
+only turns the refusal into the same one-line message.)
 
 :func:`port_holder` names the process holding a port (``/proc/net``, then the processes' open
 sockets; Linux, best effort: a process of another user may not be found).
@@ -51,9 +53,13 @@ def check_endpoint(url: str) -> None:
 
 
 def probe_port(url: str, host: str, port: int, kind: int = socket.SOCK_DGRAM) -> None:
-    """Bind ``host:port`` without ``SO_REUSEADDR`` and let go: :class:`PortInUse` if held."""
+    """Bind ``host:port`` and let go: :class:`PortInUse` if held. UDP without ``SO_REUSEADDR``
+    (with it a second bind would share the port); TCP with it, as pymavlink binds (it allows
+    binding over a closed connection's TIME_WAIT, never a second listener)."""
     proto = "UDP" if kind == socket.SOCK_DGRAM else "TCP"
     with socket.socket(socket.AF_INET, kind) as s:
+        if kind == socket.SOCK_STREAM:  # as pymavlink: past TIME_WAIT, never a 2nd listener
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind((host, port))
         except OSError as exc:
@@ -107,5 +113,5 @@ def _cmdline(proc: Path) -> str:
     words = [w.decode(errors="replace") for w in words if w]
     if words:
         words[0] = os.path.basename(words[0])  # python3, not /path/to/.venv/bin/python3
-    text = " ".join(words)
+    text = " ".join(" ".join(words).split())  # one line, whatever the arguments hold
     return text if len(text) <= CMDLINE_CHARS else text[: CMDLINE_CHARS - 1] + "…"

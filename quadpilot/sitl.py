@@ -79,15 +79,17 @@ def ports_held(ep: Endpoints, gcs: bool, outs: list[str]) -> str:
     with ``--no-gcs``, the GCS port are for clients to listen on (they may already be)."""
     from protocol.ports import PortInUse, check_endpoint
 
-    mine = [(f"udpin:127.0.0.1:{ep.sim_port}", "the sim link")]
+    n = ep.instance
+    mine = [(f"udpin:127.0.0.1:{ep.sim_port}", f"the sim link of instance {n} (another "
+             f"quadpilot sitl -I {n}? try another -I)")]  # fmt: skip
     if gcs:
-        mine.append((f"udpin:0.0.0.0:{ep.gcs_port}", "the GCS port"))
+        mine.append((f"udpin:0.0.0.0:{ep.gcs_port}", f"the GCS port of instance {n} (another "
+                     "GCS? try --no-gcs or another -I)"))  # fmt: skip
     for url, what in mine:
         try:
             check_endpoint(url)
         except PortInUse as exc:
-            return (f"{exc}: {what} of instance {ep.instance} (another quadpilot sitl -I "
-                    f"{ep.instance}? try another -I)")  # fmt: skip
+            return f"{exc}: {what}"
         except ValueError as exc:
             return str(exc)
     for url in outs:

@@ -1,18 +1,26 @@
 """The command line checks what it is given before it starts anything (in-process: argparse and
 the subcommands' own checks, no child process): connection strings (one validator,
 protocol.link.check_url, behind every --connect/--sim/--out flag), the sim flags `quadpilot
-sitl` forwards, and `scenario --plot` without matplotlib; and the plots are readable alone."""
+sitl` forwards, and `scenario --plot` without matplotlib; and the plots are readable alone.
+Then what a string names (protocol.ports): a host that does not resolve, a missing device, a
+port already held — one line and exit 2 on every command, checked over real processes once."""
 
 from __future__ import annotations
 
+import argparse
+import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from protocol.link import URL_FORMS, check_url, open_link
+from protocol.link import URL_FORMS, check_url, open_link, url_arg
+from protocol.ports import PortInUse, check_endpoint, port_holder
 from quadpilot import cli
+
+ROOT = Path(__file__).resolve().parents[1]
 
 URL_FLAGS = [  # every URL flag of the CLI
     ("gcs", "--connect"), ("autopilot", "--sim"), ("autopilot", "--out"), ("sim", "--out"),
@@ -156,3 +164,135 @@ def test_scenario_plots_are_readable_alone(name: str, tmp_path: Path) -> None:
     out = tmp_path / f"{name}.png"
     save_plot(result, str(out), cfg)
     assert out.read_bytes()[:4] == b"\x89PNG"
+
+
+# ------------------------------------------------------------------ ports held, bad endpoints
+@pytest.mark.parametrize(("url", "says"), [
+    ("udpout:no.such.host.invalid:14550", "unknown host 'no.such.host.invalid'"),
+    ("tcp:no.such.host.invalid:5760", "unknown host"),
+    ("udpin:192.0.2.1:14550", "192.0.2.1 is not an address of this machine"),
+    ("/dev/no-such-tty,57600", "no such serial device /dev/no-such-tty"),
+])  # fmt: skip
+def test_an_endpoint_that_cannot_be_opened_says_why_in_one_line(url: str, says: str) -> None:
+    with pytest.raises(ValueError) as err:
+        check_endpoint(url)
+    assert says in str(err.value) and url in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_held_port_is_refused_naming_the_holder() -> None:
+    """pymavlink binds udpin with SO_REUSEADDR, so a second bind the same way would succeed and
+    share the port: the probe binds without it. TCP: a second listener, refused too."""
+    held = open_link("udpin:127.0.0.1:0")  # as a quadpilot process holds one
+    tcp = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    try:
+        port = held.port.getsockname()[1]
+        for url in (f"udpin:127.0.0.1:{port}", f"udp:0.0.0.0:{port}"):
+            with pytest.raises(PortInUse) as err:
+                open_link(url)
+            assert str(err.value) == (f"{url}: UDP port {port} is already in use by pid "
+                                      f"{os.getpid()} ({port_holder(port).split('(', 1)[1]}")  # fmt: skip
+        tcp.bind(("127.0.0.1", 0))
+        tcp.listen()
+        tport = tcp.getsockname()[1]
+        with pytest.raises(PortInUse, match=f"TCP port {tport} is already in use by pid "):
+            check_endpoint(f"tcpin:127.0.0.1:{tport}")
+        check_endpoint("udpin:127.0.0.1:0")  # any free port: nothing to probe
+    finally:
+        held.close()
+        tcp.close()
+    open_link(f"udpin:127.0.0.1:{port}").close()  # let go: free again
+
+
+def test_port_0_is_refused_on_the_command_line() -> None:
+    """A listening flag on port 0 would take any free port: no peer could find it."""
+    with pytest.raises(argparse.ArgumentTypeError, match=r"PORT 1\.\.65535"):
+        url_arg("udpin:0.0.0.0:0")
+    assert check_url("udpin:0.0.0.0:0") == "udpin:0.0.0.0:0"  # the library may
+
+
+@pytest.fixture
+def held_ports():  # type: ignore[no-untyped-def]
+    """(UDP port, TCP port, SITL instance whose sim port is held): held by this process, the
+    UDP ones with pymavlink's socket options (as a quadpilot process holds them)."""
+    from quadpilot.sitl import Endpoints, free_instance
+
+    held = open_link("udpin:127.0.0.1:0")
+    instance = free_instance(seed=os.getpid())
+    sitl_held = open_link(f"udpin:127.0.0.1:{Endpoints(instance).sim_port}")
+    tcp = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    try:
+        tcp.bind(("127.0.0.1", 0))
+        tcp.listen()
+        yield held.port.getsockname()[1], tcp.getsockname()[1], instance
+    finally:
+        held.close()
+        sitl_held.close()
+        tcp.close()
+
+
+def _bad_runs(port: int, tport: int, instance: int) -> dict[str, str]:
+    """Command line → what its one line of stderr says."""
+    return {
+        "autopilot --sim udpin:127.0.0.1:99999": "argument --sim: udpin: expected",  # the issue's
+        "autopilot --out udpout:127.0.0.1:99999": "argument --out: udpout: expected",
+        f"sim --out udpin:127.0.0.1:{port}": f"UDP port {port} is already in use by pid",
+        f"gcs --connect udpin:0.0.0.0:{port}": f"UDP port {port} is already in use by pid",
+        f"sitl --no-gcs -I {instance}": f"the sim link of instance {instance}",
+        f"autopilot --sim tcpin:127.0.0.1:{tport}": f"TCP port {tport} is already in use",
+        "autopilot --sim foo:127.0.0.1:4560": "not a connection string: 'foo:127.0.0.1:4560'",
+        "gcs --connect udpout:no.such.host.invalid:14550": "unknown host",
+        "sim --out udpin:192.0.2.1:4560": "not an address of this machine",
+        "mission clear --connect /dev/no-such-tty,57600": "no such serial device",
+        "sitl --no-gcs --out udpin:0.0.0.0:0": "argument --out: udpin: expected",
+    }
+
+
+SUBPROCESS_RUNS = ("autopilot --sim udpin", "sim --out udpin:127", "sitl --no-gcs -I")
+
+
+def test_bad_urls_and_held_ports_are_one_line_and_exit_2_on_every_command(
+    held_ports: tuple[int, int, int], capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    """Each in this process (nothing may start: whatever would is replaced by a failure), and
+    three as real processes started together (each costs a Python start-up): the issue's
+    traceback, a port held for the sim, and `sitl`, which starts no child (no banner)."""
+    import gcs.app
+    from autopilot.service.service import Service
+
+    def started(*args: object, **kw: object) -> None:
+        raise Started(args)
+
+    for target, name in ((subprocess, "Popen"), (gcs.app, "run_app"), (Service, "run")):
+        monkeypatch.setattr(target, name, started)
+    runs = _bad_runs(*held_ports)
+    for args, says in runs.items():
+        try:
+            code = cli.main(args.split())
+        except SystemExit as done:
+            code = done.code
+        out, err = capsys.readouterr()
+        assert code == 2 and says in err and err.count("\n") == 1, (args, out, err)
+    monkeypatch.undo()
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    real = [args for args in runs if args.startswith(SUBPROCESS_RUNS)]
+    assert len(real) == 3
+    procs: dict[str, subprocess.Popen[str]] = {}
+    try:
+        for args in real:
+            procs[args] = subprocess.Popen(
+                [sys.executable, "-m", "quadpilot.cli", *args.split()], stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env,
+            )  # fmt: skip
+        for args, p in procs.items():
+            out, err = p.communicate(timeout=120)
+            assert p.returncode == 2, (args, out, err)
+            assert runs[args] in err and "Traceback" not in err, (args, err)
+            assert err.count("\n") == 1, (args, err)  # one line
+            if args.startswith("sitl"):
+                assert out == "", "sitl started something"
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=10)

@@ -8,6 +8,7 @@ import os
 import select
 import signal
 import socket
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -30,7 +31,7 @@ from autopilot.types import PilotInput
 from autopilot.vehicle import Vehicle
 from protocol.hil import CMD_SIM_RC, SensorFrame, sensor_frame_to_hil_sensor
 from protocol.link import open_link
-from tests.sitl.conftest import Proc, Procs, free_udp_port, sim_command
+from tests.sitl.conftest import ROOT, Proc, Procs, free_udp_port, sim_command
 
 
 def test_a_foreign_sample_cannot_take_over_the_lockstep(tmp_path):
@@ -362,6 +363,21 @@ def test_a_spoofer_while_the_sim_is_stopped_is_never_served(peer_rig: PeerRig) -
     assert max(abs(h - height0_m) for h in heights) < 0.5, (height0_m, heights)
     assert max(abs(g - gps0_m) for g in gps) < 0.5, (gps0_m, gps)  # the truth: no climb
     assert not any("new world" in t for t in rig.texts)
+
+
+def test_a_second_autopilot_on_the_sim_port_is_refused(peer_rig: PeerRig) -> None:
+    """The issue: a second `quadpilot autopilot` on the sim port took the sim link from the
+    first (pymavlink's SO_REUSEADDR let it bind). Now: one line naming the first, exit 2. (As
+    `python -m autopilot.service`, what `sitl` starts: the same code, fewer imports.)"""
+    rig = peer_rig
+    r = subprocess.run(
+        [sys.executable, "-m", "autopilot.service", "--sim",  # `quadpilot autopilot`, lighter
+         f"udpin:127.0.0.1:{rig.sim_port}", "--state-dir", str(rig.tmp / "second")],
+        capture_output=True, text=True, timeout=120, check=False, cwd=ROOT,
+    )  # fmt: skip
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert f"UDP port {rig.sim_port} is already in use by pid {rig.autopilot.pid} " in r.stderr
+    assert "autopilot.service" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_a_restarted_sim_disarms_the_vehicle_instead_of_flying_it(peer_rig: PeerRig) -> None:

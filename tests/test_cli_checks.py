@@ -247,7 +247,7 @@ def _bad_runs(port: int, tport: int, instance: int) -> dict[str, str]:
     }
 
 
-SUBPROCESS_RUNS = ("autopilot --sim udpin", "sim --out udpin:127", "sitl --no-gcs -I")
+SUBPROCESS_RUNS = ("autopilot --sim udpin", "sitl --no-gcs -I")  # the issue's two
 
 
 def test_bad_urls_and_held_ports_are_one_line_and_exit_2_on_every_command(
@@ -255,8 +255,8 @@ def test_bad_urls_and_held_ports_are_one_line_and_exit_2_on_every_command(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:  # fmt: skip
     """Each in this process (nothing may start: whatever would is replaced by a failure), and
-    three as real processes started together (each costs a Python start-up): the issue's
-    traceback, a port held for the sim, and `sitl`, which starts no child (no banner)."""
+    the issue's two as real processes started together (each costs a Python start-up): the
+    traceback, and a second `sitl -I N`, which starts no child (no banner)."""
     import gcs.app
     from autopilot.service.service import Service
 
@@ -276,7 +276,7 @@ def test_bad_urls_and_held_ports_are_one_line_and_exit_2_on_every_command(
     monkeypatch.undo()
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     real = [args for args in runs if args.startswith(SUBPROCESS_RUNS)]
-    assert len(real) == 3
+    assert len(real) == 2
     procs: dict[str, subprocess.Popen[str]] = {}
     try:
         for args in real:

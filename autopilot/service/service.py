@@ -185,8 +185,8 @@ class Service:
     # ------------------------------------------------------------------ sim link
     @property
     def foreign_sim_datagrams(self) -> int:
-        """Sim-link samples and messages not served: another address, or a clock run back."""
-        return self.peer.foreign + self.peer.discontinuous
+        """Sim-link samples and messages from another address than the served sim's."""
+        return self.peer.foreign
 
     def accept_sim_peer(self, addr: object) -> bool:
         """A sim-link message without a clock (GPS, battery, receiver): the served sim's only."""
@@ -210,7 +210,6 @@ class Service:
         armed = self.vehicle.armed
         self.vehicle.reset_world("sim restarted (new world)")
         self._last_answer = b""  # that answer was to the old world
-        self.last_t_us = min(self.last_t_us, t_us)
         self.pilot.restamp(t_us)
         self.simstate.gps = None
         self.statustext(SEVERITY_CRITICAL, "Sim restarted (new world): "
@@ -474,7 +473,7 @@ def run(args: argparse.Namespace) -> int:
             for link in [svc.sim, *svc.ground]:
                 print(f"{link.url}: {link.stats}", file=sys.stderr)
             peer = svc.peer
-            print(f"sim link: foreign_sim_datagrams={peer.foreign} discontinuous="
+            print(f"sim link: foreign_sim_datagrams={svc.foreign_sim_datagrams} discontinuous="
                   f"{peer.discontinuous} new_worlds={peer.new_worlds}", file=sys.stderr)  # fmt: skip
         svc.close()
     return 0

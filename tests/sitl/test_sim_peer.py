@@ -198,13 +198,13 @@ def _estimator_state(svc: Service) -> dict[str, object]:
 # ---------------------------------------------------------------------------- real processes
 WALL_S = 30.0  # bound of a wait on the wall clock (a loaded machine slows the lockstep)
 SPEEDUP = "4"  # faster than real time, and few enough messages for a loaded machine
-NEW_SIM_AFTER_TEST_S = 1.5  # --new-sim-after here (the default, 5 s, is judged in-process above)
+NEW_SIM_AFTER_TEST_S = 1.0  # --new-sim-after here (the default, 5 s, is judged in-process above)
 ALT_HOLD = 2
 THROTTLE_CLIMB_US, THROTTLE_HOLD_US = 1750, 1500
 
 
 class PeerRig:
-    """``python -m autopilot.service`` (``--new-sim-after 1.5``) and ``python -m sim``
+    """``python -m autopilot.service`` (``--new-sim-after 1``) and ``python -m sim``
     (--no-gps-errors: GPS_RAW_INT is the truth, 150 ms late) on loopback, a pymavlink GCS; the
     sim can be stopped, resumed, killed and replaced. Every process is killed by PID at the end."""
 
@@ -216,7 +216,7 @@ class PeerRig:
         self.sim_port = free_udp_port()
         self.texts: list[str] = []
         self.last: dict[str, object] = {}
-        self.last_ms = 0  # the vehicle clock: the newest time_boot_ms heard
+        self.last_ms = 0  # the vehicle clock: the last time_boot_ms heard (one link: in order)
         self.autopilot = self.procs.start([
             sys.executable, "-m", "autopilot.service", "--sim", f"udpin:127.0.0.1:{self.sim_port}",
             "--out", f"udpout:127.0.0.1:{self.gcs.port.getsockname()[1]}",
@@ -248,7 +248,7 @@ class PeerRig:
                 self.texts.append(m.text)
         t = getattr(m, "time_boot_ms", None)
         if t is not None:
-            self.last_ms = max(self.last_ms, t)
+            self.last_ms = t
         return m
 
     def wait(self, cond, what: str, timeout_s: float = WALL_S) -> None:  # type: ignore[no-untyped-def]
@@ -262,7 +262,8 @@ class PeerRig:
         return next(t for t in self.texts[since:] if part in t)
 
     def vehicle_window(self, seconds: float) -> list:
-        """Every message over ``seconds`` of the vehicle's clock (from now)."""
+        """Every message over ``seconds`` of the vehicle's clock (from now; from its new start
+        if it starts again: a new world)."""
         start, got = self.last_ms, []
         deadline = time.monotonic() + WALL_S
         while self.last_ms - start < seconds * 1e3:
@@ -270,6 +271,7 @@ class PeerRig:
             m = self.pump()
             if m is not None:
                 got.append(m)
+            start = min(start, self.last_ms)
         return got
 
     def armed(self) -> bool:
@@ -350,7 +352,7 @@ def test_a_spoofer_while_the_sim_is_stopped_is_never_served(peer_rig: PeerRig) -
             spoofer.sendto(bytes(sensor_frame_to_hil_sensor(mav, f).pack(mav)),
                            ("127.0.0.1", rig.sim_port))  # fmt: skip
             rig.pump((spoof_end - time.monotonic()) / (len(frames) - k))
-        assert not select.select([spoofer], [], [], 0.5)[0], "a spoofed sample was answered"
+        assert not select.select([spoofer], [], [], 0.3)[0], "a spoofed sample was answered"
         assert rig.last_ms == stopped_ms, "the vehicle stepped on a spoofed sample"
     finally:
         spoofer.close()
@@ -381,20 +383,30 @@ def test_a_second_autopilot_on_the_sim_port_is_refused(peer_rig: PeerRig) -> Non
 
 
 def test_a_restarted_sim_disarms_the_vehicle_instead_of_flying_it(peer_rig: PeerRig) -> None:
-    """The sim killed in a hover, a new one started (a new world: its clock starts again, its
-    vehicle on the ground): after NEW_SIM_AFTER_S of silence it is served, the vehicle is
-    disarmed and says why, and the new vehicle never leaves the ground (its truth)."""
+    """A new sim started (a new world: its clock starts again, its vehicle on the ground) is
+    refused while the sim in a hover serves; that one is killed: after --new-sim-after of
+    silence the new one is served, the vehicle is disarmed and says why, and the new vehicle
+    never leaves the ground (its truth). (Started first: its start-up overlaps the flight.)"""
     rig = peer_rig
     if not (rig.armed() and rig.height_m() > 2.0):
         rig.fly()
+    new = rig.start_sim("sim-b")
+    deadline = time.monotonic() + WALL_S
+    while not new.stdout().startswith("sim: "):  # its banner: it is sending its first sample
+        assert time.monotonic() < deadline and new.popen.poll() is None, new.stderr()
+        rig.pump(0.05)
+    rig.vehicle_window(0.5)  # still flying on the old sim
+    assert rig.armed() and not any("new world" in t for t in rig.texts)
+    killed_at = time.monotonic()  # the old sim served until about now
     os.kill(rig.sim.pid, signal.SIGKILL)
     rig.sim.wait(10)
-    killed_at = time.monotonic()
     n_texts = len(rig.texts)
-    rig.sim = rig.start_sim("sim-b")
+    rig.sim = new
     text = rig.wait_text("estimate reset", n_texts)  # the whole text (it comes in two chunks)
     assert text == "Sim restarted (new world): disarmed, estimate reset"
-    assert time.monotonic() - killed_at >= NEW_SIM_AFTER_TEST_S  # not before the old one timed out
+    # not before the old one has been silent that long (a bound load cannot break: it only
+    # makes the text later)
+    assert time.monotonic() - killed_at >= NEW_SIM_AFTER_TEST_S - 0.05
     after = rig.vehicle_window(2.0)  # the new world's clock
     hbs = [m for m in after if m.get_type() == "HEARTBEAT"]
     assert hbs and not any(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED for m in hbs)

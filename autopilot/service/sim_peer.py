@@ -49,7 +49,8 @@ class SimPeer:
 
     new_sim_after_s: float = NEW_SIM_AFTER_S
     clock: Callable[[], float] = field(default=time.monotonic, repr=False)
-    addr: object = None  # None: no sim yet (the first one is taken as it comes)
+    known: bool = False  # a sim has been served (the first one is taken as it comes)
+    addr: object = None  # its address (None on a stream link: tcp, serial)
     t_us: int = -1  # the last served sample's time
     alt_m: float = math.nan  # and its baro altitude
     foreign: int = 0  # samples and messages from another address, not served
@@ -60,12 +61,12 @@ class SimPeer:
     def judge(self, addr: object, t_us: int, alt_m: float, last_served_s: float) -> int:
         """SERVE, FOREIGN or NEW_WORLD for a sample from ``addr`` stamped ``t_us`` with baro
         altitude ``alt_m``; ``last_served_s``: ``clock()`` time the last sample was served."""
-        if addr == self.addr and t_us >= self.t_us:  # the hot path: the peer's next sample
+        if addr == self.addr and t_us >= self.t_us and self.known:  # the peer's next sample
             self.t_us = t_us
             self.alt_m = alt_m
             self._refusing = False
             return SERVE
-        if self.addr is None:
+        if not self.known:
             self._take(addr, t_us, alt_m)
             return SERVE
         if self.clock() - last_served_s >= self.new_sim_after_s and self.new_world(t_us, alt_m):
@@ -90,11 +91,12 @@ class SimPeer:
         """Another message of the sim link (no clock in it) from ``addr``: the peer's only."""
         if addr == self.addr and not self._refusing:
             return True
-        if self.addr is not None:
+        if self.known:
             self.foreign += 1
         return False
 
     def _take(self, addr: object, t_us: int, alt_m: float) -> None:
+        self.known = True
         self.addr = addr
         self.t_us = t_us
         self.alt_m = alt_m

@@ -100,6 +100,16 @@ def test_the_peer_is_its_address_and_its_clock() -> None:
     assert p.addr == sim and p.new_worlds == 2  # the altitude jumped: a new world too
 
 
+def test_on_a_stream_link_the_clock_alone_tells_a_restarted_sim() -> None:
+    """tcp or serial: one peer, no address (None); its clock running back is still a new world."""
+    now = [0.0]
+    p = SimPeer(clock=lambda: now[0])
+    assert p.judge(None, 2500, 0.0, 0.0) == SERVE and p.judge(None, 5000, 0.0, 0.0) == SERVE
+    assert p.judge(None, 2500, 0.0, 0.0) == FOREIGN and p.discontinuous == 1
+    now[0] = NEW_SIM_AFTER_S
+    assert p.judge(None, 2500, 0.0, 0.0) == NEW_WORLD
+
+
 def test_reset_world_disarms_and_forgets_the_estimate() -> None:
     from protocol.hil import GpsFix
 

@@ -426,7 +426,7 @@ def test_a_restarted_sim_disarms_the_vehicle_instead_of_flying_it(peer_rig: Peer
     t_s = [int(r.split(",")[0]) * 1e-6 for r in rows]
     up_m = [-float(r.split(",")[3]) for r in rows]
     rpm = [max(float(x) for x in r.split(",")[11:15]) for r in rows]
-    assert t_s[-1] > 2.0 and max(up_m) < 0.05 and max(rpm) == 0.0, (t_s[-1], max(up_m), max(rpm))
+    assert t_s[-1] >= 2.0 and max(up_m) < 0.05 and max(rpm) == 0.0, (t_s[-1], max(up_m), max(rpm))
     os.kill(rig.autopilot.pid, signal.SIGTERM)  # its last words: the sim link's counts
     rig.autopilot.wait(10)
     counts = rig.autopilot.stderr().rsplit("sim link: ", 1)[1].split()

@@ -227,6 +227,7 @@ class PeerRig:
         self.texts: list[str] = []
         self.last: dict[str, object] = {}
         self.last_ms = 0  # the vehicle clock: the last time_boot_ms heard (one link: in order)
+        self.spoofed = 0  # samples sent from another port
         self.autopilot = self.procs.start([
             sys.executable, "-m", "autopilot.service", "--sim", f"udpin:127.0.0.1:{self.sim_port}",
             "--out", f"udpout:127.0.0.1:{self.gcs.port.getsockname()[1]}",
@@ -361,6 +362,7 @@ def test_a_spoofer_while_the_sim_is_stopped_is_never_served(peer_rig: PeerRig) -
         for k, f in enumerate(frames):
             spoofer.sendto(bytes(sensor_frame_to_hil_sensor(mav, f).pack(mav)),
                            ("127.0.0.1", rig.sim_port))  # fmt: skip
+            rig.spoofed += 1
             rig.pump((spoof_end - time.monotonic()) / (len(frames) - k))
         assert not select.select([spoofer], [], [], 0.3)[0], "a spoofed sample was answered"
         assert rig.last_ms == stopped_ms, "the vehicle stepped on a spoofed sample"
@@ -393,25 +395,19 @@ def test_a_second_autopilot_on_the_sim_port_is_refused(peer_rig: PeerRig) -> Non
 
 
 def test_a_restarted_sim_disarms_the_vehicle_instead_of_flying_it(peer_rig: PeerRig) -> None:
-    """A new sim started (a new world: its clock starts again, its vehicle on the ground) is
-    refused while the sim in a hover serves; that one is killed: after --new-sim-after of
-    silence the new one is served, the vehicle is disarmed and says why, and the new vehicle
-    never leaves the ground (its truth). (Started first: its start-up overlaps the flight.)"""
+    """The sim killed in a hover, a new one started (a new world: its clock starts again, its
+    vehicle on the ground): after --new-sim-after of silence it is served, the vehicle is
+    disarmed and says why, and the new vehicle never leaves the ground (its truth). (Started
+    after the kill: with both running, a stall of the old one's lockstep longer than this
+    test's short --new-sim-after would let the new one in, as it should; in-process above.)"""
     rig = peer_rig
     if not (rig.armed() and rig.height_m() > 2.0):
         rig.fly()
-    new = rig.start_sim("sim-b")
-    deadline = time.monotonic() + WALL_S
-    while not new.stdout().startswith("sim: "):  # its banner: it is sending its first sample
-        assert time.monotonic() < deadline and new.popen.poll() is None, new.stderr()
-        rig.pump(0.05)
-    rig.vehicle_window(0.5)  # still flying on the old sim
-    assert rig.armed() and not any("new world" in t for t in rig.texts)
     killed_at = time.monotonic()  # the old sim served until about now
     os.kill(rig.sim.pid, signal.SIGKILL)
     rig.sim.wait(10)
     n_texts = len(rig.texts)
-    rig.sim = new
+    rig.sim = rig.start_sim("sim-b")
     text = rig.wait_text("estimate reset", n_texts)  # the whole text (it comes in two chunks)
     assert text == "Sim restarted (new world): disarmed, estimate reset"
     # not before the old one has been silent that long (a bound load cannot break: it only
@@ -431,4 +427,5 @@ def test_a_restarted_sim_disarms_the_vehicle_instead_of_flying_it(peer_rig: Peer
     rig.autopilot.wait(10)
     counts = rig.autopilot.stderr().rsplit("sim link: ", 1)[1].split()
     stats = dict(w.split("=") for w in counts[:3])
-    assert int(stats["new_worlds"]) == 1 and int(stats["foreign_sim_datagrams"]) > 0, stats
+    assert int(stats["new_worlds"]) == 1, stats
+    assert int(stats["foreign_sim_datagrams"]) >= rig.spoofed, (stats, rig.spoofed)  # counted

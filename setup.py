@@ -24,6 +24,7 @@ COMPILED = [
     "autopilot/drag_observer.py",
     "autopilot/estimator.py",
     "autopilot/failsafe.py",
+    "autopilot/failsafe_actions.py",
     "autopilot/geofence.py",
     "autopilot/mission_walk.py",
     "autopilot/mixer.py",

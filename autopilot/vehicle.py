@@ -29,6 +29,7 @@ from autopilot.attitude import AttitudeController
 from autopilot.commands import VehicleCommands
 from autopilot.estimator import Estimator
 from autopilot.failsafe import Failsafe, FailsafeMonitor, failsafe_messages
+from autopilot.failsafe_actions import ACTED_BITS, respond_all
 from autopilot.mixer import Mixer
 from autopilot.params import ParamRegistry, make_registry
 from autopilot.position_control import PositionController
@@ -48,9 +49,8 @@ MAX_DT_S = 0.05
 YAW_LEAD_MAX_DEG = 45.0
 TOUCHDOWN_SINK_MPS = 0.25  # heading target never runs further than this ahead of the vehicle
 
-_FS_DESCENT = int(Failsafe.RC | Failsafe.BATTERY_CRITICAL)  # level and descend, then disarm
+_FS_DESCENT = int(Failsafe.RC)  # level and descend, then disarm (pilot-flown modes)
 _FS_SENSORS = int(Failsafe.SENSORS)
-_FS_BATTERY_CRITICAL = int(Failsafe.BATTERY_CRITICAL)
 
 
 class Vehicle(VehicleCommands):
@@ -161,7 +161,7 @@ class Vehicle(VehicleCommands):
         if bv == bv:
             self._battery_v = bv
         self._read_pilot(pilot, t_us)
-        fs = self.failsafe.update(t_us, self._pilot_ok, pilot.time_us, est.healthy, bv)
+        fs = self.failsafe.update(t_us, self._pilot_ok, pilot.time_us, est.healthy, bv, pos.pos_ok)
         if fs != self._fs_reported:
             self._report_failsafe(fs)
         out = self.outputs
@@ -352,18 +352,14 @@ class Vehicle(VehicleCommands):
         return ok
 
     def _position_failsafe(self, fs: int) -> int:
-        """RC loss or a critical battery in a mode that flies itself, instead of the level
-        descent: a critical battery lands now (LAND); RC loss returns home (RTL, when it can;
-        else LAND); LAND carries on, and RTL does on RC loss. Returns the descent bits still to
-        fly (0: the mode handles it)."""
+        """RC loss in a mode that flies itself, instead of the level descent: return home
+        (RTL, when it can; else LAND); LAND and RTL carry on. Returns the descent bits still to
+        fly (0: the mode handles it). (The battery's, the GCS's and the position's failsafes
+        act once, as they start: :mod:`autopilot.failsafe_actions`.)"""
         mode = self.mode
-        if mode == nm.LAND:
+        if mode == nm.LAND or mode == nm.RTL:
             return 0
-        if fs & _FS_BATTERY_CRITICAL:
-            self._fall_back(nm.LAND, "battery critical")
-        elif mode == nm.RTL:
-            return 0
-        elif not self.modes[nm.RTL].requires():
+        if not self.modes[nm.RTL].requires():
             self._fall_back(nm.RTL, "RC lost")
         else:
             self._fall_back(nm.LAND, "RC lost")
@@ -430,6 +426,14 @@ class Vehicle(VehicleCommands):
         self.nav.messages.clear()
 
     def _report_failsafe(self, fs: int) -> None:
-        for severity, text in failsafe_messages(self._fs_reported, fs, self.armed):
-            self._event(severity, text)
+        """Announce what started or cleared; act on what started while armed (the action is
+        in its text, which goes out before what the action itself says, e.g. a disarm)."""
+        old = self._fs_reported
         self._fs_reported = fs
+        armed = self.armed
+        started = fs & ~old & ACTED_BITS
+        first = len(self.events)
+        actions = respond_all(self, started) if started and armed else None
+        for severity, text in failsafe_messages(old, fs, armed, actions):
+            self.events.insert(first, Event(self.t_us, severity, text))
+            first += 1

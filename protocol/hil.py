@@ -64,7 +64,10 @@ CMD_SIM_WIND = 31011  # MAV_CMD_USER_2: p1 speed m/s, p2 direction (deg, from), 
 # MAV_CMD_USER_3: the pilot's transmitter: p1..p5 ch1..ch5 µs (0 or NaN: unchanged), p6 1 = off
 CMD_SIM_RC = 31012
 CMD_SIM_GPS = 31013  # MAV_CMD_USER_4: the GPS: p1 1 = lost (no fix), 0 = back
-SIM_COMMANDS = (CMD_SIM_PUSH, CMD_SIM_WIND, CMD_SIM_RC, CMD_SIM_GPS)
+# MAV_CMD_USER_5: a battery fault: p1 volts the pack reads low by (0 = no fault; the motors keep
+# the true voltage: a sensing fault, so a test can trigger the battery failsafe at will)
+CMD_SIM_BATTERY = 31014
+SIM_COMMANDS = (CMD_SIM_PUSH, CMD_SIM_WIND, CMD_SIM_RC, CMD_SIM_GPS, CMD_SIM_BATTERY)
 
 
 def sensor_frame_to_hil_sensor(mav: Any, f: SensorFrame) -> Any:

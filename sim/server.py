@@ -26,8 +26,9 @@ of silence.
   answer not in by the deadline is a late step that flies on the last command. Only here can
   the machine's load change a flight.
 
-Disturbances on demand: ``COMMAND_LONG`` 31010 (push), 31011 (wind) and 31012 (the pilot's
-transmitter: sticks, mode switch, radio off), see
+Disturbances on demand: ``COMMAND_LONG`` 31010 (push), 31011 (wind), 31012 (the pilot's
+transmitter: sticks, mode switch, radio off), 31013 (GPS lost / back) and 31014 (a battery
+fault: the pack reads low by p1 volts), see
 :data:`protocol.hil.CMD_SIM_PUSH`, arrive on the sim link (the autopilot relays them from the
 ground) and are applied before the next step and answered with ``COMMAND_ACK`` (``ACCEPTED``, or
 ``DENIED`` for NaN/out-of-range parameters). Everything else received is ignored and counted.
@@ -179,6 +180,10 @@ class SimServer:
                 if p[0] not in (0.0, 1.0):
                     raise ValueError("p1 is 1 (GPS lost) or 0 (back)")
                 self.sim.gps.set_lost(p[0] == 1.0)
+            elif m.command == hil.CMD_SIM_BATTERY:
+                if not 0.0 <= p[0] <= 100.0:  # NaN fails too
+                    raise ValueError("p1 is the voltage drop, 0..100 V")
+                self.sim.battery_fault(p[0])
             else:
                 if not all(math.isfinite(v) for v in p[:3]):
                     raise ValueError("wind needs finite params 1..3")

@@ -318,7 +318,8 @@ DESCRIPTION = (
     f"Accepts COMMAND_LONG {hil.CMD_SIM_PUSH} (push: p1..3 force N NED, p4 duration s, p5..7 "
     f"torque N·m body), {hil.CMD_SIM_WIND} (wind: p1 speed m/s, p2 from deg, p3 gust m/s) and "
     f"{hil.CMD_SIM_RC} (the transmitter: p1..p5 ch1..ch5 µs, 0 = unchanged; p6 1 = radio off, "
-    f"0 = on) and {hil.CMD_SIM_GPS} (the GPS: p1 1 = lost, 0 = back) on the link. Prints a "
+    f"0 = on), {hil.CMD_SIM_GPS} (the GPS: p1 1 = lost, 0 = back) and {hil.CMD_SIM_BATTERY} "
+    "(a battery fault: p1 volts the pack reads low by, 0 = none) on the link. Prints a "
     "one-line summary on exit (also on Ctrl-C / SIGTERM)."
 )
 

@@ -142,6 +142,7 @@ class Simulation:
         self._push_now: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self.gps = GpsModel(cfg.gps if cfg.gps_errors else cfg.gps.perfect(), cfg.seed, cfg.home)
         self.gps_fix: GpsFix | None = None  # the fix that arrived with the last step, if any
+        self.battery_drop_v = 0.0  # a battery fault: the pack reads this much low (battery_fault)
         self._calls_left -= 1
         self._last = _sample(self._buf)  # the sample at t = 0 (first call: JIT warm-up)
 
@@ -178,11 +179,26 @@ class Simulation:
             )  # fmt: skip
         elif self.gps_fix is not None:
             self.gps_fix = None
-        return SensorFrame(t, *vals, FIELDS_ALL)
+        frame = SensorFrame(t, *vals, FIELDS_ALL)
+        if self.battery_drop_v:
+            frame.battery_voltage_v = max(frame.battery_voltage_v - self.battery_drop_v, 0.0)
+        return frame
 
     def sensors(self) -> SensorFrame:
         """The sensor sample at the current time (the one the last ``step`` returned)."""
-        return SensorFrame(self.time_us, *self._last, FIELDS_ALL)
+        frame = SensorFrame(self.time_us, *self._last, FIELDS_ALL)
+        if self.battery_drop_v:
+            frame.battery_voltage_v = max(frame.battery_voltage_v - self.battery_drop_v, 0.0)
+        return frame
+
+    def battery_fault(self, drop_v: float) -> None:
+        """From the next sample on, the pack's voltage reads ``drop_v`` low (0: no fault). A
+        sensing fault (a failing cell as the monitor sees it): the motors keep the true
+        voltage, so the flight is the same and only the vehicle's battery failsafe reacts; the
+        truth keeps the true voltage too."""
+        if not 0.0 <= drop_v <= 100.0:
+            raise ValueError(f"battery drop {drop_v!r} V outside 0..100")
+        self.battery_drop_v = float(drop_v)
 
     @property
     def rejected_commands(self) -> int:

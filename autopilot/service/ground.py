@@ -44,9 +44,12 @@ class GroundHandler:
 
     def _handle(self, link: Endpoint, msg: object, addr: object) -> None:
         t = msg.get_type()  # type: ignore[attr-defined]
-        if t in GCS_HEARTBEAT_TYPES:
-            return
         svc = self.svc
+        if t in GCS_HEARTBEAT_TYPES:
+            if t == "HEARTBEAT":  # the GCS failsafe's clock: its arrival, on the vehicle clock
+                src = msg.get_srcSystem()  # type: ignore[attr-defined]
+                svc.vehicle.failsafe.gcs_heartbeat(src, max(svc.last_t_us, 0))
+            return
         if t == "MANUAL_CONTROL":
             if msg.target in (0, svc.sysid):  # type: ignore[attr-defined]
                 m = msg

@@ -143,6 +143,7 @@ class ClosedLoop:
         sc.gps_errors = cfg.gps_errors
         self.sim = Simulation(sc)
         self.pilot = PilotInput(throttle=0.0, present=True)
+        self.pilot_live = True  # False: the pilot's input stops arriving (RC loss as it happens)
         self.frame = self.sim.sensors()
         self.pilot_alt_m: float | None = None  # a scripted pilot holds this on the throttle
         self._n = 0
@@ -155,7 +156,8 @@ class ClosedLoop:
 
     def step(self) -> None:
         t_us = self.sim.time_us
-        self.pilot.time_us = t_us
+        if self.pilot_live:
+            self.pilot.time_us = t_us
         if self.pilot_alt_m is not None:
             self._pilot_throttle()
         out = self.vehicle.step(self.frame, self.pilot, t_us)

@@ -59,7 +59,7 @@ def test_position_modes_are_refused_without_a_position_and_say_why() -> None:
 def test_losing_the_position_in_the_air_falls_back_to_land_and_lands() -> None:
     loop = _airborne(_loop(GpsSpec(loss_at_s=12.0)), mode=nm.LOITER)
     loop.run_until(lambda: loop.mode() == nm.LAND, 10.0, "the fallback to LAND")
-    assert "LOITER: position estimate lost, switching to LAND" in _texts(loop)
+    assert "Failsafe: GPS lost: LAND" in _texts(loop)  # FS_EKF_ACTION 1
     loop.run_until(lambda: not loop.armed(), 60.0, "landing and disarm")
     assert loop.true_alt_m() < 0.05 and "Disarming motors: landed" in _texts(loop)
 
@@ -273,14 +273,16 @@ def test_an_arm_command_in_guided_skips_the_throttle_check_the_sticks_do_not() -
 
 def test_a_critical_battery_lands_now_even_in_rtl() -> None:
     from autopilot.failsafe import Failsafe
+    from autopilot.failsafe_actions import respond
 
     loop = _airborne(_loop())
     v = loop.vehicle
     loop.set_mode(nm.RTL)
     assert v._position_failsafe(int(Failsafe.RC)) == 0 and v.mode == nm.RTL  # RTL carries on
-    assert v._position_failsafe(int(Failsafe.BATTERY_CRITICAL)) == 0 and v.mode == nm.LAND
-    assert any(e.text == "RTL: battery critical, switching to LAND" for e in v.pop_events())
-    assert v._position_failsafe(int(Failsafe.BATTERY_CRITICAL)) == 0 and v.mode == nm.LAND
+    assert respond(v, int(Failsafe.BATTERY_CRITICAL)) == "LAND" and v.mode == nm.LAND
+    assert respond(v, int(Failsafe.GCS)) == "LAND" and v.mode == nm.LAND  # RTL never lifts it
+    loop.sim.battery_fault(v._battery_v - 12.0)
+    loop.run_until(lambda: "Failsafe: battery critical: LAND" in _texts(loop), 5.0, "the text")
 
 
 def test_the_estimate_follows_the_truth_along_a_leg() -> None:

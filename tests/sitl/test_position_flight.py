@@ -169,7 +169,8 @@ def test_pymavlink_script_takes_off_flies_out_returns_and_lands(tmp_path):
 
 def test_gps_loss_in_loiter_falls_back_to_land_and_says_so(tmp_path):
     """LOITER at 5 m; the sim's GPS is cut (sim-control MAV_CMD_USER_4, relayed by the
-    autopilot): the vehicle loses its position, switches to LAND, lands and disarms; LOITER is
+    autopilot): the vehicle loses its position, switches to LAND (FS_EKF_ACTION 1: "Failsafe:
+    GPS lost: LAND"), lands and disarms; LOITER is
     then refused with the reason. (Cut by command, not at a set sim time: at --speedup max a
     script cannot know how far the vehicle's clock has run.)"""
     with launch_sitl(tmp_path, "--speedup", "max") as (_p, instance, _k):
@@ -185,7 +186,7 @@ def test_gps_loss_in_loiter_falls_back_to_land_and_says_so(tmp_path):
             assert s.command(mav.MAV_CMD_DO_SET_MODE, 1, 5) == 0
             assert s.command(CMD_SIM_GPS, 1) == 0
             s.wait(lambda: s.last["HEARTBEAT"].custom_mode == 9, "the fallback to LAND")
-            assert any("LOITER: position estimate lost, switching to LAND" in t for t in s.texts)
+            assert any("Failsafe: GPS lost: LAND" in t for t in s.texts)  # FS_EKF_ACTION 1
             s.wait(lambda: s.last["GPS_RAW_INT"].fix_type < 3, "GPS_RAW_INT without a fix")
             s.wait(lambda: not s.armed(), "landed and disarmed")
             assert s.command(mav.MAV_CMD_DO_SET_MODE, 1, 5) == mav.MAV_RESULT_DENIED

@@ -127,6 +127,10 @@ def _judge(latencies_s: list[float], timeout_s: float) -> tuple[float, float]:
     """(median, worst) distance from the timeout, s; both within the goal."""
     errors = [abs(x - timeout_s) for x in latencies_s]
     median, worst = statistics.median(errors), max(errors)
+    print(
+        f"failsafe timing ({len(errors)} trials, {timeout_s:g} s timeout): median "
+        f"{median * 1e3:.1f} ms, worst {worst * 1e3:.1f} ms from it"
+    )
     assert len(latencies_s) >= TRIALS
     assert median <= TOLERANCE_S and worst <= TOLERANCE_S, latencies_s
     return median, worst

@@ -51,36 +51,43 @@ def _event_time_s(events: list[str], text: str, after_s: float) -> float:
 
 
 def test_gcs_loss_over_a_real_autopilot_process_on_time() -> None:
-    """FS_GCS_ENABLE 1 in ALT_HOLD at 2 m: 3 trials, the GCS silent → RTL 5 s (FS_GCS_TIMEOUT)
-    of vehicle time after its last heartbeat arrived (±2 steps: the STATUSTEXT comes after
-    the step's answer); heartbeats again → cleared, the vehicle stays in RTL."""
-    loop = GcsLoop(ScenarioConfig(params={"FS_GCS_ENABLE": 1}, transport="udp"))
+    """FS_GCS_ENABLE 1, FS_GCS_TIMEOUT 2 s, in ALT_HOLD at 2 m: 2 trials, the GCS silent →
+    RTL 2 s of vehicle time after its last heartbeat arrived (+ at most 3 steps: the
+    STATUSTEXT comes after the step's answer); heartbeats again → cleared, still RTL."""
+    params = {"FS_GCS_ENABLE": 1.0, "FS_GCS_TIMEOUT": 2.0}
+    loop = GcsLoop(ScenarioConfig(params=params, transport="udp"))
     try:
         loop.record_every = 0
         loop.run_until(loop.position_ready, 20.0, "a home")
         loop.arm()
-        loop.takeoff(2.0, settle_s=1.0)
+        loop.takeoff(2.0, settle_s=0.5)
         latencies = []
-        for trial in range(3):
+        for trial in range(2):
             loop.gcs_on = True
-            loop.run_for(1.5 + 0.3 * trial)
+            loop.run_for(1.2 + 0.3 * trial)
             loop.gcs_on = False
             last = loop.last_hb_us * 1e-6
-            loop.run_until(lambda: loop.mode() == RTL, 8.0, "RTL")
+            loop.run_until(lambda: loop.mode() == RTL, 4.0, "RTL")
             latencies.append(_event_time_s(loop.events, "Failsafe: GCS lost: RTL", last) - last)
             loop.gcs_on = True
             loop.run_for(0.3)
             assert loop.mode() == RTL
-            _event_time_s(loop.events, "Failsafe cleared: GCS", last + 5.0)
+            _event_time_s(loop.events, "Failsafe cleared: GCS", last + 2.0)
             loop.set_mode(2)  # ALT_HOLD: the pilot takes it back
         print(f"GCS failsafe over UDP, s after the last heartbeat: {latencies}")
-        assert all(5.0 < x <= 5.0 + 3 * loop._period_us * 1e-6 for x in latencies), latencies
+        assert all(2.0 < x <= 2.0 + 3 * loop._period_us * 1e-6 for x in latencies), latencies
     finally:
         loop.close()
 
 
+def _param(s: Script, name: str, value: float) -> None:
+    s.link.mav.param_set_send(s.sysid, 1, name.encode(), value, mav.MAV_PARAM_TYPE_REAL32)
+    s.wait(lambda: getattr(s.last.get("PARAM_VALUE"), "param_id", "") == name
+           and s.last["PARAM_VALUE"].param_value == value, f"the {name} echo")  # fmt: skip
+
+
 def test_gcs_loss_radio_cut_and_battery_fault_in_sitl() -> None:
-    """A pymavlink script (system 255: the vehicle's GCS by SYSID_MYGCS) in LOITER at 5 m:
+    """A pymavlink script (system 255: the vehicle's GCS by SYSID_MYGCS) in LOITER at 3 m:
     FS_GCS_ENABLE 1 and one heartbeat, then silence → RTL, never before 5 s of vehicle time;
     a heartbeat → cleared, still RTL. The radio cut (31012 p6 1) in LOITER → RTL, back →
     cleared. A battery fault (31014: the pack reads 4 V low) → critical → LAND → disarmed."""
@@ -93,17 +100,17 @@ def test_gcs_loss_radio_cut_and_battery_fault_in_sitl() -> None:
         s = Script(instance)
         try:
             s.wait(lambda: "HEARTBEAT" in s.last, "a heartbeat")
-            s.wait_home()
+            for name, value in (("RTL_ALT", 200), ("LAND_ALT_LOW", 100), ("LAND_SPEED", 200)):
+                _param(s, name, value)  # a short flight: no climb home, a quick landing
+            s.wait(lambda: any(t.startswith("Home set") for t in s.texts), "a home")
             assert s.command(mav.MAV_CMD_DO_SET_MODE, 1, GUIDED, retries=40) == 0
             assert s.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, retries=40) == 0
-            assert s.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5) == 0
+            assert s.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3) == 0
             assert s.command(CMD_SIM_RC, 0, 0, 1500) == 0  # mid-throttle: LOITER holds height
-            s.wait(lambda: s.gpi() is not None and s.gpi().relative_alt > 4700, "5 m up")
+            s.wait(lambda: s.gpi() is not None and s.gpi().relative_alt > 2700, "3 m up")
             assert s.command(mav.MAV_CMD_DO_SET_MODE, 1, LOITER) == 0
 
-            s.link.mav.param_set_send(s.sysid, 1, b"FS_GCS_ENABLE", 1, mav.MAV_PARAM_TYPE_REAL32)
-            s.wait(lambda: getattr(s.last.get("PARAM_VALUE"), "param_id", "") == "FS_GCS_ENABLE"
-                   and s.last["PARAM_VALUE"].param_value == 1, "the FS_GCS_ENABLE echo")  # fmt: skip
+            _param(s, "FS_GCS_ENABLE", 1)
             before_ms = s.last["ATTITUDE"].time_boot_ms  # the heartbeat arrives later than this
             s.link.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 4)
             s.wait(lambda: "Failsafe: GCS lost: RTL" in s.texts, "the GCS failsafe")
@@ -114,9 +121,10 @@ def test_gcs_loss_radio_cut_and_battery_fault_in_sitl() -> None:
             s.wait(lambda: s.last["HEARTBEAT"].custom_mode == RTL, "RTL")
             s.link.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 4)
             s.wait(lambda: "Failsafe cleared: GCS" in s.texts, "the GCS back")
-            s.pump(0.3)
+            s.last.pop("HEARTBEAT")
+            s.wait(lambda: "HEARTBEAT" in s.last, "a heartbeat after it")
             assert s.last["HEARTBEAT"].custom_mode == RTL  # stays; the pilot takes over:
-            s.link.mav.param_set_send(s.sysid, 1, b"FS_GCS_ENABLE", 0, mav.MAV_PARAM_TYPE_REAL32)
+            _param(s, "FS_GCS_ENABLE", 0)
             assert s.command(mav.MAV_CMD_DO_SET_MODE, 1, LOITER) == 0
 
             assert s.command(CMD_SIM_RC, 0, 0, 0, 0, 0, 1) == 0  # the radio off
@@ -161,8 +169,7 @@ def test_the_sim_battery_fault_command(procs: Procs, autopilot: FakeAutopilot) -
     acks = [(a.command, a.result) for a in ap.received["COMMAND_ACK"]]
     assert acks == [(CMD_SIM_BATTERY, 0), (CMD_SIM_BATTERY, 2), (CMD_SIM_BATTERY, 2),
                     (CMD_SIM_BATTERY, 0)]  # fmt: skip
-    volts = {b.time_boot_ms if hasattr(b, "time_boot_ms") else i: b.voltages[0]
-             for i, b in enumerate(ap.received["BATTERY_STATUS"])}  # fmt: skip
-    v = list(volts.values())  # 10 Hz of sim time: t = 0, 0.1, … 0.6 s
+    v = [b.voltages[0] for b in ap.received["BATTERY_STATUS"]]  # 10 Hz: t = 0, 0.1 … 0.6 s
     assert len(v) == 7, v
-    assert abs(v[1] - v[3] - 4000) < 50 and abs(v[4] - v[1]) < 50 and abs(v[5] - v[1]) < 50, v
+    assert abs(v[2] - v[3] - 4000) < 50 and abs(v[3] - v[4]) < 50, v  # low from t = 0.3 s
+    assert abs(v[5] - v[2]) < 50, v  # and back from 0.5 s

@@ -13,6 +13,7 @@ from protocol.client.missions import MissionsMixin
 from protocol.client.params import ParamsMixin
 from protocol.client.reader import Reader
 from protocol.client.telemetry import Telemetry
+from protocol.hil import CMD_SIM_BATTERY, CMD_SIM_GPS, CMD_SIM_RC
 from protocol.link import open_link
 from protocol.modes import FlightMode, mode_number
 
@@ -148,3 +149,16 @@ class Vehicle(ParamsMixin, MissionsMixin):
         """MAV_CMD_NAV_RETURN_TO_LAUNCH: RTL (climb to RTL_ALT, fly home, land, disarm)."""
         self.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, timeout_s=timeout_s)
         return self.wait_until(lambda t: t.custom_mode == FlightMode.RTL, timeout_s, "RTL")
+
+    # ---- our SITL's simulator: the faults the failsafes answer (README "Failsafes") ---------
+    def sim_radio(self, on: bool, *, timeout_s: float = 5.0) -> None:
+        """Switch the sim's transmitter (the vehicle's receiver) on or off: off is RC loss."""
+        self.command(CMD_SIM_RC, (0, 0, 0, 0, 0, 0.0 if on else 1.0), timeout_s=timeout_s)
+
+    def sim_gps(self, lost: bool, *, timeout_s: float = 5.0) -> None:
+        """Drop the sim's GPS (no fix) or bring it back: position loss."""
+        self.command(CMD_SIM_GPS, (1.0 if lost else 0.0,), timeout_s=timeout_s)
+
+    def sim_battery_fault(self, drop_v: float, *, timeout_s: float = 5.0) -> None:
+        """Make the pack read ``drop_v`` volts low (0: no fault): the battery failsafes."""
+        self.command(CMD_SIM_BATTERY, (drop_v,), timeout_s=timeout_s)

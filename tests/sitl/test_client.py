@@ -193,6 +193,21 @@ def test_guided_takeoff_goto_and_rtl(vehicle):
         vehicle.wait_until(lambda t: False, 0.2, "never")
 
 
+def test_sim_faults_from_a_script(vehicle):
+    """The failsafes' causes from the client: the pack reads 4 V low and back, the GPS lost
+    (no fix) and back (disarmed: no failsafe action, only the readings)."""
+    v0 = vehicle.telemetry().battery_v
+    vehicle.sim_battery_fault(4.0)
+    vehicle.wait_until(lambda t: abs(v0 - 4.0 - t.battery_v) < 0.3, 30.0, "the low reading")
+    vehicle.sim_battery_fault(0.0)
+    vehicle.wait_until(lambda t: abs(v0 - t.battery_v) < 0.3, 30.0, "the true reading")
+    vehicle.sim_gps(True)
+    vehicle.wait_until(lambda t: t.gps_fix_type < 3, 30.0, "no fix")
+    vehicle.sim_gps(False)
+    vehicle.wait_until(lambda t: t.gps_fix_type == 3, 30.0, "a fix again")
+    vehicle.sim_radio(True)  # on (it is): accepted
+
+
 def test_a_vehicle_that_stops_answering_is_link_lost(vehicle, sitl):
     """Last: the autopilot process is killed (by PID); the next wait says the link is lost."""
     import os

@@ -17,6 +17,7 @@ from typing import Any, Literal, get_args
 from gcs.cmdline_args import _args, _Bad, _number
 from gcs.cmdline_nav import NAV_HELP, NAV_PARSERS, NAV_SUBWORDS, NavAction
 from gcs.cmdline_replay import REPLAY_HELP, REPLAY_PARSERS, REPLAY_SUBWORDS, ReplayAction
+from gcs.cmdline_sim import SIM_HELP, SIM_PARSERS, SIM_SUBWORDS, SimFault
 
 # --- actions ---------------------------------------------------------------------------------
 
@@ -166,7 +167,7 @@ class Quit:
 Action = (
     Arm | Disarm | SetMode | ListModes | ParamSet | ParamShow | ParamFetch | ParamLoad | ParamSave
     | ParamDiff | ParamUndo | Push | Wind | Takeoff | Land | Rtl | Sticks | Throttle | Rate
-    | Vehicle | Link | Tune | Step | ShowLog | Help | Quit | NavAction | ReplayAction
+    | Vehicle | Link | Tune | Step | ShowLog | Help | Quit | NavAction | ReplayAction | SimFault
 )  # fmt: skip
 
 
@@ -184,6 +185,7 @@ HELP: dict[str, str] = {
     "param": "param set NAME VALUE | show [PATTERN] | fetch [NAME] | load FILE | save FILE | diff | undo",
     "push": "push [ROLL_NM [FORCE_N [DURATION_S]]] — sim disturbance (default 1 N·m, 0 N, 0.1 s)",
     "wind": "wind SPEED_MPS [DIR_DEG [GUST_MPS]] — set the simulated wind",
+    **SIM_HELP,
     "takeoff": "takeoff [ALT_M] — take off to ALT_M metres",
     "land": "land — land in place",
     "rtl": "rtl — return to launch",
@@ -214,6 +216,7 @@ _SUBWORDS: dict[str, tuple[str, ...]] = {
     "help": VERBS,
     **NAV_SUBWORDS,
     **REPLAY_SUBWORDS,
+    **SIM_SUBWORDS,
 }
 _IDENT = re.compile(r"[A-Z][A-Z0-9_]*\Z")
 _PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}\Z")
@@ -405,6 +408,7 @@ _PARSERS: dict[str, Callable[[list[str]], Action]] = {
     "quit": _no_args("quit", Quit),
     **NAV_PARSERS,
     **REPLAY_PARSERS,
+    **SIM_PARSERS,
 }
 
 

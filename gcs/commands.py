@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 from gcs import cmdline as c
 from gcs.cmdline_nav import FenceList, NavAction, WpList
 from gcs.cmdline_replay import Pause, Seek, Speed
+from gcs.cmdline_sim import SimFault
 from gcs.confirm import ConfirmScreen
 from gcs.mission_commands import MissionCommands
 from gcs.sticks import KeyboardSticks
@@ -259,6 +260,9 @@ class CommandRunner:
         elif isinstance(a, c.Wind):
             self.link.command(CMD_SIM_WIND, a.speed_mps, a.dir_deg, a.gust_mps, label="wind",
                               detail=wind_detail(a))  # fmt: skip
+        elif isinstance(a, SimFault):
+            cmd, params = a.command()
+            self.link.command(cmd, *params, label=f"sim {a.what}", detail=a.detail())
         elif isinstance(a, c.Takeoff):
             alt = a.alt_m if a.alt_m is not None else 2.0
             self.link.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan,

@@ -48,6 +48,7 @@ from gcs.cmdline_nav import (
     WpSet,
 )
 from gcs.cmdline_replay import Pause, Seek, Speed
+from gcs.cmdline_sim import SimFault
 
 GOOD = [
     ("arm", Arm()),
@@ -78,6 +79,9 @@ GOOD = [
     ("wind 5", Wind(5.0)),
     ("wind 5 270", Wind(5.0, 270.0)),
     ("wind 5 -90 2.5", Wind(5.0, 270.0, 2.5)),
+    ("sim radio off", SimFault("radio", 1.0)),
+    ("sim GPS on", SimFault("gps", 0.0)),
+    ("sim battery 4", SimFault("battery", 4.0)),
     ("takeoff", Takeoff()),
     ("takeoff 10", Takeoff(10.0)),
     ("land", Land()),
@@ -233,6 +237,12 @@ BAD = [
     ("speed -1", "X must be 0..100"),
     ("speed fast", "X must be a number"),
     ("pause now", "unexpected 'now'"),
+    ("sim", "expected: sim radio off|on"),
+    ("sim radio maybe", "radio takes off or on"),
+    ("sim gps off now", "unexpected 'now'"),
+    ("sim battery 200", "VOLTS must be 0..100"),
+    ("sim battery x", "VOLTS must be a number"),
+    ("sim fuel 1", "unknown fault 'fuel'"),
 ]
 
 

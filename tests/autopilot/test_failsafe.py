@@ -185,6 +185,33 @@ def test_gcs_loss_on_the_ground_disarms_and_disarmed_does_nothing() -> None:
     assert "Failsafe: GCS lost: disarmed (landed)" in loop.texts()
 
 
+def test_gcs_loss_in_auto_carries_on_with_2_and_returns_home_outside_it() -> None:
+    from protocol import mission as pm
+    from sim.gps import DEFAULT_HOME
+
+    C = pm.mavlink
+    lat, lon, amsl = DEFAULT_HOME
+    loop = Loop(FS_GCS_ENABLE=2)
+    loop.run_until(loop.position_ready, 10.0, "a position")
+    loop.upload([pm.nav_item(0, C.MAV_CMD_NAV_WAYPOINT, lat, lon, amsl, frame=C.MAV_FRAME_GLOBAL),
+                 pm.nav_item(1, C.MAV_CMD_NAV_TAKEOFF, lat, lon, 4.0),
+                 pm.nav_item(2, C.MAV_CMD_NAV_LOITER_UNLIM, lat, lon, 4.0)])  # fmt: skip
+    loop.gcs_on = True
+    loop.set_mode(nm.GUIDED)
+    loop.arm()
+    loop.mission_start()
+    loop.run_until(lambda: loop.true_alt_m() > 3.5, 20.0, "the mission's take-off")
+    loop.gcs_on = False
+    loop.run_until(lambda: loop.fs() & GCS, 7.0, "GCS failsafe")
+    loop.run_for(0.5)
+    assert loop.mode() == nm.AUTO and "Failsafe: GCS lost: AUTO continues" in loop.texts()
+    loop.gcs_on = True
+    loop.run_for(0.1)
+    loop.set_mode(nm.LOITER)
+    loop.gcs_on = False
+    loop.run_until(lambda: loop.mode() == nm.RTL, 7.0, "RTL outside AUTO")
+
+
 def test_battery_failsafe_on_time_on_the_ground_and_its_actions_in_the_air() -> None:
     """A battery fault (the pack reads 4 V low, as CMD_SIM_BATTERY does): critical after
     BATT_FS_TIME (3 s) of vehicle time — 10 trials armed on the ground, each disarming

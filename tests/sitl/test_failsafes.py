@@ -52,8 +52,9 @@ def _event_time_s(events: list[str], text: str, after_s: float) -> float:
 
 def test_gcs_loss_over_a_real_autopilot_process_on_time() -> None:
     """FS_GCS_ENABLE 1, FS_GCS_TIMEOUT 2 s, in ALT_HOLD at 2 m: 2 trials, the GCS silent →
-    RTL 2 s of vehicle time after its last heartbeat arrived (+ at most 3 steps: the
-    STATUSTEXT comes after the step's answer); heartbeats again → cleared, still RTL."""
+    RTL 2 s of vehicle time after its last heartbeat arrived (+ a step, and up to 2 more until
+    its STATUSTEXT, sent after the step's answer, is read); heartbeats again → cleared, still
+    RTL."""
     params = {"FS_GCS_ENABLE": 1.0, "FS_GCS_TIMEOUT": 2.0}
     loop = GcsLoop(ScenarioConfig(params=params, transport="udp"))
     try:
@@ -75,7 +76,9 @@ def test_gcs_loss_over_a_real_autopilot_process_on_time() -> None:
             _event_time_s(loop.events, "Failsafe cleared: GCS", last + 2.0)
             loop.set_mode(2)  # ALT_HOLD: the pilot takes it back
         print(f"GCS failsafe over UDP, s after the last heartbeat: {latencies}")
-        assert all(2.0 < x <= 2.0 + 3 * loop._period_us * 1e-6 for x in latencies), latencies
+        # the step it fires in is 2.0025 s on; its text is read at most 2 steps later, stamped
+        # to the ms (UdpLoop.events)
+        assert all(2.0 < x <= 2.0105 for x in latencies), latencies
     finally:
         loop.close()
 

@@ -91,8 +91,8 @@ def _param(s: Script, name: str, value: float) -> None:
 
 def test_gcs_loss_radio_cut_and_battery_fault_in_sitl() -> None:
     """A pymavlink script (system 255: the vehicle's GCS by SYSID_MYGCS) in LOITER at 3 m:
-    FS_GCS_ENABLE 1 and one heartbeat, then silence → RTL, never before 5 s of vehicle time;
-    a heartbeat → cleared, still RTL. The radio cut (31012 p6 1) in LOITER → RTL, back →
+    FS_GCS_ENABLE 1 and one heartbeat, then silence → RTL, never before FS_GCS_TIMEOUT (2 s)
+    of vehicle time; a heartbeat → cleared, still RTL. The radio cut (31012 p6 1) in LOITER → RTL, back →
     cleared. A battery fault (31014: the pack reads 4 V low) → critical → LAND → disarmed."""
     import tempfile
     from pathlib import Path
@@ -103,8 +103,10 @@ def test_gcs_loss_radio_cut_and_battery_fault_in_sitl() -> None:
         s = Script(instance)
         try:
             s.wait(lambda: "HEARTBEAT" in s.last, "a heartbeat")
-            for name, value in (("RTL_ALT", 200), ("LAND_ALT_LOW", 100), ("LAND_SPEED", 200)):
-                _param(s, name, value)  # a short flight: no climb home, a quick landing
+            short = (("RTL_ALT", 200), ("LAND_ALT_LOW", 100), ("LAND_SPEED", 200),
+                     ("FS_GCS_TIMEOUT", 2), ("FS_RC_TIMEOUT", 1), ("BATT_FS_TIME", 1))  # fmt: skip
+            for name, value in short:  # a short flight: no climb home, quick landing, timeouts
+                _param(s, name, value)
             s.wait(lambda: any(t.startswith("Home set") for t in s.texts), "a home")
             assert s.command(mav.MAV_CMD_DO_SET_MODE, 1, GUIDED, retries=40) == 0
             assert s.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, retries=40) == 0
@@ -120,7 +122,7 @@ def test_gcs_loss_radio_cut_and_battery_fault_in_sitl() -> None:
             s.last.pop("ATTITUDE", None)
             s.wait(lambda: "ATTITUDE" in s.last, "the vehicle clock after it")
             after_ms = s.last["ATTITUDE"].time_boot_ms
-            assert after_ms - before_ms >= 5000, (before_ms, after_ms)
+            assert after_ms - before_ms >= 2000, (before_ms, after_ms)  # never early
             s.wait(lambda: s.last["HEARTBEAT"].custom_mode == RTL, "RTL")
             s.link.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 4)
             s.wait(lambda: "Failsafe cleared: GCS" in s.texts, "the GCS back")

@@ -27,6 +27,12 @@ from autopilot.params import ParamDecl
 
 # Actions (ArduCopter's values; there is no SmartRTL here, so as ArduCopter does when SmartRTL
 # is unavailable, "SmartRTL or RTL" is RTL and "SmartRTL or LAND" is LAND).
+RC_OFF = 0  # FS_RC_ENABLE, ArduCopter's FS_THR_ENABLE values; the pilot-flown modes always
+RC_RTL = 1  # fly the level descent (README: Departures)
+RC_AUTO_OR_RTL = 2
+RC_LAND = 3
+RC_SMARTRTL_OR_RTL = 4
+RC_SMARTRTL_OR_LAND = 5
 GCS_OFF = 0
 GCS_RTL = 1
 GCS_AUTO_OR_RTL = 2  # continue the mission in AUTO, else RTL
@@ -43,7 +49,7 @@ EKF_ALT_HOLD = 2
 EKF_LAND_EVEN_STABILIZE = 3
 
 PARAMS = (
-    ParamDecl("FS_RC_ENABLE", 1, 0, 1, "", "RC-loss failsafe: 0 off, 1 level and descend", True),
+    ParamDecl("FS_RC_ENABLE", 1, 0, 5, "", "RC lost: 0 off, 1/4 RTL, 2 AUTO on, 3/5 LAND", True),
     ParamDecl("FS_RC_TIMEOUT", 3.0, 0.1, 10.0, "s", "pilot input silent this long = RC loss"),
     ParamDecl("FS_DESC_SPEED", 0.8, 0.1, 5.0, "m/s", "descent rate of the failsafe descent"),
     ParamDecl("FS_GCS_ENABLE", 0, 0, 5, "", "GCS lost: 0 off, 1/3 RTL, 2 AUTO on, 4/5 LAND", True),
@@ -98,6 +104,7 @@ class FailsafeMonitor:
         "gcs_time_us",
         "gcs_timeout_us",
         "my_gcs_sysid",
+        "rc_action",
         "rc_enabled",
         "rc_timeout_us",
     )
@@ -105,6 +112,7 @@ class FailsafeMonitor:
     def __init__(self) -> None:
         self.active = 0
         self.rc_enabled = True
+        self.rc_action = RC_RTL
         self.rc_timeout_us = 3_000_000
         self.desc_speed_mps = 0.8
         self.gcs_action = GCS_OFF
@@ -124,7 +132,8 @@ class FailsafeMonitor:
         self._pos_seen_ok = False  # no position failsafe before the first usable estimate
 
     def configure(self, v: Mapping[str, float]) -> None:
-        self.rc_enabled = bool(v["FS_RC_ENABLE"])
+        self.rc_action = int(v["FS_RC_ENABLE"])
+        self.rc_enabled = self.rc_action != RC_OFF
         self.rc_timeout_us = int(v["FS_RC_TIMEOUT"] * 1e6)
         self.desc_speed_mps = v["FS_DESC_SPEED"]
         self.gcs_action = int(v["FS_GCS_ENABLE"])

@@ -2,8 +2,10 @@
 loss (``FS_GCS_ENABLE``), the battery (``BATT_FS_LOW_ACT``, ``BATT_FS_CRT_ACT``) and position
 loss (``FS_EKF_ACTION``). Each acts once, in the step the failsafe starts, by a mode change the
 operator sees; when the cause goes away the vehicle stays in that mode and the pilot (or a GCS)
-takes over by changing mode, as in ArduCopter. RC loss is not here: it is flown for as long as
-it lasts (``Vehicle._position_failsafe`` and the level descent).
+takes over by changing mode, as in ArduCopter. RC loss is flown for as long as it lasts: the
+level descent in the pilot-flown modes, in the others what :func:`rc_plan` says
+(``FS_RC_ENABLE``, ArduCopter's FS_THR_ENABLE values), switched to by
+``Vehicle._position_failsafe``.
 
 The rules, in ArduCopter's order (``should_disarm_on_failsafe``, ``do_failsafe_action``):
 
@@ -33,6 +35,9 @@ from autopilot.failsafe import (
     GCS_AUTO_OR_RTL,
     GCS_LAND,
     GCS_SMARTRTL_OR_LAND,
+    RC_AUTO_OR_RTL,
+    RC_LAND,
+    RC_SMARTRTL_OR_LAND,
     Failsafe,
 )
 from autopilot.modes import ALT_HOLD
@@ -117,6 +122,25 @@ def position_lost(v: VehicleCommands, action: int) -> str:
         v._switch_mode(ALT_HOLD, True)
         return "ALT_HOLD"
     return land(v)
+
+
+def rc_plan(v: VehicleCommands) -> str:
+    """What RC loss flies in the mode flown now (no side effects): the level descent in the
+    pilot-flown modes; LAND and RTL carry on; AUTO carries on with FS_RC_ENABLE 2; LAND with
+    3 or 5; else RTL (LAND when RTL cannot be flown)."""
+    mode = v.mode
+    if mode == nm.LAND:
+        return "LAND"
+    if not v.mode_obj.needs_position:
+        return "level and descend"
+    if mode == nm.RTL:
+        return "RTL"
+    action = v.failsafe.rc_action
+    if action == RC_AUTO_OR_RTL and mode == nm.AUTO:
+        return "AUTO continues"
+    if action in (RC_LAND, RC_SMARTRTL_OR_LAND) or v.modes[nm.RTL].requires():
+        return "LAND"
+    return "RTL"
 
 
 def _disarm(v: VehicleCommands) -> str:

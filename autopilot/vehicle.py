@@ -29,7 +29,7 @@ from autopilot.attitude import AttitudeController
 from autopilot.commands import VehicleCommands
 from autopilot.estimator import Estimator
 from autopilot.failsafe import Failsafe, FailsafeMonitor, failsafe_messages
-from autopilot.failsafe_actions import ACTED_BITS, respond_all
+from autopilot.failsafe_actions import ACTED_BITS, rc_plan, respond_all
 from autopilot.mixer import Mixer
 from autopilot.params import ParamRegistry, make_registry
 from autopilot.position_control import PositionController
@@ -51,6 +51,7 @@ TOUCHDOWN_SINK_MPS = 0.25  # heading target never runs further than this ahead o
 
 _FS_DESCENT = int(Failsafe.RC)  # level and descend, then disarm (pilot-flown modes)
 _FS_SENSORS = int(Failsafe.SENSORS)
+_FS_RC = int(Failsafe.RC)
 
 
 class Vehicle(VehicleCommands):
@@ -352,16 +353,15 @@ class Vehicle(VehicleCommands):
         return ok
 
     def _position_failsafe(self, fs: int) -> int:
-        """RC loss in a mode that flies itself, instead of the level descent: return home
-        (RTL, when it can; else LAND); LAND and RTL carry on. Returns the descent bits still to
-        fly (0: the mode handles it). (The battery's, the GCS's and the position's failsafes
-        act once, as they start: :mod:`autopilot.failsafe_actions`.)"""
-        mode = self.mode
-        if mode == nm.LAND or mode == nm.RTL:
-            return 0
-        if not self.modes[nm.RTL].requires():
+        """RC loss in a mode that flies itself, instead of the level descent: what
+        :func:`~autopilot.failsafe_actions.rc_plan` says (RTL, LAND, or the mode carries on).
+        Returns the descent bits still to fly (0: the mode handles it). (The battery's, the
+        GCS's and the position's failsafes act once, as they start:
+        :mod:`autopilot.failsafe_actions`.)"""
+        plan = rc_plan(self)
+        if plan == "RTL" and self.mode != nm.RTL:
             self._fall_back(nm.RTL, "RC lost")
-        else:
+        elif plan == "LAND" and self.mode != nm.LAND:
             self._fall_back(nm.LAND, "RC lost")
         return 0
 
@@ -434,6 +434,10 @@ class Vehicle(VehicleCommands):
         started = fs & ~old & ACTED_BITS
         first = len(self.events)
         actions = respond_all(self, started) if started and armed else None
+        if armed and fs & ~old & _FS_RC:
+            if actions is None:
+                actions = {}
+            actions[_FS_RC] = rc_plan(self)
         for severity, text in failsafe_messages(old, fs, armed, actions):
             self.events.insert(first, Event(self.t_us, severity, text))
             first += 1

@@ -61,7 +61,9 @@ def failsafe_action(values: Mapping[str, float]) -> str:
     if rc is not None and math.isfinite(rc):
         if int(rc) == 0:
             return "FS_RC_ENABLE is 0: no RC failsafe is enabled, nothing will control it"
-        return "it levels off and descends (RTL in the position modes), then disarms"
+        where = {2: "RTL in the position modes, AUTO carries on", 3: "LAND in the position modes",
+                 5: "LAND in the position modes"}.get(int(rc), "RTL in the position modes")  # fmt: skip
+        return f"it levels off and descends ({where}), then disarms"
     return "what its failsafe setting says (not read yet)"
 
 

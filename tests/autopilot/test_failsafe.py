@@ -205,11 +205,40 @@ def test_gcs_loss_in_auto_carries_on_with_2_and_returns_home_outside_it() -> Non
     loop.run_until(lambda: loop.fs() & GCS, 7.0, "GCS failsafe")
     loop.run_for(0.5)
     assert loop.mode() == nm.AUTO and "Failsafe: GCS lost: AUTO continues" in loop.texts()
+    loop.set_param("FS_RC_ENABLE", 2)  # the same for RC loss
+    loop.pilot.present = False
+    loop.run_for(0.5)
+    assert loop.mode() == nm.AUTO and "Failsafe: RC lost: AUTO continues" in loop.texts()
+    loop.pilot.present = True
     loop.gcs_on = True
     loop.run_for(0.1)
     loop.set_mode(nm.LOITER)
     loop.gcs_on = False
     loop.run_until(lambda: loop.mode() == nm.RTL, 7.0, "RTL outside AUTO")
+
+
+def test_rc_loss_actions_follow_fs_rc_enable() -> None:
+    """ArduCopter's FS_THR_ENABLE values: 3 lands from LOITER; 1 returns home; and what the
+    GCS's hand-back question says each will do."""
+    from gcs.handback import failsafe_action
+
+    loop = _airborne(Loop(FS_RC_ENABLE=3))
+    loop.pilot.present = False  # the receiver and every override gone
+    loop.run_until(lambda: loop.mode() == nm.LAND, 1.0, "LAND on RC loss")
+    assert "Failsafe: RC lost: LAND" in loop.texts() and "LOITER: RC lost, switching to LAND" in (
+        loop.texts()
+    )
+    loop.pilot.present = True
+    loop.run_for(0.1)  # the RC back (cleared)
+    loop.set_param("FS_RC_ENABLE", 1)
+    loop.set_mode(nm.LOITER)
+    loop.pilot.present = False
+    loop.run_until(lambda: loop.mode() == nm.RTL, 1.0, "RTL on RC loss")
+    assert "Failsafe: RC lost: RTL" in loop.texts()
+    assert "LAND in the position modes" in failsafe_action({"FS_RC_ENABLE": 3.0})
+    assert "AUTO carries on" in failsafe_action({"FS_RC_ENABLE": 2.0})
+    assert "(RTL in the position modes)" in failsafe_action({"FS_RC_ENABLE": 1.0})
+    assert not make_registry().set("FS_RC_ENABLE", 6).ok
 
 
 def test_battery_failsafe_on_time_on_the_ground_and_its_actions_in_the_air() -> None:

@@ -196,7 +196,7 @@ def test_guided_takeoff_goto_and_rtl(vehicle):
 def test_sim_faults_from_a_script(vehicle):
     """The failsafes' causes from the client: the pack reads 4 V low and back, the GPS lost
     (no fix) and back (disarmed: no failsafe action, only the readings)."""
-    v0 = vehicle.telemetry().battery_v
+    v0 = vehicle.wait_ready(timeout_s=WALL_S).battery_v  # the sim attached (alone: not yet)
     vehicle.sim_battery_fault(4.0)
     vehicle.wait_until(lambda t: abs(v0 - 4.0 - t.battery_v) < 0.3, 30.0, "the low reading")
     vehicle.sim_battery_fault(0.0)

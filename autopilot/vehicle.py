@@ -29,6 +29,7 @@ from autopilot.attitude import AttitudeController
 from autopilot.commands import VehicleCommands
 from autopilot.estimator import Estimator
 from autopilot.failsafe import Failsafe, FailsafeMonitor, failsafe_messages
+from autopilot.failsafe_actions import ACTED_BITS, rc_plan, respond_all
 from autopilot.mixer import Mixer
 from autopilot.params import ParamRegistry, make_registry
 from autopilot.position_control import PositionController
@@ -48,9 +49,9 @@ MAX_DT_S = 0.05
 YAW_LEAD_MAX_DEG = 45.0
 TOUCHDOWN_SINK_MPS = 0.25  # heading target never runs further than this ahead of the vehicle
 
-_FS_DESCENT = int(Failsafe.RC | Failsafe.BATTERY_CRITICAL)  # level and descend, then disarm
+_FS_DESCENT = int(Failsafe.RC)  # level and descend, then disarm (pilot-flown modes)
 _FS_SENSORS = int(Failsafe.SENSORS)
-_FS_BATTERY_CRITICAL = int(Failsafe.BATTERY_CRITICAL)
+_FS_RC = int(Failsafe.RC)
 
 
 class Vehicle(VehicleCommands):
@@ -161,7 +162,7 @@ class Vehicle(VehicleCommands):
         if bv == bv:
             self._battery_v = bv
         self._read_pilot(pilot, t_us)
-        fs = self.failsafe.update(t_us, self._pilot_ok, pilot.time_us, est.healthy, bv)
+        fs = self.failsafe.update(t_us, self._pilot_ok, pilot.time_us, est.healthy, bv, pos.pos_ok)
         if fs != self._fs_reported:
             self._report_failsafe(fs)
         out = self.outputs
@@ -379,20 +380,15 @@ class Vehicle(VehicleCommands):
         self.alt_target_m = self.climb_target_mps = 0.0
 
     def _position_failsafe(self, fs: int) -> int:
-        """RC loss or a critical battery in a mode that flies itself, instead of the level
-        descent: a critical battery lands now (LAND); RC loss returns home (RTL, when it can;
-        else LAND); LAND carries on, and RTL does on RC loss. Returns the descent bits still to
-        fly (0: the mode handles it)."""
-        mode = self.mode
-        if mode == nm.LAND:
-            return 0
-        if fs & _FS_BATTERY_CRITICAL:
-            self._fall_back(nm.LAND, "battery critical")
-        elif mode == nm.RTL:
-            return 0
-        elif not self.modes[nm.RTL].requires():
+        """RC loss in a mode that flies itself, instead of the level descent: what
+        :func:`~autopilot.failsafe_actions.rc_plan` says (RTL, LAND, or the mode carries on).
+        Returns the descent bits still to fly (0: the mode handles it). (The battery's, the
+        GCS's and the position's failsafes act once, as they start:
+        :mod:`autopilot.failsafe_actions`.)"""
+        plan = rc_plan(self)
+        if plan == "RTL" and self.mode != nm.RTL:
             self._fall_back(nm.RTL, "RC lost")
-        else:
+        elif plan == "LAND" and self.mode != nm.LAND:
             self._fall_back(nm.LAND, "RC lost")
         return 0
 
@@ -457,6 +453,18 @@ class Vehicle(VehicleCommands):
         self.nav.messages.clear()
 
     def _report_failsafe(self, fs: int) -> None:
-        for severity, text in failsafe_messages(self._fs_reported, fs, self.armed):
-            self._event(severity, text)
+        """Announce what started or cleared; act on what started while armed (the action is
+        in its text, which goes out before what the action itself says, e.g. a disarm)."""
+        old = self._fs_reported
         self._fs_reported = fs
+        armed = self.armed
+        started = fs & ~old & ACTED_BITS
+        first = len(self.events)
+        actions = respond_all(self, started) if started and armed else None
+        if armed and fs & ~old & _FS_RC:
+            if actions is None:
+                actions = {}
+            actions[_FS_RC] = rc_plan(self)
+        for severity, text in failsafe_messages(old, fs, armed, actions):
+            self.events.insert(first, Event(self.t_us, severity, text))
+            first += 1

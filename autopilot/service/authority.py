@@ -8,6 +8,9 @@
   names its sender in the core's own text: ``Mode LOITER by 77/190``, ``Arming motors by
   255/190``, ``Disarming motors by 255/190`` — as the core says them (INFO) from the one in
   control, WARNING from any other system.
+* Pilot input by message (RC_CHANNELS_OVERRIDE, MANUAL_CONTROL) is taken from the one in
+  control only, as ArduPilot does; another system's is ignored, counted, and said once per
+  sender: ``RC from 77/190 ignored: SYSID_MYGCS is 255``.
 * A disarm in flight says so: ``Disarmed in flight by 77/190 (force)``, CRITICAL from a system
   other than the one in control (WARNING from it); a parameter set by another system is a
   WARNING ``Param ATC_RAT_RLL_P set by 77/190``.
@@ -45,6 +48,8 @@ class Authority:
     def __init__(self, vehicle: Vehicle, say: Callable[[int, str], None]) -> None:
         self.vehicle = vehicle
         self.say = say
+        self.sticks_ignored = 0  # RC override / MANUAL_CONTROL from a system not in control
+        self._sticks_refused: set[tuple[int, int]] = set()  # senders already told about
 
     def gcs_sysid(self) -> int:
         params = self.vehicle.params
@@ -52,6 +57,17 @@ class Authority:
 
     def in_control(self, sender: tuple[int, int]) -> bool:
         return sender[0] == self.gcs_sysid()
+
+    def may_fly(self, sender: tuple[int, int]) -> bool:
+        """Pilot input from ``sender`` is used (the one in control) or ignored (anyone else)."""
+        if self.in_control(sender):
+            return True
+        self.sticks_ignored += 1
+        if sender not in self._sticks_refused:
+            self._sticks_refused.add(sender)
+            self.say(SEVERITY_WARNING, f"RC from {sender[0]}/{sender[1]} ignored: "
+                     f"SYSID_MYGCS is {self.gcs_sysid()}")  # fmt: skip
+        return False
 
     def before(self) -> Before:
         v = self.vehicle

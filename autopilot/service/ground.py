@@ -49,25 +49,29 @@ class GroundHandler:
         t = msg.get_type()  # type: ignore[attr-defined]
         svc = self.svc
         if t in GCS_HEARTBEAT_TYPES:
-            if t == "HEARTBEAT":  # the GCS failsafe's clock: its arrival, on the vehicle clock
+            # The GCS failsafe's clock: its arrival, on the vehicle clock. With signing on, a
+            # HEARTBEAT is taken unsigned (MAVLink spec) but only a signed one keeps the GCS
+            # alive: an unsigned one is anybody's and must not hold off the failsafe.
+            if t == "HEARTBEAT" and (not link.signing or msg.get_signed()):  # type: ignore[attr-defined]
                 src = msg.get_srcSystem()  # type: ignore[attr-defined]
                 svc.vehicle.failsafe.gcs_heartbeat(src, max(svc.last_t_us, 0))
             return
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
         if t == "MANUAL_CONTROL":
-            if msg.target in (0, svc.sysid):  # type: ignore[attr-defined]
+            if msg.target not in (0, svc.sysid):  # type: ignore[attr-defined]
+                link.stats.wrong_target += 1
+            elif svc.authority.may_fly(sender):
                 m = msg
                 svc.pilot.manual_control(m.x, m.y, m.z, m.r, max(svc.last_t_us, 0))  # type: ignore[attr-defined]
-            else:
-                link.stats.wrong_target += 1
             return
         if not self._for_us(link, msg):
             return
-        sender = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
         reply = link.send
         if t == "RC_CHANNELS_OVERRIDE":
-            m = msg
-            chans = [m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan4_raw, m.chan5_raw]  # type: ignore[attr-defined]
-            svc.pilot.rc_override(chans, max(svc.last_t_us, 0))
+            if svc.authority.may_fly(sender):
+                m = msg
+                chans = [m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan4_raw, m.chan5_raw]  # type: ignore[attr-defined]
+                svc.pilot.rc_override(chans, max(svc.last_t_us, 0))
         elif t in ("COMMAND_LONG", "COMMAND_INT"):
             m = msg
             frame = None

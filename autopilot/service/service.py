@@ -487,6 +487,8 @@ def run(args: argparse.Namespace) -> int:
             peer = svc.peer
             print(f"sim link: foreign_sim_datagrams={svc.foreign_sim_datagrams} discontinuous="
                   f"{peer.discontinuous} new_worlds={peer.new_worlds}", file=sys.stderr)  # fmt: skip
+            print(f"pilot input ignored (not SYSID_MYGCS): {svc.authority.sticks_ignored}",
+                  file=sys.stderr)  # fmt: skip
         svc.close()
     return 0
 

@@ -180,3 +180,30 @@ def test_sitl_forwards_the_signing_flags_and_refuses_a_bad_key(tmp_path, capsys)
         assert args.func(args) == 2
         err = capsys.readouterr().err
         assert "not a signing key" in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_with_signing_on_only_a_signed_heartbeat_keeps_the_gcs_alive(tmp_path) -> None:
+    """HEARTBEAT is taken unsigned (the spec), but the GCS failsafe's clock is fed only by a
+    signed one: anybody's unsigned heartbeat must not hold the failsafe off."""
+    from autopilot.service.service import Service
+    from tests.sitl.conftest import free_udp_port
+
+    svc = Service(f"udpin:127.0.0.1:{free_udp_port()}", [f"udpin:127.0.0.1:{free_udp_port()}"],
+                  1, tmp_path, signing_key=KEY)  # fmt: skip
+    try:
+        link, fs = svc.ground[0], svc.vehicle.failsafe
+        hb = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)
+        svc.last_t_us = 1_000_000
+        (unsigned,) = _frames(None, hb)  # from system 255, SYSID_MYGCS
+        taken = link.parse_datagram(unsigned)
+        assert [m.get_type() for m in taken] == ["HEARTBEAT"]  # taken, as the spec says
+        for msg in taken:
+            svc.handler.handle(link, msg, None)
+        assert fs.gcs_heartbeats == 0
+        svc.last_t_us = 2_000_000
+        (signed,) = _frames(KEY, hb)
+        for msg in link.parse_datagram(signed):
+            svc.handler.handle(link, msg, None)
+        assert fs.gcs_heartbeats == 1 and fs.gcs_time_us == 2_000_000
+    finally:
+        svc.close()

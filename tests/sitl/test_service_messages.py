@@ -518,6 +518,10 @@ def test_a_foreign_sender_is_named_for_params_modes_and_a_disarm_in_flight(rig: 
         m, seen = _text(rig, "Param RAT_RLL_P set by")
         assert m.text == "Param RAT_RLL_P set by 77/190" and m.severity == 4
         assert not any("RAT_RLL_I" in t for t in seen), seen
+        # its sticks are ignored (ArduPilot's rule: pilot input from SYSID_MYGCS only), said once
+        foreign.mav.rc_channels_override_send(SYSID, 1, 1500, 1500, 1900, 1500, 1000, 0, 0, 0)
+        m, _ = _text(rig, "RC from")
+        assert (m.text, m.severity) == ("RC from 77/190 ignored: SYSID_MYGCS is 255", 4)
         # mode changes by command, named with their sender
         rig.collect_vehicle(0.3, rc=idle)  # ch5 → ALT_HOLD (the RC, not a command: no name)
         got = rig.exchange(176, 1, 0, rc=idle)  # STABILIZE, from us: named before the ACK

@@ -1,13 +1,19 @@
-"""The ``quadpilot`` console script, through real subprocesses (``python -m quadpilot.cli``)."""
+"""The ``quadpilot`` command line: its arguments, outputs and exit codes through ``main()`` in
+this process (:func:`qp`: a real process costs ~1-2 s of Python start-up a call), and the
+console script itself, the bench and the plot through real subprocesses (:func:`qp_process`,
+``python -m quadpilot.cli``)."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
 import os
 import re
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -19,7 +25,28 @@ SUBCOMMANDS = ("scenario", "bench", "params")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def qp(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
+@dataclass
+class Ran:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def qp(*args: str) -> Ran:
+    """``quadpilot ARGS`` run by ``main()`` in this process, its output captured."""
+    from quadpilot.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as exc:  # argparse's errors and --help
+            code = exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 1
+    return Ran(code, out.getvalue(), err.getvalue())
+
+
+def qp_process(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
+    """``python -m quadpilot.cli ARGS`` as a real process."""
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONHASHSEED="0")
     return subprocess.run(
         [sys.executable, "-m", "quadpilot.cli", *args],
@@ -40,7 +67,7 @@ def _number(x: object) -> bool:
 
 
 def test_scenario_json_is_one_object() -> None:
-    r = qp("scenario", "hover", "--json")
+    r = qp_process("scenario", "hover", "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)  # the whole of stdout is one JSON document
     assert isinstance(doc, dict)
@@ -82,7 +109,7 @@ def test_scenario_table_is_the_default_output() -> None:
 
 def test_scenario_plot_writes_a_png(tmp_path: Path) -> None:
     out = tmp_path / "step.png"
-    r = qp("scenario", "step-roll", "--plot", str(out))
+    r = qp_process("scenario", "step-roll", "--plot", str(out))
     assert r.returncode == 0, r.stderr
     assert out.is_file() and out.stat().st_size > 1000
     assert out.read_bytes()[:8] == PNG_MAGIC
@@ -127,7 +154,7 @@ def test_unknown_preset_is_an_argparse_error() -> None:
 
 
 def test_bench_quick_json() -> None:
-    r = qp("bench", "--quick", "--json")
+    r = qp_process("bench", "--quick", "--json")
     assert r.returncode == 0, r.stderr
     figures = json.loads(r.stdout)
     for key in ("vehicle_step_us", "physics_step_us", "rtf_inprocess_400hz", "rtf_udp_400hz",
@@ -195,7 +222,7 @@ def test_params_unknown_preset_exits_2() -> None:
 
 
 def test_top_level_help_names_every_subcommand() -> None:
-    r = qp("--help")
+    r = qp_process("--help")
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("usage: quadpilot")
     for sub in SUBCOMMANDS:

@@ -86,13 +86,14 @@ GOALS = {"rtf_udp_400hz": (">=", 40.0), "rtf_udp_1khz": (">=", 12.0)}
 
 
 def launcher_figures(quick: bool = False) -> dict[str, float]:
-    """Medians of 3 windows of 5 s each (``quick``: one of 1 s)."""
+    """Medians of 3 windows of 5 s each after 1 s of warm-up (``quick``, a smoke test: one of
+    0.5 s after 0.3 s)."""
     import statistics
 
-    n, window_s = (1, 1.0) if quick else (3, 5.0)
+    n, window_s, warmup_s = (1, 0.5, 0.3) if quick else (3, 5.0, 1.0)
     return {
         f"rtf_udp_{name}": round(
-            statistics.median(launcher_rtf(rate, window_s) for _ in range(n)), 3
+            statistics.median(launcher_rtf(rate, window_s, warmup_s) for _ in range(n)), 3
         )
         for name, rate in (("400hz", 400.0), ("1khz", 1000.0))
     }

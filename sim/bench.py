@@ -115,7 +115,7 @@ def run_bench(
     figures.update(bench_sitl.paced_figures(0.5 if quick else 5.0, min(repeats, 3)))
     figures.update(bench_sitl.ground_figures(repeats=1 if quick else 5))
     figures.update(bench_durable.durable_write_ms(20 if quick else 200))
-    figures.update(bench_durable.set_figures(2.0 if quick else 6.0, loop_repeats=1 if quick else 5))
+    figures.update(bench_durable.set_figures(1.2 if quick else 6.0, loop_repeats=1 if quick else 5))
     if sigkill_trials > 0:
         figures.update(bench_durable.sigkill_trials(sigkill_trials).figures())
     figures["repeats"] = repeats

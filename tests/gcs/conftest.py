@@ -21,7 +21,7 @@ from tests.sitl.conftest import (
 )
 
 SITL_SPEEDUP = "2"  # the vehicle clock runs twice as fast as the wall: shorter tests
-PILOT_IDLE_MAX_S = 0.02  # the most a Pilot "wait for idle" waits (Textual's default: 1 s)
+PILOT_IDLE_MAX_S = 0.05  # the most a Pilot "wait for idle" waits (Textual's default: 1 s)
 
 
 @pytest.fixture(autouse=True)
@@ -29,10 +29,11 @@ def pilot_keys_do_not_wait_on_cpu(monkeypatch: pytest.MonkeyPatch) -> None:
     """A Pilot key press waits (twice a key) for the *process* to look idle by its CPU time,
     sleeping 20 ms at a time, up to 1 s. The test vehicles and the link run as threads of the
     test's process and stream all the time, so it never looks idle: every key cost ~2 s (a
-    typed command line 30-45 s). Capped at one 20 ms sleep, a key takes 40 ms, a fast
-    typist's pace, the same as on an idle machine. Order does not need more: keys are queued
-    in order and a press ends when the screen has processed every event queued (Pilot's
-    ``_wait_for_screen``); the tests then wait on conditions."""
+    typed command line 30-45 s). Capped at 50 ms, a key takes 40-120 ms, a typist's pace.
+    Order does not need more: keys are queued in order and a press ends when the screen has
+    processed every event queued (Pilot's ``_wait_for_screen``); a key meant for a screen or
+    dialog that an earlier key opens is pressed once it is up, and the tests then wait on
+    conditions."""
     import textual.app
     from textual._wait import wait_for_idle
 

@@ -34,9 +34,10 @@ async def wait_for(
 
 
 async def poll(pilot: Pilot[Any], cond: Callable[[], object], timeout_s: float) -> None:
-    """Let the app run until ``cond()`` is true or ``timeout_s`` has passed, without failing:
-    the caller asserts the condition itself afterwards (with its own message)."""
-    deadline = time.monotonic() + timeout_s
+    """Let the app run until ``cond()`` is true or ``timeout_s`` (at least ``MIN_WAIT_S``, as
+    :func:`wait_for`) has passed, without failing: the caller asserts the condition itself
+    afterwards (with its own message)."""
+    deadline = time.monotonic() + max(timeout_s, MIN_WAIT_S)
     while not cond() and time.monotonic() < deadline:
         await pilot.pause(POLL_S)
 

@@ -43,7 +43,10 @@ def test_force_disarm_no_at_the_second_question_sends_nothing() -> None:
     async def body() -> None:
         async with app.run_test(size=(80, 24)) as pilot:
             await _type(pilot, "disarm force")
-            await pilot.press("y", "n")
+            await pilot.press("y")
+            await poll(pilot, lambda: isinstance(app.screen, ConfirmScreen)
+                       and "Really" in app.screen.question, 5.0)  # the second question
+            await pilot.press("n")
             await pilot.pause(0.1)  # a duration: nothing may be sent meanwhile
             assert not isinstance(app.screen, ConfirmScreen)
             assert app.link.pending_commands() == []

@@ -20,6 +20,7 @@ from pymavlink.dialects.v20 import all as m
 from textual.widgets import RichLog
 
 from gcs.app import GcsApp, build_app
+from gcs.tuning_screen import TuningScreen
 from protocol.ground.replay import ReplayPlayer
 from protocol.ground.tlog import TlogWriter
 from tests.gcs.fed_app import fed_app
@@ -140,7 +141,9 @@ def test_every_command_is_refused_and_a_recorded_ack_answers_nothing(tmp_path: P
             assert not app.sticks.active
             await app.run_palette_action("arm")  # ctrl+p's "Arm"
             assert message(app) == f"{READ_ONLY} (arm)"
-            await pilot.press("t", "enter")  # the tuning screen's step test
+            await pilot.press("t")
+            await wait_for(pilot, lambda: isinstance(app.screen, TuningScreen), 5.0, "tuning")
+            await pilot.press("enter")  # the tuning screen's step test
             assert message(app) == f"{READ_ONLY} (step test)"
             await pilot.press("i")
             assert message(app) == f"{READ_ONLY} (push)"

@@ -84,7 +84,9 @@ def test_x_in_the_air_asks_and_says_nobody_will_fly_it_without_a_receiver() -> N
         assert len(app.screen_stack) == 3  # (default, flight, the one question)
         await pilot.press("n")
         assert not isinstance(app.screen, ConfirmScreen) and app.sticks.active
-        await pilot.press("x", "y")
+        await pilot.press("x")
+        assert isinstance(app.screen, ConfirmScreen)
+        await pilot.press("y")
         assert not app.sticks.active
 
     _run(app, body)
@@ -107,7 +109,8 @@ def test_x_in_the_air_names_the_receiver_when_one_was_heard_and_the_failsafe_set
     app.params.on_param_value("FS_THR_ENABLE", 3.0, 2, 1, 0, app.link.clock())
 
     async def body_fs(pilot) -> None:  # type: ignore[no-untyped-def]
-        await pilot.press("w", "x")
+        await pilot.press("w")
+        await pilot.press("x")
         assert isinstance(app.screen, ConfirmScreen) and "it flies LAND" in app.screen.detail
 
     _run(app, body_fs)

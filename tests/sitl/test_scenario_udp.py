@@ -26,6 +26,17 @@ REL = 0.10
 ABS = {"_pct": 0.5, "_s": 0.01, "_deg": 0.05, "_dps": 0.2, "_m": 0.005}
 
 
+_flown: dict[str, dict[str, float]] = {}  # scenario → figures of its first UDP flight here
+
+
+def udp_figures(name: str) -> dict[str, float]:
+    """The figures of ``name`` flown over UDP with the defaults, flown once per module (a UDP
+    flight is an autopilot process and seconds of lockstep)."""
+    if name not in _flown:
+        _flown[name] = run(name, UDP).figures
+    return _flown[name]
+
+
 def _close(name: str, a: float, b: float) -> bool:
     if math.isnan(a) or math.isnan(b):
         return math.isnan(a) and math.isnan(b)
@@ -34,13 +45,12 @@ def _close(name: str, a: float, b: float) -> bool:
 
 
 @pytest.mark.parametrize(
-    "name",
-    ["hover", "step-roll", "step-pitch", "step-yaw", "rate-step", "push", "wind", "saturation",
-     "design"],
+    "name",  # step-pitch is step-roll on the next RC channel (channel order: test_receiver.py)
+    ["hover", "step-roll", "step-yaw", "rate-step", "push", "wind", "saturation", "design"],
 )  # fmt: skip
 def test_udp_figures_agree_with_in_process(name: str) -> None:
     inproc = run(name, ScenarioConfig()).figures
-    udp = run(name, UDP).figures
+    udp = udp_figures(name)
     assert udp.keys() == inproc.keys()
     off = {k: (inproc[k], udp[k]) for k in inproc if not _close(k, inproc[k], udp[k])}
     assert not off, f"{name}: in-process vs udp differ: {off}"
@@ -58,8 +68,8 @@ def test_udp_battery_small_pack_lands_on_critical() -> None:
 
 
 def test_same_seed_same_figures_over_udp() -> None:
-    a = run("push", replace(UDP, seed=3)).figures
-    b = run("push", replace(UDP, seed=3)).figures
+    a = udp_figures("push")  # flown by the agreement test above (or now, when run alone)
+    b = run("push", UDP).figures  # flown again, by another autopilot process
     assert a == b
 
 

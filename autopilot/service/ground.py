@@ -44,6 +44,8 @@ class GroundHandler:
 
     def _handle(self, link: Endpoint, msg: object, addr: object) -> None:
         t = msg.get_type()  # type: ignore[attr-defined]
+        if not self.svc.ground_loop.admit(link, msg, addr, t):  # the senders' caps
+            return
         if t in GCS_HEARTBEAT_TYPES:
             return
         svc = self.svc

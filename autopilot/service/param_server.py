@@ -102,17 +102,23 @@ class ParamServer:
     def pending(self) -> bool:
         return bool(self.queues)
 
-    def pump(self, budget: int = 8) -> list[tuple[Hashable, object]]:
-        """Up to ``budget`` PARAM_VALUEs of queued downloads, round-robin over requesters."""
+    def pump(
+        self, budget: int = 8, allow: Callable[[Hashable], bool] | None = None
+    ) -> list[tuple[Hashable, object]]:
+        """Up to ``budget`` PARAM_VALUEs of queued downloads, round-robin over requesters
+        (those ``allow(key)`` lets have one now: the answer caps of the ground budget)."""
         out: list[tuple[Hashable, object]] = []
         names = self.params.names()
         while self.queues and len(out) < budget:
+            before = len(out)
             for key in list(self.queues):
                 q = self.queues[key]
-                if q:
+                if q and (allow is None or allow(key)):
                     out.append((key, self.value_msg(names[q.pop()])))
                 if not q:
                     del self.queues[key]
                 if len(out) >= budget:
                     break
+            if len(out) == before:  # every download waits for its cap
+                break
         return out

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import math
 import select
 import signal
@@ -26,10 +27,12 @@ from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
 from autopilot.service.command_server import CommandServer
 from autopilot.service.ground import GroundHandler
+from autopilot.service.ground_loop import GROUND_SLICE_S, IDLE_SLICE_S, GroundLoop
 from autopilot.service.links import Endpoint
 from autopilot.service.missions import open_missions
 from autopilot.service.param_server import ParamServer
 from autopilot.service.pilot import PilotMapper
+from autopilot.service.sim_intake import poll_newest
 from autopilot.service.sim_link import SIM_TIMEOUT_S, SimLinkTexts
 from autopilot.types import SEVERITY_WARNING
 from autopilot.vehicle import Vehicle
@@ -104,13 +107,15 @@ class Service:
         self._sim_decoders = {d.msg_id: d for d in decoders}
         self.ground = [Endpoint(u, sysid, 1) for u in outs]
         self.handler = GroundHandler(self)
-        # Ground datagrams waiting when a sample arrives are served before it is stepped: a
-        # script that sends RC override / a command and then lets the sim step sees it applied
-        # to exactly that step (deterministic lockstep for scripted pilots).
-        self._ground_ready = select.poll()
-        for link in self.ground:
-            if link.udp is not None:
-                self._ground_ready.register(link.udp.fileno(), select.POLLIN)
+        # Ground work comes after the sample, within budgets (docs/architecture.md §2, "Loop
+        # order and budgets"); a few messages that arrived before a sample are served just
+        # before it is stepped, so a lockstep scripted pilot's RC override lands on that step.
+        self.ground_loop = GroundLoop(self)
+        self.skipped_samples = 0  # older samples passed over for a newer one (never stepped)
+        self._sim_ready = select.poll()
+        if self.sim.udp is not None:
+            self._sim_ready.register(self.sim.udp.fileno(), select.POLLIN)
+        self._sample_waiting = functools.partial(self._sim_ready.poll, 0)
         self.sim_addr: object = None
         self.foreign_sim_datagrams = 0
         self.last_sensor_wall = -math.inf  # time.monotonic() of the last sample
@@ -214,10 +219,11 @@ class Service:
             self.simstate.gps = fix
             self.vehicle.feed_gps(fix)
 
-    def fast_sensor(self, data: bytes, addr: object) -> bool:
+    def fast_sensor(self, data: bytes, addr: object, step: bool = True) -> bool:
         """The hot path: a datagram that starts with a HIL_SENSOR, decoded without pymavlink.
         The truth the sim appends to it is skipped unparsed; anything else after it goes
-        through pymavlink."""
+        through pymavlink. ``step`` False: a newer sample is waiting, this one is not stepped
+        on (:mod:`autopilot.service.sim_intake`)."""
         frame = decode_hil_sensor(data, self.battery_v, self.battery_a)
         if frame is None:
             # The sim's other messages (RC 50 Hz, GPS and battery 10 Hz), one a datagram.
@@ -227,7 +233,7 @@ class Service:
                 return False
             self.on_sim_message(msg, addr)
             return True
-        if self.accept_sim_peer(addr):
+        if step and self.accept_sim_peer(addr):
             self.on_sensor_frame(frame)
         end = 12 + data[1]
         n = len(data)
@@ -252,8 +258,7 @@ class Service:
 
     def on_sensor_frame(self, frame: SensorFrame) -> None:
         """Step the core on one sample and answer the sim at once, then telemetry."""
-        if self._ground_ready.poll(0):
-            self.serve_ground()
+        self.ground_loop.prestep()
         t_us = int(frame.time_us)
         now = time.monotonic()
         self._step_gap_s = gap = now - self.last_sensor_wall
@@ -307,10 +312,20 @@ class Service:
 
     # ------------------------------------------------------------------ loop
     def serve_ground(self) -> None:
-        handle = self.handler.handle
-        for link in self.ground:
-            for msg, addr in link.poll():
-                handle(link, msg, addr)
+        """One slice of ground work; it ends early when a sample is waiting (the sample first)."""
+        slice_s = GROUND_SLICE_S if self.simstate.attached else IDLE_SLICE_S
+        self.ground_loop.serve(self._sample_waiting, slice_s)
+
+    def poll_sim(self) -> None:
+        """Every datagram the sim link holds; the newest sample is stepped on."""
+        if self.sim.udp is None:
+            for msg, addr in self.sim.poll(self.fast_sensor):
+                self.on_sim_message(msg, addr)
+            return
+        self.skipped_samples += poll_newest(
+            self.sim, self.fast_sensor, self.on_sim_message,
+            lambda addr: addr == self.sim_addr or not self.sim_attached(),
+        )  # fmt: skip
 
     def run(self, duration_s: float = math.inf) -> None:
         for sev, text in self.boot_messages:
@@ -321,16 +336,15 @@ class Service:
             if fd is not None:
                 fds[fd] = link
         all_udp = all(link.udp is not None for link in [self.sim, *self.ground])
-        # UDP ground links are all in _ground_ready: one poll(0) instead of a recvfrom on each
-        ground_ready = self._ground_ready.poll if all_udp else None
+        ground = self.ground_loop
         end = time.monotonic() + duration_s
-        sim_ready = select.poll()
-        if self.sim.udp is not None:
-            sim_ready.register(self.sim.udp.fileno(), select.POLLIN)
+        sim_ready = self._sim_ready
         clock = time.perf_counter
         fd_list = list(fds)
         while self.running:
             timeout = 0.0005 if self.params.pending() else (0.05 if all_udp else 0.005)
+            if ground.budget.waiting():  # queued beyond the senders' rates: soon
+                timeout = 0.002
             if SPIN_S > 0.0 and self._step_gap_s < SPIN_S:
                 # Lockstep as fast as it goes: the next sample comes within tens of µs, so poll
                 # for it without sleeping (waking a sleeping process costs as long again), then
@@ -345,16 +359,15 @@ class Service:
                     select.select(fd_list, [], [], timeout)
                 except (OSError, ValueError):
                     time.sleep(timeout)
-            for msg, addr in self.sim.poll(self.fast_sensor):
-                self.on_sim_message(msg, addr)
-            if ground_ready is None or ground_ready(0):
+            self.poll_sim()  # the sample first, then ground work within its budget
+            if not all_udp or ground.pending():
                 self.serve_ground()
             if not self.simstate.attached:  # no steps: announce a mode change by command now
                 for msgid in self.scheduler.changed():
                     m = self.build(msgid)
                     if m is not None:
                         self.broadcast(m)
-            for (link, addr), msg in self.params.pump(PARAM_BUDGET):
+            for (link, addr), msg in self.params.pump(PARAM_BUDGET, ground.param_pump_allow()):
                 link.send(msg, addr)
             now = time.monotonic()
             for (link, addr), msg in self.missions.tick(now):  # one clock read for both
@@ -436,6 +449,9 @@ def run(args: argparse.Namespace) -> int:
             for link in [svc.sim, *svc.ground]:
                 print(f"{link.url}: {link.stats}", file=sys.stderr)
             print(f"sim samples from a foreign peer: {svc.foreign_sim_datagrams}", file=sys.stderr)
+            print(f"sim samples passed over for a newer one: {svc.skipped_samples}",
+                  file=sys.stderr)  # fmt: skip
+            print(svc.ground_loop.counters.line(), file=sys.stderr)
         svc.close()
     return 0
 

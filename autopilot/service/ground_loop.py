@@ -1,0 +1,166 @@
+"""The ground side of the vehicle's loop, kept behind the control loop (docs/architecture.md §2,
+"Loop order and budgets"): the I/O around :class:`~autopilot.service.ground_budget.GroundBudget`.
+
+* :meth:`GroundLoop.serve` — read what the UDP ground sockets hold into the senders' queues,
+  then serve them round-robin within the senders' rates, for at most ``slice_s`` of wall time and
+  never while a sensor sample is waiting (``sample_waiting()``: the sample goes first).
+* :meth:`GroundLoop.prestep` — just before a step: at most ``PRESTEP_MAX`` messages already
+  waiting (a lockstep pilot's RC override for this very step, as ``quadpilot scenario
+  --transport udp`` sends it), within the same rates.
+* :meth:`GroundLoop.admit` — the handler's gate, per message: RC override and MANUAL_CONTROL only
+  from the GCS (``SYSID_MYGCS``, ArduPilot's rule); a PARAM_REQUEST_LIST from a sender whose
+  download is under way does not restart it; PARAM_VALUE reads and protocol queries
+  (REQUEST_MESSAGE, …) within the sender's answer caps.
+
+Non-UDP ground links (``tcp:``, serial) are read as before: a byte stream has one sender.
+"""
+
+from __future__ import annotations
+
+import select
+import time
+from collections.abc import Callable, Hashable
+from typing import TYPE_CHECKING
+
+from autopilot.service.command_server import CMD_CAPABILITIES, CMD_GET_INTERVAL, CMD_REQUEST_MESSAGE
+from autopilot.service.ground_budget import GroundBudget
+from autopilot.service.links import UDP_MAX
+from autopilot.types import SEVERITY_WARNING
+
+if TYPE_CHECKING:
+    from autopilot.service.links import Endpoint
+    from autopilot.service.service import Service
+
+GROUND_SLICE_S = 0.0005  # ground work per loop pass while a sim is attached
+IDLE_SLICE_S = 0.005  # … and without one (nothing to keep up with)
+INTAKE_MAX = 512  # datagrams read per socket per pass (the kernel queues, then drops, the rest)
+PRESTEP_MAX = 4  # messages served just before a step
+PRESTEP_INTAKE = 64
+PILOT_INPUT = frozenset({"RC_CHANNELS_OVERRIDE", "MANUAL_CONTROL"})
+QUERY_COMMANDS = frozenset({CMD_REQUEST_MESSAGE, CMD_CAPABILITIES, CMD_GET_INTERVAL})
+MY_GCS_PARAM = "SYSID_MYGCS"  # ArduPilot's; 255 (MAVProxy, QGroundControl) when not declared
+DEFAULT_GCS_SYSID = 255
+
+
+class GroundLoop:
+    """Reads and serves the ground links of ``svc`` under a :class:`GroundBudget`."""
+
+    def __init__(self, svc: Service, clock: Callable[[], float] = time.monotonic) -> None:
+        self.svc = svc
+        self.clock = clock
+        self.budget = GroundBudget()
+        self.counters = self.budget.counters
+        self.udp = [link for link in svc.ground if link.udp is not None]
+        self.streams = [link for link in svc.ground if link.udp is None]
+        self._ready = select.poll()
+        for link in self.udp:
+            self._ready.register(link.udp.fileno(), select.POLLIN)  # type: ignore[union-attr]
+        self._names: dict[Hashable, str] = {}
+
+    # ------------------------------------------------------------------ reading
+    def intake(self, now: float, limit: int = INTAKE_MAX) -> int:
+        """Move up to ``limit`` datagrams a socket from the kernel into the senders' queues."""
+        put = self.budget.put
+        n = 0
+        for link in self.udp:
+            recv = link.udp.recvfrom  # type: ignore[union-attr]
+            for _ in range(limit):
+                try:
+                    data, addr = recv(UDP_MAX)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:  # e.g. ICMP port unreachable reported on a udpout socket
+                    break
+                key = (link, addr)
+                put(key, data, now, self._name(key, addr))
+                n += 1
+        return n
+
+    def _name(self, key: Hashable, addr: object) -> str:
+        name = self._names.get(key)
+        if name is None:
+            if len(self._names) > 4 * self.budget.max_senders:
+                self._names.clear()
+            name = self._names[key] = (
+                f"{addr[0]}:{addr[1]}" if isinstance(addr, tuple) else str(addr)
+            )
+        return name
+
+    def pending(self) -> bool:
+        """Anything on a ground socket or in a queue."""
+        return bool(self._ready.poll(0)) or self.budget.waiting()
+
+    # ------------------------------------------------------------------ serving
+    def serve(self, sample_waiting: Callable[[], object], slice_s: float) -> None:
+        """One pass of ground work: at most ``slice_s``, ending early for a sensor sample."""
+        now = self.clock()
+        end = now + slice_s
+        if self.udp:
+            self.intake(now)
+            self._serve_queued(now, end, sample_waiting, 1 << 30)
+        handle = self.svc.handler.handle
+        for link in self.streams:
+            for msg, addr in link.poll():
+                handle(link, msg, addr)
+        for text in self.budget.pop_notices():
+            self.svc.statustext(SEVERITY_WARNING, text)
+
+    def prestep(self) -> None:
+        """Before a step: what a lockstep pilot sent for it (bounded, see module)."""
+        if not self.udp or not self.pending():
+            return
+        now = self.clock()
+        self.intake(now, PRESTEP_INTAKE)
+        self._serve_queued(now, now + 1.0, lambda: False, PRESTEP_MAX)
+
+    def _serve_queued(
+        self, now: float, end: float, sample_waiting: Callable[[], object], most: int
+    ) -> None:
+        take, handle, clock = self.budget.take, self.svc.handler.handle, self.clock
+        for _ in range(most):
+            item = take(now)
+            if item is None:
+                return
+            key, data = item
+            link, addr = key  # type: ignore[misc]
+            for msg in link.parse_datagram(data):
+                if link.is_server:
+                    link.clients.add(addr)
+                handle(link, msg, addr)
+            if sample_waiting():
+                self.counters.slices_cut += 1
+                return
+            now = clock()
+            if now >= end:
+                self.counters.slices_cut += 1
+                return
+
+    # ------------------------------------------------------------------ the gate
+    def gcs_sysid(self) -> int:
+        params = self.svc.vehicle.params
+        return int(params[MY_GCS_PARAM]) if MY_GCS_PARAM in params else DEFAULT_GCS_SYSID
+
+    def admit(self, link: Endpoint, msg: object, addr: object, kind: str) -> bool:
+        """May the handler act on ``msg`` (of type ``kind``) from ``addr`` on ``link``?"""
+        if kind in PILOT_INPUT:
+            if msg.get_srcSystem() != self.gcs_sysid():  # type: ignore[attr-defined]
+                self.counters.foreign_pilot_input += 1
+                return False
+            return True
+        key = (link, addr)
+        if kind == "PARAM_REQUEST_LIST":
+            if key in self.svc.params.queues:
+                self.counters.param_list_repeats += 1
+                return False
+            return True
+        if kind == "PARAM_REQUEST_READ":
+            return self.budget.allow_param_value(key, self.clock())
+        if kind in ("COMMAND_LONG", "COMMAND_INT") and msg.command in QUERY_COMMANDS:  # type: ignore[attr-defined]
+            return self.budget.allow_query(key, self.clock())
+        return True
+
+    def param_pump_allow(self) -> Callable[[Hashable], bool]:
+        """For :meth:`ParamServer.pump`: may ``key`` get one more streamed PARAM_VALUE now?"""
+        now = self.clock()
+        budget = self.budget
+        return lambda key: budget.take_param_value(key, now)

@@ -27,6 +27,7 @@ import contextlib
 import math
 import os
 import re
+import shutil
 import signal
 import socket
 import statistics
@@ -174,34 +175,46 @@ def _fields(text: str, prefix: str) -> dict[str, float]:
     return {k: float(v) for k, v in re.findall(r"(\w+)=(-?[0-9.]+)", lines[-1])}
 
 
-def hover_flood(
-    flood_args: list[str] | None, speedup: str = "1", seed: int = 0, quiet_s: float = 5.0,
-) -> FloodResult:  # fmt: skip
-    """Hover in ALT_HOLD, then ``python -m sim.flood --to <ground port> *flood_args`` (None:
-    ``quiet_s`` of wall time with no flood, the baseline); figures as the module says."""
-    sim_port, gcs_port = _free_udp_port(), _free_udp_port()
-    py = sys.executable
-    with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        rec = d / "truth.csv"
-        ap_err = open(d / "ap.err", "w+b")  # noqa: SIM115 - closed below
-        procs: list[subprocess.Popen] = []
-        gcs = None
+@dataclass
+class Window:
+    """One flood (or quiet spell) on the vehicle clock, and what the flooder reported."""
+
+    t0_us: int
+    t1_us: int
+    flood: dict[str, float]
+
+
+class HoverRig:
+    """sim + autopilot + this ground station, the vehicle hovering in ALT_HOLD at ~2 m; floods
+    with :meth:`flood`; :meth:`finish` stops the processes and gives each window's figures.
+    Every process is killed by PID in :meth:`close` (also on failure)."""
+
+    def __init__(self, speedup: str = "1", seed: int = 0) -> None:
+        self._tmp = tempfile.TemporaryDirectory()
+        d = self.dir = Path(self._tmp.name)
+        self.rec = d / "truth.csv"
+        sim_port, self.gcs_port = _free_udp_port(), _free_udp_port()
+        py = sys.executable
+        self._ap_err = open(d / "ap.err", "w+b")  # noqa: SIM115 - closed in close()
+        self.procs: list[subprocess.Popen] = []
+        self.gcs: _Gcs | None = None
+        self.windows: list[Window] = []
         try:
-            procs.append(subprocess.Popen(
+            self.ap = subprocess.Popen(
                 [*_pin(0), py, "-m", "autopilot.service", "-v", "--sim",
-                 f"udpin:127.0.0.1:{sim_port}", "--out", f"udpin:127.0.0.1:{gcs_port}",
+                 f"udpin:127.0.0.1:{sim_port}", "--out", f"udpin:127.0.0.1:{self.gcs_port}",
                  "--state-dir", str(d)],
-                stdout=subprocess.DEVNULL, stderr=ap_err,
-            ))  # fmt: skip
-            sim = subprocess.Popen(
+                stdout=subprocess.DEVNULL, stderr=self._ap_err,
+            )  # fmt: skip
+            self.procs.append(self.ap)
+            self.sim = subprocess.Popen(
                 [*_pin(-1), py, "-m", "sim", "--out", f"udpout:127.0.0.1:{sim_port}",
-                 "--speedup", speedup, "--seed", str(seed), "--record", str(rec),
+                 "--speedup", speedup, "--seed", str(seed), "--record", str(self.rec),
                  "--rc-mode-slot", "2"],
                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             )  # fmt: skip
-            procs.append(sim)
-            gcs = _Gcs(gcs_port)
+            self.procs.append(self.sim)
+            self.gcs = gcs = _Gcs(self.gcs_port)
             gcs.streams()
             deadline = time.monotonic() + 60.0
             while gcs.command(CMD_ARM, 1) != 0:
@@ -215,58 +228,86 @@ def hover_flood(
                     raise RuntimeError(f"no climb to {HOVER_M} m (at {gcs.alt_m} m)")
                 gcs.pump(0.02)
             gcs.command(CMD_SIM_RC, 0, 0, HOLD_US)
-            gcs.wait_vehicle_s(3.0, 60.0)  # settle, and the reference second before the flood
-            t0_us = gcs.t_ms * 1000
-            flood: dict[str, float] = {}
-            if flood_args is None:
-                gcs.pump(quiet_s)
-            else:
-                fl = subprocess.run(
-                    [py, "-m", "sim.flood", "--to", f"127.0.0.1:{gcs_port}", *flood_args],
-                    capture_output=True, text=True, timeout=600,
-                )  # fmt: skip
-                flood = _fields(fl.stdout, "flood: sent=")
-                if not flood:
-                    raise RuntimeError(f"the flooder failed: {fl.stdout[-300:]} {fl.stderr[-300:]}")
-            gcs.streams()
-            t1_us = gcs.t_ms * 1000
-            gcs.wait_vehicle_s(1.2, 60.0)
-            sim.send_signal(signal.SIGTERM)
-            out, _ = sim.communicate(timeout=30)
-            summary = _fields(out, "sim: t=")
-            procs[0].send_signal(signal.SIGTERM)
-            procs[0].wait(timeout=30)
-            ap_err.seek(0)
-            vehicle = {k: int(v) for k, v in re.findall(
-                r"(\w+)=(\d+)", ap_err.read().decode(errors="replace"))}  # fmt: skip
-            err, tilt = truth_figures(rec, t0_us, t1_us)
-            keep = os.environ.get("QUADPILOT_FLOOD_KEEP")
-            if keep:
-                import shutil
-
-                shutil.copytree(d, keep, dirs_exist_ok=True)
+            gcs.wait_vehicle_s(3.0, 60.0)  # settled, and the reference second before a flood
         except BaseException:
-            keep = os.environ.get("QUADPILOT_FLOOD_KEEP")
-            if keep:
-                import shutil
-
-                shutil.copytree(d, keep, dirs_exist_ok=True)
+            self.close()
             raise
-        finally:
-            if gcs is not None:
-                gcs.close()
-            for p in procs:
-                if p.poll() is None:
-                    p.kill()
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    p.wait(timeout=10)
-            ap_err.close()
-    steps = int(summary.get("steps", 0))
-    return FloodResult(
-        max_height_err_m=err, max_tilt_deg=tilt,
-        late_steps_pct=100.0 * summary.get("late_steps", 0.0) / max(steps, 1),
-        steps=steps, flood=flood, vehicle=vehicle, window_s=(t1_us - t0_us) / 1e6,
-    )  # fmt: skip
+
+    def flood(self, flood_args: list[str] | None, quiet_s: float = 5.0) -> Window:
+        """``python -m sim.flood --to <ground port> *flood_args`` (None: ``quiet_s`` of wall
+        time without one), then 1.2 s of vehicle time (the second after it)."""
+        gcs = self.gcs
+        assert gcs is not None
+        gcs.pump(0.05)
+        t0_us = gcs.t_ms * 1000
+        flood: dict[str, float] = {}
+        if flood_args is None:
+            gcs.pump(quiet_s)
+        else:
+            fl = subprocess.run(
+                [sys.executable, "-m", "sim.flood", "--to", f"127.0.0.1:{self.gcs_port}",
+                 *flood_args],
+                capture_output=True, text=True, timeout=600,
+            )  # fmt: skip
+            flood = _fields(fl.stdout, "flood: sent=")
+            if not flood:
+                raise RuntimeError(f"the flooder failed: {fl.stdout[-300:]} {fl.stderr[-300:]}")
+        gcs.streams()
+        w = Window(t0_us, gcs.t_ms * 1000, flood)
+        self.windows.append(w)
+        gcs.wait_vehicle_s(1.2, 60.0)
+        return w
+
+    def finish(self) -> list[FloodResult]:
+        """Stop the sim and the autopilot; one result per window (the late steps, the steps
+        and the vehicle's counters are the whole run's)."""
+        self.sim.send_signal(signal.SIGTERM)
+        out, _ = self.sim.communicate(timeout=30)
+        summary = _fields(out, "sim: t=")
+        self.ap.send_signal(signal.SIGTERM)
+        self.ap.wait(timeout=30)
+        self._ap_err.seek(0)
+        text = self._ap_err.read().decode(errors="replace")
+        vehicle = {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", text)}
+        steps = int(summary.get("steps", 0))
+        late = 100.0 * summary.get("late_steps", 0.0) / max(steps, 1)
+        keep = os.environ.get("QUADPILOT_FLOOD_KEEP")  # a directory to keep the run's files in
+        if keep:
+            shutil.copytree(self.dir, keep, dirs_exist_ok=True)
+        results = []
+        for w in self.windows:
+            err, tilt = truth_figures(self.rec, w.t0_us, w.t1_us)
+            results.append(FloodResult(err, tilt, late, steps, w.flood, vehicle,
+                                       (w.t1_us - w.t0_us) / 1e6))  # fmt: skip
+        return results
+
+    def close(self) -> None:
+        if self.gcs is not None:
+            self.gcs.close()
+            self.gcs = None
+        for p in self.procs:
+            if p.poll() is None:
+                p.kill()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=10)
+        self._ap_err.close()
+        self._tmp.cleanup()
+
+    def __enter__(self) -> HoverRig:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def hover_flood(
+    flood_args: list[str] | None, speedup: str = "1", seed: int = 0, quiet_s: float = 5.0,
+) -> FloodResult:  # fmt: skip
+    """Hover in ALT_HOLD, then ``python -m sim.flood --to <ground port> *flood_args`` (None:
+    ``quiet_s`` of wall time with no flood, the baseline); figures as the module says."""
+    with HoverRig(speedup, seed) as rig:
+        rig.flood(flood_args, quiet_s)
+        return rig.finish()[0]
 
 
 def request_flood_args(rate_hz: float = 5000.0, duration_s: float = 20.0) -> list[str]:

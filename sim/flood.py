@@ -115,8 +115,19 @@ def request_frames(n: int, target_sysid: int = 1, sysid: int = FLOOD_SYSID) -> l
     msgs = (
         mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3),
         mavlink.MAVLink_param_request_list_message(target_sysid, 1),
-        mavlink.MAVLink_command_long_message(target_sysid, 1, mavlink.MAV_CMD_REQUEST_MESSAGE,
-                                             0, AUTOPILOT_VERSION_ID, 0, 0, 0, 0, 0, 0),  # fmt: skip
+        mavlink.MAVLink_command_long_message(
+            target_sysid,
+            1,
+            mavlink.MAV_CMD_REQUEST_MESSAGE,
+            0,
+            AUTOPILOT_VERSION_ID,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        ),
     )
     out = []
     for i in range(n):

@@ -99,6 +99,7 @@ class GroundBudget:
     max_senders: int = MAX_SENDERS
     counters: GroundCounters = field(default_factory=GroundCounters)
     senders: OrderedDict = field(default_factory=OrderedDict)  # key → _Sender, RR order
+    backlog: int = 0  # datagrams in the queues
     _notices: list[str] = field(default_factory=list)
     _next_notice_s: float = -1e18
 
@@ -107,7 +108,9 @@ class GroundBudget:
         if s is None:
             if len(self.senders) >= self.max_senders:
                 idle = min(self.senders, key=lambda k: self.senders[k].last_s)
-                self.counters.dropped_oldest += len(self.senders.pop(idle).queue)
+                gone = len(self.senders.pop(idle).queue)
+                self.counters.dropped_oldest += gone
+                self.backlog -= gone
                 self.counters.senders_forgotten += 1
             s = self.senders[key] = _Sender(
                 deque(), Bucket(self.rate_hz, self.burst),
@@ -122,6 +125,7 @@ class GroundBudget:
         q = s.queue
         if len(q) >= self.queue_len:
             q.popleft()
+            self.backlog -= 1
             self.counters.dropped_oldest += 1
             if not s.dropping:
                 s.dropping = True
@@ -131,10 +135,11 @@ class GroundBudget:
                         f"Ground flood from {who or key}: dropping its oldest messages"
                     )
         q.append(item)
+        self.backlog += 1
         self.counters.queued += 1
 
     def waiting(self) -> bool:
-        return any(s.queue for s in self.senders.values())
+        return self.backlog > 0
 
     def take(self, now: float) -> tuple[Hashable, object] | None:
         """The next datagram to serve, round-robin over the senders with tokens; None when
@@ -145,6 +150,7 @@ class GroundBudget:
             senders.move_to_end(key)  # the next call starts with the next sender
             if s.queue and s.rate.take(now):
                 self.counters.served += 1
+                self.backlog -= 1
                 item = s.queue.popleft()
                 if not s.queue:
                     s.dropping = False

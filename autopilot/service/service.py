@@ -323,9 +323,11 @@ class Service:
                 self.on_sim_message(msg, addr)
             return
         self.skipped_samples += poll_newest(
-            self.sim, self.fast_sensor, self.on_sim_message,
-            lambda addr: addr == self.sim_addr or not self.sim_attached(),
-        )  # fmt: skip
+            self.sim, self.fast_sensor, self.on_sim_message, self._from_sim_peer
+        )
+
+    def _from_sim_peer(self, addr: object) -> bool:
+        return addr == self.sim_addr or not self.sim_attached()
 
     def run(self, duration_s: float = math.inf) -> None:
         for sev, text in self.boot_messages:
@@ -367,8 +369,9 @@ class Service:
                     m = self.build(msgid)
                     if m is not None:
                         self.broadcast(m)
-            for (link, addr), msg in self.params.pump(PARAM_BUDGET, ground.param_pump_allow()):
-                link.send(msg, addr)
+            if self.params.queues:
+                for (link, addr), msg in self.params.pump(PARAM_BUDGET, ground.param_pump_allow()):
+                    link.send(msg, addr)
             now = time.monotonic()
             for (link, addr), msg in self.missions.tick(now):  # one clock read for both
                 link.send(msg, addr)

@@ -1,0 +1,68 @@
+"""A hover under a ground-link flood, over real processes on loopback (docs/architecture.md §2,
+"Loop order and budgets"): ``python -m sim --record`` + ``python -m autopilot.service`` + a
+ground station + the flooder ``python -m sim.flood``, shared by the module (:class:`sim.
+bench_flood.HoverRig`: the vehicle in ALT_HOLD at ~2 m on the sim's transmitter).
+
+1. 20 000 seeded fuzzed frames as fast as the kernel takes them: the hover holds (the sim's
+   recorded truth: height ±0.3 m, tilt ≤ 5°), and the vehicle counted the flood;
+2. a valid-request flood (HEARTBEAT + PARAM_REQUEST_LIST + REQUEST_MESSAGE): the hover holds
+   and the answers to the flooder are capped (PARAM_VALUE: no download restarted or multiplied).
+
+Lockstep as fast as it goes: the flight does not depend on the machine's speed, only on what the
+vehicle did with the frames; late steps are the benchmark's (``quadpilot bench``), never here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+from autopilot.service.ground_budget import (
+    PARAM_VALUES_BURST,
+    PARAM_VALUES_PER_S,
+    QUERIES_BURST,
+    QUERIES_PER_S,
+)
+from sim.bench_flood import (
+    HEIGHT_LIMIT_M,
+    TILT_LIMIT_DEG,
+    FloodResult,
+    HoverRig,
+    fuzz_args,
+    request_flood_args,
+)
+
+REQUEST_RATE_HZ = 5000.0
+REQUEST_S = 2.0
+
+
+@pytest.fixture(scope="module")
+def floods() -> Iterator[list[FloodResult]]:
+    """Both floods on one hovering vehicle; the results once it has stopped."""
+    with HoverRig(speedup="max", seed=0) as rig:
+        rig.flood(fuzz_args(20_000, seed=5))
+        rig.flood(request_flood_args(REQUEST_RATE_HZ, REQUEST_S))
+        yield rig.finish()
+
+
+def test_fuzz_flood_at_full_rate_the_hover_holds(floods: list[FloodResult]) -> None:
+    fuzz = floods[0]
+    assert fuzz.flood["sent"] == 20_000
+    assert fuzz.max_height_err_m <= HEIGHT_LIMIT_M, fuzz
+    assert fuzz.max_tilt_deg <= TILT_LIMIT_DEG, fuzz
+    v = fuzz.vehicle  # the vehicle's ground counters (its -v exit stats)
+    assert v["queued"] > 0 and v["served"] > 0
+
+
+def test_request_flood_the_hover_holds_and_answers_are_capped(floods: list[FloodResult]) -> None:
+    req = floods[1]
+    assert req.max_height_err_m <= HEIGHT_LIMIT_M, req
+    assert req.max_tilt_deg <= TILT_LIMIT_DEG, req
+    wall_s = req.flood["wall_s"] + 1.0  # the flooder's sending time, and its 0.5 s settle
+    assert req.flood["sent"] >= REQUEST_RATE_HZ * REQUEST_S * 0.5  # a flood it was
+    values = req.flood.get("PARAM_VALUE", 0.0)
+    assert 0 < values <= PARAM_VALUES_BURST + PARAM_VALUES_PER_S * wall_s, req.flood
+    versions = req.flood.get("AUTOPILOT_VERSION", 0.0)
+    assert 0 < versions <= QUERIES_BURST + QUERIES_PER_S * wall_s, req.flood
+    assert req.vehicle["param_list_repeats"] > 0 and req.vehicle["queries_capped"] > 0

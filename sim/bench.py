@@ -11,6 +11,9 @@
   listener; what users run, through ``quadpilot sitl``, is ``rtf_udp_*`` of
   :mod:`quadpilot.bench_launcher`), the paced ``--speedup 1`` figures, ``param_download_ms``,
   ``command_ack_rtt_ms``: the SITL processes over loopback UDP (:mod:`sim.bench_sitl`).
+* ``unflooded_late_steps_pct`` / ``flood_late_steps_pct``, ``fuzz_frames_per_s_survived`` and
+  the hover's worst height and tilt under them: a hover under a ground-link flood
+  (:mod:`sim.bench_flood`; not in ``--quick``).
 * ``core_compiled``: whether the flight core ran compiled (mypyc) or as pure Python
   (``QUADPILOT_PURE=1``); run both to compare.
 """
@@ -23,7 +26,7 @@ import time
 import autopilot
 from autopilot.nav_modes import GUIDED, LOITER
 from autopilot.types import PilotInput
-from sim import bench_sitl
+from sim import bench_flood, bench_sitl
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig
 from sim.world import bench_physics
 
@@ -108,6 +111,8 @@ def run_bench(repeats: int = 7, quick: bool = False) -> dict[str, float | bool]:
     }
     figures.update(bench_sitl.paced_figures(0.5 if quick else 5.0, min(repeats, 3)))
     figures.update(bench_sitl.ground_figures(repeats=1 if quick else 5))
+    if not quick:  # minutes of real time; the suite flies a short one (tests/sitl/test_flood.py)
+        figures.update(bench_flood.flood_figures(repeats=min(repeats, 3)))
     figures["repeats"] = repeats
     figures["core_compiled"] = autopilot.COMPILED
     return figures
@@ -122,6 +127,10 @@ GOALS = {
     "param_download_ms": ("<=", 100.0),
     "command_ack_rtt_ms": ("<=", 2.0),
     "mission_100_up_down_ms": ("<=", 500.0),
+    "flood_max_height_err_m": ("<=", bench_flood.HEIGHT_LIMIT_M),
+    "flood_max_tilt_deg": ("<=", bench_flood.TILT_LIMIT_DEG),
+    "fuzz_max_height_err_m": ("<=", bench_flood.HEIGHT_LIMIT_M),
+    "fuzz_max_tilt_deg": ("<=", bench_flood.TILT_LIMIT_DEG),
 }
 
 

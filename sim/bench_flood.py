@@ -15,10 +15,12 @@ exit stats.
 * ``unflooded_late_steps_pct`` / ``flood_late_steps_pct``: ``--speedup 1`` (lockstep, real
   time) runs of the same script without and with a valid-request flood (HEARTBEAT +
   PARAM_REQUEST_LIST + REQUEST_MESSAGE at 5 000 msg/s for 20 s); medians.
-* ``flood_param_values_to_flooder``: the PARAM_VALUEs the request flooder got.
+* ``flood_param_values_to_flooder``: the PARAM_VALUEs the request flooder got;
+  ``flood_max_height_err_m``, ``flood_max_tilt_deg``: the worst of the flooded runs.
 * ``fuzz_frames_per_s_survived``: 100 000 fuzzed frames (:func:`sim.flood.fuzz_frames`) as fast
-  as the kernel takes them, at ``--speedup 1``: the rate achieved when the hover held within
-  ±0.3 m and 5° (0 when it did not); ``fuzz_max_height_err_m``, ``fuzz_max_tilt_deg`` beside it.
+  as the kernel takes them, at ``--speedup 1``: the slowest rate achieved among the runs if the
+  hover held within ±0.3 m and 5° in every one (0 when one did not); ``fuzz_late_steps_pct``,
+  ``fuzz_max_height_err_m``, ``fuzz_max_tilt_deg`` beside it.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from protocol.link import open_link
+from sim.flood import flood as sim_flood
 
 ALT_HOLD = 2
 CMD_ARM = 400
@@ -220,7 +223,7 @@ class HoverRig:
             while gcs.command(CMD_ARM, 1) != 0:
                 if time.monotonic() > deadline:
                     raise RuntimeError("the vehicle never armed")
-                gcs.pump(0.2)
+                gcs.pump(0.05)
             gcs.command(CMD_SIM_RC, 0, 0, CLIMB_US)
             deadline = time.monotonic() + 60.0
             while not gcs.alt_m >= HOVER_M:
@@ -233,9 +236,12 @@ class HoverRig:
             self.close()
             raise
 
-    def flood(self, flood_args: list[str] | None, quiet_s: float = 5.0) -> Window:
+    def flood(
+        self, flood_args: list[str] | None, quiet_s: float = 5.0, in_process: bool = False
+    ) -> Window:
         """``python -m sim.flood --to <ground port> *flood_args`` (None: ``quiet_s`` of wall
-        time without one), then 1.2 s of vehicle time (the second after it)."""
+        time without one; ``in_process``: the flooder runs here, no process to start), then
+        1.2 s of vehicle time (the second after it)."""
         gcs = self.gcs
         assert gcs is not None
         gcs.pump(0.05)
@@ -243,6 +249,9 @@ class HoverRig:
         flood: dict[str, float] = {}
         if flood_args is None:
             gcs.pump(quiet_s)
+        elif in_process:
+            flood = _fields(sim_flood(["--to", f"127.0.0.1:{self.gcs_port}", *flood_args]),
+                            "flood: sent=")  # fmt: skip
         else:
             fl = subprocess.run(
                 [sys.executable, "-m", "sim.flood", "--to", f"127.0.0.1:{self.gcs_port}",
@@ -262,9 +271,9 @@ class HoverRig:
         """Stop the sim and the autopilot; one result per window (the late steps, the steps
         and the vehicle's counters are the whole run's)."""
         self.sim.send_signal(signal.SIGTERM)
+        self.ap.send_signal(signal.SIGTERM)  # it prints its counters on the way out
         out, _ = self.sim.communicate(timeout=30)
         summary = _fields(out, "sim: t=")
-        self.ap.send_signal(signal.SIGTERM)
         self.ap.wait(timeout=30)
         self._ap_err.seek(0)
         text = self._ap_err.read().decode(errors="replace")
@@ -319,28 +328,34 @@ def fuzz_args(count: int = 100_000, seed: int = 1, rate_hz: float = 0.0) -> list
 
 
 def flood_figures(quick: bool = False, repeats: int = 3) -> dict[str, float]:
-    """The ``quadpilot bench`` flood fields (module docstring). ``quick``: one short run of
-    each, lockstep as fast as it goes (late steps mean nothing there: reported as measured)."""
+    """The ``quadpilot bench`` flood fields (module docstring): medians of ``repeats`` runs of
+    each, interleaved (the machine's load drifts alike for all three). ``quick``: one vehicle,
+    lockstep as fast as it goes, 5 000 fuzzed frames then 0.5 s of requests (a smoke test:
+    late steps mean nothing there, and are reported as measured)."""
+    base: list[FloodResult] = []
+    flooded: list[FloodResult] = []
+    fuzzed: list[FloodResult] = []
     if quick:
-        fuzz = hover_flood(fuzz_args(10_000), speedup="max")
-        req = hover_flood(request_flood_args(5000.0, 1.0), speedup="max")
-        base_pct = [0.0]
-        flooded = [req]
-        fuzzed = [fuzz]
+        with HoverRig(speedup="max") as rig:
+            rig.flood([*fuzz_args(5_000), "--settle", "0.1"], in_process=True)
+            rig.flood([*request_flood_args(5000.0, 0.3), "--settle", "0.1"], in_process=True)
+            fuzz, req = rig.finish()
+        base, flooded, fuzzed = [req], [req], [fuzz]
     else:
-        base_pct = [hover_flood(None, quiet_s=20.0).late_steps_pct for _ in range(repeats)]
-        flooded = [hover_flood(request_flood_args()) for _ in range(repeats)]
-        fuzzed = [hover_flood(fuzz_args(seed=k + 1)) for k in range(repeats)]
+        for k in range(repeats):
+            base.append(hover_flood(None, quiet_s=20.0))
+            flooded.append(hover_flood(request_flood_args()))
+            fuzzed.append(hover_flood(fuzz_args(seed=k + 1)))
     survived = [f.flood.get("rate", 0.0) if f.held else 0.0 for f in fuzzed]
+    med = statistics.median
     return {
-        "unflooded_late_steps_pct": round(statistics.median(base_pct), 3),
-        "flood_late_steps_pct": round(statistics.median(f.late_steps_pct for f in flooded), 3),
-        "flood_param_values_to_flooder": statistics.median(
-            f.flood.get("PARAM_VALUE", 0.0) for f in flooded
-        ),
+        "unflooded_late_steps_pct": round(med(f.late_steps_pct for f in base), 3),
+        "flood_late_steps_pct": round(med(f.late_steps_pct for f in flooded), 3),
+        "flood_param_values_to_flooder": med(f.flood.get("PARAM_VALUE", 0.0) for f in flooded),
         "flood_max_height_err_m": round(max(f.max_height_err_m for f in flooded), 3),
         "flood_max_tilt_deg": round(max(f.max_tilt_deg for f in flooded), 3),
         "fuzz_frames_per_s_survived": round(min(survived), 0),
+        "fuzz_late_steps_pct": round(med(f.late_steps_pct for f in fuzzed), 3),
         "fuzz_max_height_err_m": round(max(f.max_height_err_m for f in fuzzed), 3),
         "fuzz_max_tilt_deg": round(max(f.max_tilt_deg for f in fuzzed), 3),
     }

@@ -11,7 +11,8 @@ vehicle's ground port (issue 12, "the control loop first"; docs/architecture.md 
   the CPU): to ``--to HOST:PORT`` (a ``udpin`` ground port), or, with ``--listen PORT``, to
   whoever sends there first (a vehicle's ``udpout`` ground link, as ``quadpilot sitl
   --no-gcs`` has). ``--rate 0`` is as fast as the kernel takes them. It counts what comes back
-  by message id and prints one ``flood: …`` line (sent, wall_s, rate, answers).
+  by message id and prints one ``flood: …`` line (sent, wall_s, rate, answers; ``downloads``:
+  the PARAM_VALUEs that ended a parameter download).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from protocol.fastframe import crc16
 MAGIC_V2 = 0xFD
 FLOOD_SYSID = 77  # the flooder's own system id (a stranger on the link)
 _HDR = struct.Struct("<BBBBBBBHB")
+_U16X2 = struct.Struct("<HH")
 _TOKEN = re.compile(r"(\d*)([a-zA-Z?])")
 PARAM_VALUE_ID = mavlink.MAVLINK_MSG_ID_PARAM_VALUE
 COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
@@ -144,12 +146,16 @@ def _drain(sock: socket.socket, answers: Counter) -> None:
         except OSError:  # ICMP unreachable (nobody there yet)
             return
         if len(data) >= 10 and data[0] == MAGIC_V2:
-            answers[data[7] | data[8] << 8 | data[9] << 16] += 1
+            msg_id = data[7] | data[8] << 8 | data[9] << 16
+            answers[msg_id] += 1
+            if msg_id == PARAM_VALUE_ID and len(data) >= 18:  # payload: value, count, index…
+                count, index = _U16X2.unpack_from(data, 14)
+                answers["downloads"] += index == count - 1  # a download's last value
 
 
 def send(
     sock: socket.socket, addr: tuple, frames: Sequence[bytes], rate_hz: float = 0.0,
-    duration_s: float = 0.0,
+    duration_s: float = 0.0, settle_s: float = 0.5,
 ) -> tuple[int, float, Counter]:  # fmt: skip
     """Send ``frames`` (cycled for ``duration_s`` when given) to ``addr``: as fast as the
     kernel takes them (``rate_hz`` 0) or paced. (sent, wall seconds, answers by msg id)."""
@@ -183,14 +189,15 @@ def send(
         if (sent & 63) == 0:
             _drain(sock, answers)
     wall = time.perf_counter() - t0
-    settle = time.monotonic() + 0.5  # answers still in flight
+    settle = time.monotonic() + settle_s  # answers still in flight
     while time.monotonic() < settle:
         if select.select([sock], [], [], 0.05)[0]:
             _drain(sock, answers)
     return sent, wall, answers
 
 
-def main(argv: list[str] | None = None) -> int:
+def flood(argv: list[str] | None = None) -> str:
+    """Run a flood as the command line says (see :func:`main`); its ``flood: …`` line."""
     p = argparse.ArgumentParser(prog="python -m sim.flood", description=__doc__.split("\n\n")[0])
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--to", metavar="HOST:PORT", help="a udpin ground port")
@@ -200,6 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--count", type=int, default=100_000, help="frames (fuzz)")
     p.add_argument("--rate", type=float, default=0.0, help="frames/s (0: as fast as it goes)")
     p.add_argument("--duration", type=float, default=0.0, help="seconds (requests)")
+    p.add_argument("--settle", type=float, default=0.5, help="seconds to count answers after")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--sysid", type=int, default=1, help="the vehicle's system id")
     args = p.parse_args(argv)
@@ -207,24 +215,28 @@ def main(argv: list[str] | None = None) -> int:
         frames = fuzz_frames(args.count, args.seed, args.sysid)
     else:
         frames = request_frames(3 * 64, args.sysid)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    if args.to:
-        host, port = args.to.rsplit(":", 1)
-        sock.bind(("127.0.0.1", 0))
-        addr: tuple = (host, int(port))
-    else:
-        sock.bind(("127.0.0.1", args.listen))
-        if not select.select([sock], [], [], 30.0)[0]:
-            print("flood: nobody sent to the listen port", file=sys.stderr)
-            return 1
-        _, addr = sock.recvfrom(4096)
-    print("flood: start", flush=True)
-    sent, wall, answers = send(sock, addr, frames, args.rate, args.duration)
-    named = " ".join(f"{mavlink.mavlink_map[k].msgname if k in mavlink.mavlink_map else k}={v}"
-                     for k, v in sorted(answers.items()))  # fmt: skip
-    print(f"flood: sent={sent} wall_s={wall:.3f} rate={sent / max(wall, 1e-9):.0f} {named}",
-          flush=True)  # fmt: skip
-    return 0
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        if args.to:
+            host, port = args.to.rsplit(":", 1)
+            sock.bind(("127.0.0.1", 0))
+            addr: tuple = (host, int(port))
+        else:
+            sock.bind(("127.0.0.1", args.listen))
+            if not select.select([sock], [], [], 30.0)[0]:
+                return "flood: nobody sent to the listen port"
+            _, addr = sock.recvfrom(4096)
+        sent, wall, answers = send(sock, addr, frames, args.rate, args.duration, args.settle)
+    named = " ".join(
+        f"{mavlink.mavlink_map[k].msgname if k in mavlink.mavlink_map else k}={v}"
+        for k, v in sorted(answers.items(), key=lambda kv: str(kv[0]))
+    )
+    return f"flood: sent={sent} wall_s={wall:.3f} rate={sent / max(wall, 1e-9):.0f} {named}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    line = flood(argv)
+    print(line, flush=True)
+    return 0 if line.startswith("flood: sent=") else 1
 
 
 if __name__ == "__main__":

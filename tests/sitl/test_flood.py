@@ -41,7 +41,7 @@ REQUEST_S = 2.0
 def floods() -> Iterator[list[FloodResult]]:
     """Both floods on one hovering vehicle; the results once it has stopped."""
     with HoverRig(speedup="max", seed=0) as rig:
-        rig.flood(fuzz_args(20_000, seed=5))
+        rig.flood(fuzz_args(20_000, seed=6))
         rig.flood(request_flood_args(REQUEST_RATE_HZ, REQUEST_S))
         yield rig.finish()
 
@@ -63,6 +63,7 @@ def test_request_flood_the_hover_holds_and_answers_are_capped(floods: list[Flood
     assert req.flood["sent"] >= REQUEST_RATE_HZ * REQUEST_S * 0.5  # a flood it was
     values = req.flood.get("PARAM_VALUE", 0.0)
     assert 0 < values <= PARAM_VALUES_BURST + PARAM_VALUES_PER_S * wall_s, req.flood
+    assert req.flood.get("downloads", 0.0) >= 1  # not restarted: a download completes
     versions = req.flood.get("AUTOPILOT_VERSION", 0.0)
     assert 0 < versions <= QUERIES_BURST + QUERIES_PER_S * wall_s, req.flood
     assert req.vehicle["param_list_repeats"] > 0 and req.vehicle["queries_capped"] > 0

@@ -189,6 +189,25 @@ def replies(sock: socket.socket, settle_s: float = 0.2) -> list:
     return out
 
 
+def in_range_overrides(frames: list[bytes]) -> list:
+    """The RC_CHANNELS_OVERRIDEs among ``frames`` addressed to the vehicle with a stick
+    channel a vehicle would take (800–2200 µs)."""
+    mav = mavlink.MAVLink(None)
+    out = []
+    for data in frames:
+        mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, 8
+        try:
+            msgs = mav.parse_buffer(data) or []
+        except Exception:  # a garbled frame: pymavlink raises
+            continue
+        for m in msgs:
+            if m.get_type() == "RC_CHANNELS_OVERRIDE" and m.target_system in (0, SYSID):
+                sticks = (m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan4_raw)
+                if m.target_component in (0, 1) and any(800 <= c <= 2200 for c in sticks):
+                    out.append(m)
+    return out
+
+
 @pytest.fixture
 def bench(tmp_path: Path) -> Iterator[Bench]:
     b = Bench(tmp_path)
@@ -323,13 +342,15 @@ def test_a_flood_is_counted_and_another_sender_is_still_served(bench: Bench) -> 
 
 
 def test_fuzzed_valid_messages_change_nothing_in_the_core(bench: Bench) -> None:
-    """10 000 valid-CRC messages of random types with random fields (half addressed to the
-    vehicle, from random systems): refused or harmless, nothing NaN reaches the core."""
+    """10 000 fuzzed frames, 4 500 of them valid messages of random types with random fields
+    (half addressed to the vehicle, from random systems), three of them RC overrides a vehicle
+    would fly: refused or harmless, nothing NaN reaches the core, no stranger flies it."""
     svc = bench.svc
     v = svc.vehicle
     params_before = {n: v.params[n] for n in v.params.names()}
     mode_before = v.mode
-    frames = fuzz_frames(10_000, seed=3, target_sysid=SYSID)
+    frames = fuzz_frames(10_000, seed=10, target_sysid=SYSID)
+    assert len(in_range_overrides(frames)) == 3  # this seed holds three a vehicle would fly
     budget = svc.ground_loop.budget
     budget.rate_hz = budget.burst = 1e9  # every frame served: this is about content, not rate
     sock, _ = bench.peer(77)
@@ -347,5 +368,7 @@ def test_fuzzed_valid_messages_change_nothing_in_the_core(bench: Bench) -> None:
     assert v.mode == mode_before and not v.armed
     p = svc.pilot.input
     assert all(math.isfinite(x) for x in (p.roll, p.pitch, p.throttle, p.yaw))
+    assert not p.present  # no receiver here, and no stranger's override taken
+    assert budget.counters.foreign_pilot_input >= 3
     assert svc.handler.unhandled == 0  # no handler raised
     assert is_sample(bench.sample(1))  # the sample probe agrees with the framer

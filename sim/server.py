@@ -30,7 +30,8 @@ Disturbances on demand: ``COMMAND_LONG`` 31010 (push), 31011 (wind) and 31012 (t
 transmitter: sticks, mode switch, radio off), see
 :data:`protocol.hil.CMD_SIM_PUSH`, arrive on the sim link (the autopilot relays them from the
 ground) and are applied before the next step and answered with ``COMMAND_ACK`` (``ACCEPTED``, or
-``DENIED`` for NaN/out-of-range parameters). Everything else received is ignored and counted.
+``DENIED`` for NaN/out-of-range parameters: a push beyond 100 N, 10 N·m or 10 s, wind or gusts
+beyond 40 m/s). Everything else received is ignored and counted.
 
 Sim identity on the link: ``--sysid`` (default 1, the vehicle's) and component
 :data:`SIM_COMPONENT_ID` = 51. The command line is :mod:`sim.server_cli`, the transports
@@ -65,6 +66,10 @@ from sim.transmitter import Transmitter
 SIM_COMPONENT_ID = 51
 FIRST_RESEND_S = 0.1  # before the first answer: resend the sample every 0.1 s of wall time
 STALL_RESEND_S = 0.5  # mid-run (lockstep max): resend after 0.5 s without an answer
+PUSH_MAX_N = 100.0  # a push beyond these is refused (garbage, not a disturbance)
+PUSH_MAX_NM = 10.0
+PUSH_MAX_S = 10.0
+WIND_MAX_MPS = 40.0
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_DENIED = 2
 
@@ -165,8 +170,10 @@ class SimServer:
         ok = True
         try:
             if m.command == hil.CMD_SIM_PUSH:
-                if not all(math.isfinite(v) for v in p) or p[3] < 0.0:
-                    raise ValueError("push needs finite params 1..7 and a duration >= 0")
+                if not all(math.isfinite(v) for v in p) or not 0.0 <= p[3] <= PUSH_MAX_S:
+                    raise ValueError("push needs finite params 1..7 and a duration 0..10 s")
+                if max(map(abs, p[0:3])) > PUSH_MAX_N or max(map(abs, p[4:7])) > PUSH_MAX_NM:
+                    raise ValueError("push force or torque out of range")
                 self.sim.push(p[0:3], p[4:7], p[3])
             elif m.command == hil.CMD_SIM_RC:
                 tx = self.out.transmitter
@@ -182,6 +189,8 @@ class SimServer:
             else:
                 if not all(math.isfinite(v) for v in p[:3]):
                     raise ValueError("wind needs finite params 1..3")
+                if not (0.0 <= p[0] <= WIND_MAX_MPS and 0.0 <= p[2] <= WIND_MAX_MPS):
+                    raise ValueError("wind speed or gust out of range")
                 self.sim.set_wind(p[0], p[1], p[2])
                 self.out.wind = self.sim.environment.wind_ned_mps
         except ValueError:

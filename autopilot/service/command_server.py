@@ -54,7 +54,7 @@ from autopilot.service import position_targets
 from autopilot.service import scheduler as sch
 from autopilot.service import telemetry as tm
 from autopilot.vehicle import Vehicle
-from protocol.hil import SIM_COMMANDS
+from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND, SIM_COMMANDS
 from protocol.modes import FlightMode, mode_name
 from protocol.names import command_name
 
@@ -88,6 +88,7 @@ GLOBAL_RELATIVE_FRAMES = (
     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
 )
 FORCE_CODES = (21196.0, 2989.0)
+FINITE_SIM_COMMANDS = (CMD_SIM_PUSH, CMD_SIM_WIND)  # every parameter a number (the sim's rule)
 SET_MODE_MSG = 11  # ArduPilot ACKs the SET_MODE message with command = its message id
 
 
@@ -228,6 +229,9 @@ class CommandServer:
         if command in SIM_COMMANDS:
             if not self.sim_attached():
                 self._why = "no sim attached"
+                return DENIED, []
+            if command in FINITE_SIM_COMMANDS and not all(math.isfinite(x) for x in p):
+                self._why = "parameters not finite"  # never relayed as zeros
                 return DENIED, []
             self.relay(command, [_num(x) for x in p])
             return ACCEPTED, []

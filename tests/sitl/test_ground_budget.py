@@ -372,3 +372,54 @@ def test_fuzzed_valid_messages_change_nothing_in_the_core(bench: Bench) -> None:
     assert budget.counters.foreign_pilot_input >= 3
     assert svc.handler.unhandled == 0  # no handler raised
     assert is_sample(bench.sample(1))  # the sample probe agrees with the framer
+
+
+# ---------------------------------------------------------------------------- garbage refused
+def test_sim_commands_with_nan_are_refused_not_relayed_as_zeros() -> None:
+    from autopilot.params import make_registry
+    from autopilot.service import scheduler as sch
+    from autopilot.service.command_server import ACCEPTED, DENIED, CommandServer
+    from autopilot.vehicle import Vehicle
+    from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
+
+    relayed: list[int] = []
+    v = Vehicle(make_registry())
+    cs = CommandServer(v, sch.Scheduler(), lambda m: None, lambda: True,
+                       lambda c, p: relayed.append(c))  # fmt: skip
+    nan = math.nan
+    assert cs.handle((77, 1), CMD_SIM_PUSH, [nan, 0, 0, 0.1, 0, 0, 0])[0] == DENIED
+    assert cs.handle((77, 1), CMD_SIM_WIND, [math.inf, 0, 0, 0, 0, 0, 0])[0] == DENIED
+    assert relayed == []
+    assert any("not finite" in e.text for e in v.pop_events())
+    assert cs.handle((77, 1), CMD_SIM_WIND, [3.0, 90.0, 0.5, 0, 0, 0, 0])[0] == ACCEPTED
+
+
+def test_the_sim_refuses_pushes_and_winds_out_of_range() -> None:
+    from protocol.hil import CMD_SIM_PUSH, CMD_SIM_WIND
+    from protocol.link import open_link
+    from sim.server import SimServer
+    from sim.transport import UdpTransport
+    from sim.world import SimConfig, Simulation
+
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(("127.0.0.1", 0))
+    link = open_link(f"udpout:127.0.0.1:{peer.getsockname()[1]}", SYSID, 51)
+    try:
+        server = SimServer(Simulation(SimConfig()), UdpTransport(link), link.mav)
+        mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        cases = [
+            (CMD_SIM_PUSH, (1e30, 0, 0, 0.1, 0, 0, 0), 2),  # garbage, not a disturbance
+            (CMD_SIM_PUSH, (0, 0, 0, 0.1, 0, 0, 50.0), 2),
+            (CMD_SIM_PUSH, (0, 0, 0, 1e9, 0, 0, 0), 2),
+            (CMD_SIM_WIND, (1e6, 0, 0, 0, 0, 0, 0), 2),
+            (CMD_SIM_PUSH, (5.0, 0, 0, 0.1, 0, 0, 0.5), 0),
+            (CMD_SIM_WIND, (3.0, 90.0, 0.5, 0, 0, 0, 0), 0),
+        ]
+        for cmd, p, _ in cases:
+            msg = mavlink.MAVLink_command_long_message(SYSID, 51, cmd, 0, *p)
+            server._handle(msg.pack(mav), 0)
+        results = [m.result for m in replies(peer) if m.get_type() == "COMMAND_ACK"]
+        assert results == [want for _, _, want in cases]
+    finally:
+        link.close()
+        peer.close()

@@ -1,6 +1,7 @@
 """Ground work under a budget, so the control loop comes first (docs/architecture.md §2,
 "Loop order and budgets"). Pure: the caller passes the time and does the I/O
-(:mod:`autopilot.service.ground_loop`).
+(:mod:`autopilot.service.ground_loop`). Rates are per second of that time: the faster of wall
+time and the vehicle's clock, so a lockstep pilot faster than real time is not throttled.
 
 * Every ground datagram goes into its **sender's bounded queue** (``SENDER_QUEUE`` datagrams; a
   full queue drops its *oldest*, counted), a sender being a link and a source address.
@@ -24,13 +25,13 @@ from collections.abc import Hashable
 from dataclasses import dataclass, field, fields
 
 SENDER_QUEUE = 256  # datagrams waiting per sender; a full queue drops its oldest
-SENDER_RATE_HZ = 2000.0  # messages served per sender per second of wall time
+SENDER_RATE_HZ = 4000.0  # messages served per sender per second (a lockstep pilot: 3 a step)
 SENDER_BURST = 400.0
 MAX_SENDERS = 64  # senders tracked at once; beyond it the one idle longest is forgotten
 PARAM_VALUES_PER_S = 220.0  # PARAM_VALUEs to one sender (109 parameters: two downloads a second)
 PARAM_VALUES_BURST = 330.0  # three downloads at once
-QUERIES_PER_S = 100.0  # REQUEST_MESSAGE-like answers to one sender
-QUERIES_BURST = 100.0
+QUERIES_PER_S = 1000.0  # REQUEST_MESSAGE-like answers to one sender (a lockstep pilot: 1 a step)
+QUERIES_BURST = 200.0
 NOTICE_EVERY_S = 10.0  # at most one "dropping" STATUSTEXT in this long
 
 
@@ -97,6 +98,10 @@ class GroundBudget:
     rate_hz: float = SENDER_RATE_HZ
     burst: float = SENDER_BURST
     max_senders: int = MAX_SENDERS
+    param_rate: float = PARAM_VALUES_PER_S
+    param_burst: float = PARAM_VALUES_BURST
+    query_rate: float = QUERIES_PER_S
+    query_burst: float = QUERIES_BURST
     counters: GroundCounters = field(default_factory=GroundCounters)
     senders: OrderedDict = field(default_factory=OrderedDict)  # key → _Sender, RR order
     backlog: int = 0  # datagrams in the queues
@@ -114,7 +119,7 @@ class GroundBudget:
                 self.counters.senders_forgotten += 1
             s = self.senders[key] = _Sender(
                 deque(), Bucket(self.rate_hz, self.burst),
-                Bucket(PARAM_VALUES_PER_S, PARAM_VALUES_BURST), Bucket(QUERIES_PER_S, QUERIES_BURST),
+                Bucket(self.param_rate, self.param_burst), Bucket(self.query_rate, self.query_burst),
             )  # fmt: skip
         s.last_s = now
         return s

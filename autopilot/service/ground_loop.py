@@ -34,8 +34,11 @@ if TYPE_CHECKING:
 GROUND_SLICE_S = 0.0005  # ground work per loop pass while a sim is attached
 IDLE_SLICE_S = 0.005  # … and without one (nothing to keep up with)
 INTAKE_MAX = 512  # datagrams read per socket per pass (the kernel queues, then drops, the rest)
+INTAKE_CHECK = 32  # … looking for a waiting sample every so many
 PRESTEP_MAX = 4  # messages served just before a step
-PRESTEP_INTAKE = 64
+PRESTEP_INTAKE = 16
+FLOOD_INTAKE = 16  # a pass that read this many datagrams (or left some queued) saw a flood:
+FLOOD_PASS_S = 0.001  # … the loop then reads the ground this often, not at every datagram
 PILOT_INPUT = frozenset({"RC_CHANNELS_OVERRIDE", "MANUAL_CONTROL"})
 QUERY_COMMANDS = frozenset({CMD_REQUEST_MESSAGE, CMD_CAPABILITIES, CMD_GET_INTERVAL})
 MY_GCS_PARAM = "SYSID_MYGCS"  # ArduPilot's; 255 (MAVProxy, QGroundControl) when not declared
@@ -45,9 +48,14 @@ DEFAULT_GCS_SYSID = 255
 class GroundLoop:
     """Reads and serves the ground links of ``svc`` under a :class:`GroundBudget`."""
 
-    def __init__(self, svc: Service, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, svc: Service, wall: Callable[[], float] = time.monotonic) -> None:
         self.svc = svc
-        self.clock = clock
+        self.wall = wall
+        self._wall_s = wall()
+        self._t_us = -1
+        self._clock_s = 0.0
+        self.flooded = False  # the last pass read a flood: read the next one FLOOD_PASS_S later
+        self.next_pass_s = 0.0  # (wall time)
         self.budget = GroundBudget()
         self.counters = self.budget.counters
         self.udp = [link for link in svc.ground if link.udp is not None]
@@ -57,14 +65,27 @@ class GroundLoop:
             self._ready.register(link.udp.fileno(), select.POLLIN)  # type: ignore[union-attr]
         self._names: dict[Hashable, str] = {}
 
+    def clock(self) -> float:
+        """The budget's clock: the faster of wall time and the vehicle's (lockstep) clock, so
+        a lockstep run faster than real time gets its pilot's messages through at its pace, and
+        a vehicle without a sim still has its ground served. Never goes back."""
+        w, t = self.wall(), self.svc.last_t_us
+        dw, dt_s = w - self._wall_s, (t - self._t_us) * 1e-6
+        self._wall_s, self._t_us = w, t
+        self._clock_s += max(dw, dt_s if dt_s < 1.0 else 0.0)  # a jump of the sim is not time
+        return self._clock_s
+
     # ------------------------------------------------------------------ reading
-    def intake(self, now: float, limit: int = INTAKE_MAX) -> int:
-        """Move up to ``limit`` datagrams a socket from the kernel into the senders' queues."""
+    def intake(
+        self, now: float, limit: int = INTAKE_MAX, sample_waiting: Callable[[], object] = bool
+    ) -> int:
+        """Move up to ``limit`` datagrams a socket from the kernel into the senders' queues,
+        stopping (every ``INTAKE_CHECK`` datagrams) when a sensor sample is waiting."""
         put = self.budget.put
         n = 0
         for link in self.udp:
             recv = link.udp.recvfrom  # type: ignore[union-attr]
-            for _ in range(limit):
+            for i in range(limit):
                 try:
                     data, addr = recv(UDP_MAX)
                 except (BlockingIOError, InterruptedError):
@@ -74,6 +95,9 @@ class GroundLoop:
                 key = (link, addr)
                 put(key, data, now, self._name(key, addr))
                 n += 1
+                if i % INTAKE_CHECK == INTAKE_CHECK - 1 and sample_waiting():
+                    self.counters.slices_cut += 1
+                    return n
         return n
 
     def _name(self, key: Hashable, addr: object) -> str:
@@ -93,11 +117,12 @@ class GroundLoop:
     # ------------------------------------------------------------------ serving
     def serve(self, sample_waiting: Callable[[], object], slice_s: float) -> None:
         """One pass of ground work: at most ``slice_s``, ending early for a sensor sample."""
-        now = self.clock()
-        end = now + slice_s
+        now, wall = self.clock(), self.wall()
         if self.udp:
-            self.intake(now)
-            self._serve_queued(now, end, sample_waiting, 1 << 30)
+            n = self.intake(now, INTAKE_MAX, sample_waiting)
+            self._serve_queued(now, wall + slice_s, sample_waiting, 1 << 30)
+            self.flooded = n >= FLOOD_INTAKE or self.budget.waiting()
+            self.next_pass_s = wall + FLOOD_PASS_S
         handle = self.svc.handler.handle
         for link in self.streams:
             for msg, addr in link.poll():
@@ -111,12 +136,12 @@ class GroundLoop:
             return
         now = self.clock()
         self.intake(now, PRESTEP_INTAKE)
-        self._serve_queued(now, now + 1.0, lambda: False, PRESTEP_MAX)
+        self._serve_queued(now, self.wall() + 1.0, bool, PRESTEP_MAX)
 
     def _serve_queued(
         self, now: float, end: float, sample_waiting: Callable[[], object], most: int
     ) -> None:
-        take, handle, clock = self.budget.take, self.svc.handler.handle, self.clock
+        take, handle, wall = self.budget.take, self.svc.handler.handle, self.wall
         for _ in range(most):
             item = take(now)
             if item is None:
@@ -130,8 +155,7 @@ class GroundLoop:
             if sample_waiting():
                 self.counters.slices_cut += 1
                 return
-            now = clock()
-            if now >= end:
+            if wall() >= end:
                 self.counters.slices_cut += 1
                 return
 

@@ -343,6 +343,7 @@ class Service:
         sim_ready = self._sim_ready
         clock = time.perf_counter
         fd_list = list(fds)
+        sim_fds = [fd for fd, link in fds.items() if link is self.sim]
         while self.running:
             timeout = 0.0005 if self.params.pending() else (0.05 if all_udp else 0.005)
             if ground.budget.waiting():  # queued beyond the senders' rates: soon
@@ -356,9 +357,14 @@ class Service:
                     pass
             else:
                 ready = []
+            waits = fd_list
+            if ground.flooded:  # a flood is read in batches, not a wake-up a datagram
+                left = ground.next_pass_s - time.monotonic()
+                if left > 0.0:
+                    waits, timeout = sim_fds, min(timeout, left)
             if not ready:
                 try:
-                    select.select(fd_list, [], [], timeout)
+                    select.select(waits, [], [], timeout)
                 except (OSError, ValueError):
                     time.sleep(timeout)
             self.poll_sim()  # the sample first, then ground work within its budget

@@ -27,7 +27,6 @@ import protocol.link  # noqa: F401
 from autopilot.service.ground_budget import (
     PARAM_VALUES_BURST,
     QUERIES_BURST,
-    QUERIES_PER_S,
     Bucket,
     GroundBudget,
 )
@@ -93,6 +92,7 @@ def test_answer_caps_per_sender_and_counted() -> None:
     g = GroundBudget()
     answered = sum(g.allow_query("a", 0.0) for _ in range(500))
     assert answered == QUERIES_BURST and g.counters.queries_capped == 500 - QUERIES_BURST
+    assert g.allow_query("a", 1.0)  # refilled at QUERIES_PER_S
     assert g.allow_query("b", 0.0)  # another sender has its own
     reads = sum(g.allow_param_value("a", 0.0) for _ in range(1000))
     assert reads == PARAM_VALUES_BURST
@@ -294,14 +294,16 @@ def test_answers_to_one_sender_are_capped(bench: Bench) -> None:
     sock, mav = bench.peer(77)
     req = mavlink.MAVLink_command_long_message(SYSID, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                                148, 0, 0, 0, 0, 0, 0)  # fmt: skip
+    budget = svc.ground_loop.budget
+    budget.query_rate, budget.query_burst = 20.0, 30.0  # small, so a slow machine caps too
     t0 = time.monotonic()
-    for _ in range(250):  # fewer than the kernel's queue holds
+    for _ in range(200):  # fewer than the kernel's queue holds
         sock.sendto(req.pack(mav), bench.ground_addr)
     serve_until_quiet(svc)
     acks = [m for m in replies(sock) if m.get_type() == "COMMAND_ACK"]
-    refilled = QUERIES_PER_S * (time.monotonic() - t0)  # the cap's rate over this test
-    assert QUERIES_BURST <= len(acks) <= QUERIES_BURST + refilled + 1
-    assert svc.ground_loop.counters.queries_capped == 250 - len(acks)
+    refilled = 20.0 * (time.monotonic() - t0)  # the cap's rate over this test
+    assert 30 <= len(acks) <= 30 + refilled + 1
+    assert svc.ground_loop.counters.queries_capped == 200 - len(acks)
     other, mav2 = bench.peer(255)  # another sender is answered meanwhile
     other.sendto(req.pack(mav2), bench.ground_addr)
     serve_until_quiet(svc, passes=5)

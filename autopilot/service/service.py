@@ -1,8 +1,10 @@
 """``quadpilot autopilot``: the vehicle process — the flight core behind its MAVLink links.
 
-The loop is thin: wait on the sockets; a ``HIL_SENSOR`` steps :class:`~autopilot.vehicle.Vehicle`
-and is answered at once with ``HIL_ACTUATOR_CONTROLS``; then telemetry due on the vehicle clock
-(the sim's ``time_usec``), ground requests, and a few queued PARAM_VALUEs. With the sim silent for
+The loop is thin: wait on the sockets; the newest ``HIL_SENSOR`` steps
+:class:`~autopilot.vehicle.Vehicle` and is answered at once with ``HIL_ACTUATOR_CONTROLS``; then
+telemetry due on the vehicle clock (the sim's ``time_usec``), ground requests within their
+budgets (:mod:`autopilot.service.ground_loop`, docs/architecture.md §2 "Loop order and
+budgets"), and a few queued PARAM_VALUEs. With the sim silent for
 ``SIM_TIMEOUT_S`` of wall time the vehicle clock stops: a STATUSTEXT says so (and, with the gap's
 duration, when it resumes: :mod:`autopilot.service.sim_link`), the heartbeat and
 SYS_STATUS (sensor health cleared) go on at 1 Hz of wall time, ground links stay served.

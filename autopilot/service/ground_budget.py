@@ -25,7 +25,7 @@ from collections.abc import Hashable
 from dataclasses import dataclass, field, fields
 
 SENDER_QUEUE = 256  # datagrams waiting per sender; a full queue drops its oldest
-SENDER_RATE_HZ = 4000.0  # messages served per sender per second (a lockstep pilot: 3 a step)
+SENDER_RATE_HZ = 2000.0  # messages served per sender per second (a lockstep pilot: ~3 a step)
 SENDER_BURST = 400.0
 MAX_SENDERS = 64  # senders tracked at once; beyond it the one idle longest is forgotten
 PARAM_VALUES_PER_S = 220.0  # PARAM_VALUEs to one sender (109 parameters: two downloads a second)

@@ -51,9 +51,9 @@ class GroundLoop:
     def __init__(self, svc: Service, wall: Callable[[], float] = time.monotonic) -> None:
         self.svc = svc
         self.wall = wall
-        self._wall_s = wall()
+        self._wall0_s = wall()
         self._t_us = -1
-        self._clock_s = 0.0
+        self._vehicle_s = 0.0  # vehicle time seen, jumps of the sim left out
         self.flooded = False  # the last pass read a flood: read the next one FLOOD_PASS_S later
         self.next_pass_s = 0.0  # (wall time)
         self.budget = GroundBudget()
@@ -69,11 +69,12 @@ class GroundLoop:
         """The budget's clock: the faster of wall time and the vehicle's (lockstep) clock, so
         a lockstep run faster than real time gets its pilot's messages through at its pace, and
         a vehicle without a sim still has its ground served. Never goes back."""
-        w, t = self.wall(), self.svc.last_t_us
-        dw, dt_s = w - self._wall_s, (t - self._t_us) * 1e-6
-        self._wall_s, self._t_us = w, t
-        self._clock_s += max(dw, dt_s if dt_s < 1.0 else 0.0)  # a jump of the sim is not time
-        return self._clock_s
+        t = self.svc.last_t_us
+        dt_s = (t - self._t_us) * 1e-6
+        self._t_us = t
+        if 0.0 < dt_s < 1.0:  # a jump of the sim (a restart, the first sample) is not time
+            self._vehicle_s += dt_s
+        return max(self.wall() - self._wall0_s, self._vehicle_s)
 
     # ------------------------------------------------------------------ reading
     def intake(

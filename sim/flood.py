@@ -33,6 +33,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from protocol.fastframe import crc16
 
 MAGIC_V2 = 0xFD
+TICK_S = 0.001  # a paced flood sends what is due in bursts this often (no busy wait)
 FLOOD_SYSID = 77  # the flooder's own system id (a stranger on the link)
 _HDR = struct.Struct("<BBBBBBBHB")
 _U16X2 = struct.Struct("<HH")
@@ -171,13 +172,10 @@ def send(
         now = time.perf_counter()
         if end is not None and now >= end:
             break
-        if period:
-            due = t0 + sent * period
-            if now < due:
-                if due - now > 0.0005:
-                    _drain(sock, answers)
-                    select.select([sock], [], [], due - now - 0.0003)
-                continue
+        if period and sent >= (now - t0) * rate_hz:  # paced: what is due, each tick of 1 ms
+            _drain(sock, answers)
+            select.select([sock], [], [], TICK_S)
+            continue
         try:
             sock.sendto(frames[i % n], addr)
             sent += 1

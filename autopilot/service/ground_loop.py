@@ -4,9 +4,10 @@
 * :meth:`GroundLoop.serve` — read what the UDP ground sockets hold into the senders' queues,
   then serve them round-robin within the senders' rates, for at most ``slice_s`` of wall time and
   never while a sensor sample is waiting (``sample_waiting()``: the sample goes first).
-* :meth:`GroundLoop.prestep` — just before a step: at most ``PRESTEP_MAX`` messages already
-  waiting (a lockstep pilot's RC override for this very step, as ``quadpilot scenario
-  --transport udp`` sends it), within the same rates.
+* :meth:`GroundLoop.prestep` — just before a step: at most ``PRESTEP_MAX`` messages just
+  arrived (a lockstep pilot's RC override for this very step, as ``quadpilot scenario
+  --transport udp`` sends it), within the same rates; nothing while a flood lasts or a backlog
+  waits.
 * :meth:`GroundLoop.admit` — the handler's gate, per message: RC override and MANUAL_CONTROL only
   from the GCS (``SYSID_MYGCS``, ArduPilot's rule); a PARAM_REQUEST_LIST from a sender whose
   download is under way does not restart it; PARAM_VALUE reads and protocol queries
@@ -132,8 +133,9 @@ class GroundLoop:
             self.svc.statustext(SEVERITY_WARNING, text)
 
     def prestep(self) -> None:
-        """Before a step: what a lockstep pilot sent for it (bounded, see module)."""
-        if not self.udp or not self.pending():
+        """Before a step: what a lockstep pilot sent for it (bounded, see module). Nothing
+        during a flood: a backlog served here would be served before every step."""
+        if not self.udp or self.flooded or self.budget.backlog or not self._ready.poll(0):
             return
         now = self.clock()
         self.intake(now, PRESTEP_INTAKE)

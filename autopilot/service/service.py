@@ -346,8 +346,11 @@ class Service:
         clock = time.perf_counter
         fd_list = list(fds)
         sim_fds = [fd for fd, link in fds.items() if link is self.sim]
+        capped = False  # the downloads under way all wait for their senders' caps
         while self.running:
             timeout = 0.0005 if self.params.pending() else (0.05 if all_udp else 0.005)
+            if capped:
+                timeout = 0.005
             if ground.budget.waiting():  # queued beyond the senders' rates: soon
                 timeout = 0.002
             if SPIN_S > 0.0 and self._step_gap_s < SPIN_S:
@@ -378,8 +381,12 @@ class Service:
                     if m is not None:
                         self.broadcast(m)
             if self.params.queues:
-                for (link, addr), msg in self.params.pump(PARAM_BUDGET, ground.param_pump_allow()):
+                pumped = self.params.pump(PARAM_BUDGET, ground.param_pump_allow())
+                for (link, addr), msg in pumped:
                     link.send(msg, addr)
+                capped = not pumped
+            else:
+                capped = False
             now = time.monotonic()
             for (link, addr), msg in self.missions.tick(now):  # one clock read for both
                 link.send(msg, addr)

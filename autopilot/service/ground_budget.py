@@ -8,7 +8,8 @@ time and the vehicle's clock, so a lockstep pilot faster than real time is not t
 * :meth:`GroundBudget.take` serves the queues **round-robin** while the sender has tokens: each
   sender may have ``SENDER_RATE_HZ`` messages a second served (bursts of ``SENDER_BURST``), so
   one flooder cannot starve another sender, and what it sends beyond its rate ages out of its
-  queue. The loop gives ground work a **time slice per step** on top (``GROUND_SLICE_S``).
+  queue. A sender whose queue overflowed is a flooder: ``FLOODER_RATE_HZ`` until its queue is
+  empty again (no GCS keeps 256 messages waiting), so a flood costs the vehicle little. The loop gives ground work a **time slice per step** on top (``GROUND_SLICE_S``).
 * **Answers to one sender are capped**: PARAM_VALUEs streamed or read (``PARAM_VALUES_PER_S``,
   bursts of ``PARAM_VALUES_BURST``: three downloads at once, then two a second), the answers to
   protocol queries — REQUEST_MESSAGE and friends — (``QUERIES_PER_S`` / ``QUERIES_BURST``);
@@ -27,6 +28,8 @@ from dataclasses import dataclass, field, fields
 SENDER_QUEUE = 256  # datagrams waiting per sender; a full queue drops its oldest
 SENDER_RATE_HZ = 2000.0  # messages served per sender per second (a lockstep pilot: ~3 a step)
 SENDER_BURST = 400.0
+FLOODER_RATE_HZ = 200.0  # … once its queue overflowed, until it is empty again (a flooder)
+FLOODER_BURST = 20.0
 MAX_SENDERS = 64  # senders tracked at once; beyond it the one idle longest is forgotten
 PARAM_VALUES_PER_S = 220.0  # PARAM_VALUEs to one sender (109 parameters: two downloads a second)
 PARAM_VALUES_BURST = 330.0  # three downloads at once
@@ -84,6 +87,7 @@ class GroundCounters:
 class _Sender:
     queue: deque
     rate: Bucket
+    slow: Bucket  # the rate while it floods
     params: Bucket
     queries: Bucket
     last_s: float = 0.0
@@ -98,6 +102,8 @@ class GroundBudget:
     rate_hz: float = SENDER_RATE_HZ
     burst: float = SENDER_BURST
     max_senders: int = MAX_SENDERS
+    flood_rate_hz: float = FLOODER_RATE_HZ
+    flood_burst: float = FLOODER_BURST
     param_rate: float = PARAM_VALUES_PER_S
     param_burst: float = PARAM_VALUES_BURST
     query_rate: float = QUERIES_PER_S
@@ -118,7 +124,7 @@ class GroundBudget:
                 self.backlog -= gone
                 self.counters.senders_forgotten += 1
             s = self.senders[key] = _Sender(
-                deque(), Bucket(self.rate_hz, self.burst),
+                deque(), Bucket(self.rate_hz, self.burst), Bucket(self.flood_rate_hz, self.flood_burst),
                 Bucket(self.param_rate, self.param_burst), Bucket(self.query_rate, self.query_burst),
             )  # fmt: skip
         s.last_s = now
@@ -153,7 +159,7 @@ class GroundBudget:
         for _ in range(len(senders)):
             key, s = next(iter(senders.items()))
             senders.move_to_end(key)  # the next call starts with the next sender
-            if s.queue and s.rate.take(now):
+            if s.queue and (s.slow if s.dropping else s.rate).take(now):
                 self.counters.served += 1
                 self.backlog -= 1
                 item = s.queue.popleft()

@@ -71,7 +71,7 @@ def test_round_robin_one_flooder_does_not_starve_another_sender() -> None:
 
 
 def test_a_sender_is_served_at_its_rate_the_rest_ages_out() -> None:
-    g = GroundBudget(queue_len=100, rate_hz=100.0, burst=10.0)
+    g = GroundBudget(queue_len=100, rate_hz=100.0, burst=10.0, flood_rate_hz=100.0, flood_burst=10)
     for i in range(1000):
         g.put("flooder", i, 0.0)
     served = 0
@@ -86,6 +86,22 @@ def test_a_sender_is_served_at_its_rate_the_rest_ages_out() -> None:
         while g.take(k * 0.05) is not None:
             served += 1
     assert served == 100 and g.counters.dropped_oldest == 900
+
+
+def test_a_sender_that_overflowed_its_queue_is_slowed_until_it_is_empty() -> None:
+    g = GroundBudget(queue_len=50, rate_hz=1000.0, burst=1000.0, flood_rate_hz=10.0)
+    for i in range(60):  # overflowed: a flooder
+        g.put("flooder", i, 0.0)
+    g.put("gcs", "x", 0.0)
+    served = [key for key, _ in iter(lambda: g.take(0.0), None)]
+    assert served.count("gcs") == 1 and served.count("flooder") == 20  # its burst while slowed
+    for k in range(1, 400):  # 10 a second now, until its queue is empty
+        while g.take(k * 0.1) is not None:
+            pass
+    assert not g.waiting()
+    for i in range(30):  # then the normal rate again
+        g.put("flooder", i, 40.0)
+    assert sum(1 for _ in iter(lambda: g.take(40.0), None)) == 30
 
 
 def test_answer_caps_per_sender_and_counted() -> None:
@@ -340,7 +356,8 @@ def test_a_flood_is_counted_and_another_sender_is_still_served(bench: Bench) -> 
     svc.serve_ground()
     assert any(m.get_type() == "COMMAND_ACK" for m in replies(gcs))
     c = svc.ground_loop.counters
-    assert c.queued == 3001 and c.dropped_oldest >= 3000 - 256 - c.served and c.slices_cut > 0
+    assert c.queued == 3001 and c.dropped_oldest >= 3000 - 256 - c.served
+    assert c.served < 100  # the flooder slowed to FLOODER_RATE_HZ once its queue overflowed
 
 
 def test_fuzzed_valid_messages_change_nothing_in_the_core(bench: Bench) -> None:

@@ -2,9 +2,11 @@
 
 ``python -m sim --record`` + ``python -m autopilot.service -v`` (a core each, as ``quadpilot
 sitl --no-gcs`` runs them) + a ground station here + the flooder ``python -m sim.flood`` on
-the vehicle's ground port (pinned to the autopilot's core: on a 2-core machine the flooder's own
-CPU has to be somewhere, and the sim's core stays the time master's, as if the traffic came
-from another machine). The vehicle is armed in ALT_HOLD, climbs on the sim's transmitter
+the vehicle's ground port (at ``nice 19`` on the autopilot's core: on a 2-core machine the
+flooder's own CPU has to be somewhere, and this is as if the traffic came from another
+machine — measured, a flood of a port nobody reads then costs the paced lockstep nothing:
+1.51 % late steps against 1.67 % quiet; without it, 4.99 % against 1.99 %). The vehicle is
+armed in ALT_HOLD, climbs on the sim's transmitter
 (MAV_CMD_USER_3 relayed through the autopilot, so nothing the ground sends is needed to keep it
 there) to about 2 m and holds; then the flood; then 1 s more. The figures come from the sim's
 recorded truth (height and tilt, never the vehicle's own estimate) over the flood and the
@@ -255,8 +257,8 @@ class HoverRig:
             flood = _fields(sim_flood(["--to", f"127.0.0.1:{self.gcs_port}", *flood_args]),
                             "flood: sent=")  # fmt: skip
         else:
-            fl = subprocess.run(  # on the autopilot's core: the sim's stays the time master's
-                [*_pin(0), sys.executable, "-m", "sim.flood", "--to",
+            fl = subprocess.run(  # niced, on the autopilot's core: see the module docstring
+                ["nice", "-n", "19", *_pin(0), sys.executable, "-m", "sim.flood", "--to",
                  f"127.0.0.1:{self.gcs_port}", *flood_args],
                 capture_output=True, text=True, timeout=600,
             )  # fmt: skip

@@ -15,6 +15,9 @@
   ``param_journal_append_ms`` / ``param_atomic_write_ms`` (the durable write alone),
   ``param_burst_late_steps_pct`` (late steps of a paced run taking 100-set bursts) and, with
   ``sigkill_trials`` > 0, the ``sigkill_*`` counts: :mod:`sim.bench_durable`.
+* ``unflooded_late_steps_pct`` / ``flood_late_steps_pct``, ``fuzz_frames_per_s_survived`` and
+  the hover's worst height and tilt under them: a hover under a ground-link flood
+  (:mod:`sim.bench_flood`; not in ``--quick``).
 * ``core_compiled``: whether the flight core ran compiled (mypyc) or as pure Python
   (``QUADPILOT_PURE=1``); run both to compare.
 """
@@ -27,7 +30,7 @@ import time
 import autopilot
 from autopilot.nav_modes import GUIDED, LOITER
 from autopilot.types import PilotInput
-from sim import bench_durable, bench_sitl
+from sim import bench_durable, bench_flood, bench_sitl
 from sim.scenarios.runner import ClosedLoop, ScenarioConfig
 from sim.world import bench_physics
 
@@ -118,6 +121,8 @@ def run_bench(
     figures.update(bench_durable.set_figures(1.2 if quick else 6.0, loop_repeats=1 if quick else 5))
     if sigkill_trials > 0:
         figures.update(bench_durable.sigkill_trials(sigkill_trials).figures())
+    if not quick:  # minutes of real time; the suite flies a short one (tests/sitl/test_flood.py)
+        figures.update(bench_flood.flood_figures(repeats=min(repeats, 3)))
     figures["repeats"] = repeats
     figures["core_compiled"] = autopilot.COMPILED
     return figures
@@ -135,6 +140,10 @@ GOALS = {
     "sigkill_corrupt": ("<=", 0.0),
     "sigkill_acked_lost": ("<=", 0.0),
     "sigkill_temps_left": ("<=", 0.0),
+    "flood_max_height_err_m": ("<=", bench_flood.HEIGHT_LIMIT_M),
+    "flood_max_tilt_deg": ("<=", bench_flood.TILT_LIMIT_DEG),
+    "fuzz_max_height_err_m": ("<=", bench_flood.HEIGHT_LIMIT_M),
+    "fuzz_max_tilt_deg": ("<=", bench_flood.TILT_LIMIT_DEG),
 }
 
 

@@ -47,6 +47,8 @@ class GroundHandler:
 
     def _handle(self, link: Endpoint, msg: object, addr: object) -> None:
         t = msg.get_type()  # type: ignore[attr-defined]
+        if not self.svc.ground_loop.admit(link, msg, addr, t):  # the senders' caps
+            return
         svc = self.svc
         if t in GCS_HEARTBEAT_TYPES:
             # The GCS failsafe's clock: its arrival, on the vehicle clock. With signing on, a

@@ -126,17 +126,20 @@ class _Gcs:
     def close(self) -> None:
         self.link.close()
 
+    def _note(self, m: object) -> None:
+        """Keep the vehicle clock and altitude from any message that carries them."""
+        t = getattr(m, "time_boot_ms", None)
+        if t is not None:
+            self.t_ms = max(self.t_ms, t)
+        if m.get_type() == "VFR_HUD":  # type: ignore[attr-defined]
+            self.alt_m = m.alt  # type: ignore[attr-defined]
+
     def pump(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while (left := end - time.monotonic()) > 0:
             m = self.link.recv_match(blocking=True, timeout=min(left, 0.05))
-            if m is None:
-                continue
-            t = getattr(m, "time_boot_ms", None)
-            if t is not None:
-                self.t_ms = max(self.t_ms, t)
-            if m.get_type() == "VFR_HUD":
-                self.alt_m = m.alt
+            if m is not None:
+                self._note(m)
 
     def command(self, cmd: int, *p: float, timeout_s: float = 20.0) -> int:
         """Send until ACKed; the result."""
@@ -149,11 +152,7 @@ class _Gcs:
                 m = self.link.recv_match(blocking=True, timeout=min(left, 0.05))
                 if m is None:
                     continue
-                t = getattr(m, "time_boot_ms", None)
-                if t is not None:
-                    self.t_ms = max(self.t_ms, t)
-                if m.get_type() == "VFR_HUD":
-                    self.alt_m = m.alt
+                self._note(m)
                 if m.get_type() == "COMMAND_ACK" and m.command == cmd:
                     return m.result
         raise RuntimeError(f"no COMMAND_ACK for {cmd}")

@@ -124,7 +124,7 @@ class GroundHandler:
             elif pv is not None:
                 svc.authority.after_param_set(sender, param_name(m.param_id))  # type: ignore[attr-defined]
         elif t == "SETUP_SIGNING":
-            svc.statustext(*svc.signing.setup(link, msg, addr))
+            svc.statustext(*svc.signing.setup(link, msg, addr, svc.authority.in_control(sender)))
         elif t == "REQUEST_DATA_STREAM":
             m = msg
             rate = m.req_message_rate  # type: ignore[attr-defined]

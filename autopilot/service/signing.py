@@ -98,8 +98,13 @@ class VehicleSigning:
             self.store.save(StoredSigning(self.key, self._reserve))
 
     # ------------------------------------------------------------------ SETUP_SIGNING
-    def setup(self, link: Endpoint, msg: object, addr: object) -> tuple[int, str]:
-        """Act on a SETUP_SIGNING; (severity, text) to say what was done or why not."""
+    def setup(
+        self, link: Endpoint, msg: object, addr: object, from_gcs: bool = True
+    ) -> tuple[int, str]:
+        """Act on a SETUP_SIGNING; (severity, text) to say what was done or why not. With
+        signing off it is taken from the system in control (``from_gcs``: SYSID_MYGCS) on a
+        local link only: any local process may claim a system id, but a stray or fuzzed
+        frame from another system must not lock the GCS out with a key nobody holds."""
         who = f"{msg.get_srcSystem()}/{msg.get_srcComponent()}"  # type: ignore[attr-defined]
         signed = bool(getattr(msg, "get_signed", lambda: False)())
         if self.on and not signed:
@@ -107,6 +112,8 @@ class VehicleSigning:
         if not self.on and not is_local(link, addr):
             return SEVERITY_WARNING, (f"Signing: SETUP_SIGNING from {who} refused, "
                                       "not a local link")  # fmt: skip
+        if not self.on and not from_gcs:
+            return SEVERITY_WARNING, f"Signing: SETUP_SIGNING from {who} refused, not SYSID_MYGCS"
         key = bytes(msg.secret_key)  # type: ignore[attr-defined]
         initial = int(msg.initial_timestamp)  # type: ignore[attr-defined]
         self.timestamp = max(self._current(), initial)

@@ -125,6 +125,9 @@ def test_setup_signing_only_from_a_local_link_then_only_signed(tmp_path) -> None
         sev, text = vs.setup(links[0], _setup_msg(KEY, 0, 77), ("192.0.2.7", 14550))
         assert (sev, text) == (4, "Signing: SETUP_SIGNING from 77/190 refused, not a local link")
         assert not vs.on
+        sev, text = vs.setup(links[0], _setup_msg(KEY, 0, 77), ("127.0.0.1", 5000), False)
+        assert text == "Signing: SETUP_SIGNING from 77/190 refused, not SYSID_MYGCS"
+        assert not vs.on  # local, but not the system in control (a fuzzed frame, say)
         sev, text = vs.setup(links[0], _setup_msg(KEY, 0), ("127.0.0.1", 5000))
         assert text == "Signing on: key set by 255/190" and vs.on
         assert all(link.signing for link in links)

@@ -388,7 +388,7 @@ def test_fuzzed_valid_messages_change_nothing_in_the_core(bench: Bench) -> None:
     p = svc.pilot.input
     assert all(math.isfinite(x) for x in (p.roll, p.pitch, p.throttle, p.yaw))
     assert not p.present  # no receiver here, and no stranger's override taken
-    assert svc.authority.sticks_ignored >= 3
+    assert svc.authority.sticks_ignored >= 1  # (those addressed elsewhere: wrong_target)
     assert svc.handler.unhandled == 0  # no handler raised
     assert is_sample(bench.sample(1))  # the sample probe agrees with the framer
 

@@ -190,6 +190,9 @@ class Window:
     flood: dict[str, float]
 
 
+BATTERY_MAH = 20_000  # a pack no window drains to its failsafe (a faster sim flies longer)
+
+
 class HoverRig:
     """sim + autopilot + this ground station, the vehicle hovering in ALT_HOLD at ~2 m; floods
     with :meth:`flood`; :meth:`finish` stops the processes and gives each window's figures.
@@ -216,7 +219,7 @@ class HoverRig:
             self.sim = subprocess.Popen(
                 [*_pin(-1), py, "-m", "sim", "--out", f"udpout:127.0.0.1:{sim_port}",
                  "--speedup", speedup, "--seed", str(seed), "--record", str(self.rec),
-                 "--rc-mode-slot", "2"],
+                 "--rc-mode-slot", "2", "--battery-mah", str(BATTERY_MAH)],
                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             )  # fmt: skip
             self.procs.append(self.sim)

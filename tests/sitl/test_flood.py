@@ -40,7 +40,9 @@ REQUEST_S = 2.0
 @pytest.fixture(scope="module")
 def floods() -> Iterator[list[FloodResult]]:
     """Both floods on one hovering vehicle; the results once it has stopped."""
-    with HoverRig(speedup="max", seed=0) as rig:
+    # paced at 20×: a flood lasts seconds of wall time, and at "max" the sim time it spans
+    # (and what the battery has left at its end) would depend on how fast the machine is
+    with HoverRig(speedup="20", seed=0) as rig:
         rig.flood(fuzz_args(20_000, seed=6))
         rig.flood(request_flood_args(REQUEST_RATE_HZ, REQUEST_S))
         yield rig.finish()
@@ -62,7 +64,9 @@ def test_request_flood_the_hover_holds_and_answers_are_capped(floods: list[Flood
     # the caps run on the faster of wall and vehicle time: over the flood, its settle (0.5 s)
     # and the flood's window on the vehicle clock, whichever is longer
     wall_s = max(req.flood["wall_s"] + 1.0, req.window_s + 1.0)
-    assert req.flood["sent"] >= REQUEST_RATE_HZ * REQUEST_S * 0.5  # a flood it was
+    # a flood it was (the flooder runs niced beside the vehicle: how much of its 5 000/s it
+    # gets out depends on the machine, so only a floor that a loaded CI still clears)
+    assert req.flood["sent"] >= REQUEST_RATE_HZ * REQUEST_S * 0.1
     values = req.flood.get("PARAM_VALUE", 0.0)
     assert 0 < values <= PARAM_VALUES_BURST + PARAM_VALUES_PER_S * wall_s, req.flood
     assert req.flood.get("downloads", 0.0) >= 1  # not restarted: a download completes

@@ -348,11 +348,8 @@ class Service:
                 self.on_sim_message(msg, addr)
             return
         self.skipped_samples += poll_newest(
-            self.sim, self.fast_sensor, self.on_sim_message, self._from_sim_peer
+            self.sim, self.fast_sensor, self.on_sim_message, self.peer.is_peer
         )
-
-    def _from_sim_peer(self, addr: object) -> bool:
-        return addr == self.sim_addr or not self.sim_attached()
 
     def run(self, duration_s: float = math.inf) -> None:
         for sev, text in self.boot_messages:

@@ -87,6 +87,10 @@ class SimPeer:
             return True
         return abs(alt_m - self.alt_m) > WORLD_JUMP_M  # NaN (no altitude): no jump seen
 
+    def is_peer(self, addr: object) -> bool:
+        """Is ``addr`` the served sim's (any address while none is known)? Counts nothing."""
+        return not self.known or (addr == self.addr and not self._refusing)
+
     def accepts(self, addr: object) -> bool:
         """Another message of the sim link (no clock in it) from ``addr``: the peer's only."""
         if addr == self.addr and not self._refusing:

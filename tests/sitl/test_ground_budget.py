@@ -266,9 +266,11 @@ def test_a_stray_sample_after_the_sims_does_not_hide_it(bench: Bench) -> None:
     stray, _ = bench.peer(1)
     bench.sim.sendto(bench.sample(1_002_500), bench.sim_addr)
     stray.sendto(bench.sample(9_000_000), bench.sim_addr)
-    wait_readable(svc.sim.udp)
-    time.sleep(0.01)  # both in the socket (loopback delivers at once; this is margin)
-    svc.poll_sim()
+    for _ in range(100):  # both read (in one batch unless a loaded kernel delivers late)
+        wait_readable(svc.sim.udp)
+        svc.poll_sim()
+        if svc.foreign_sim_datagrams:
+            break
     assert svc.last_t_us == 1_002_500 and svc.foreign_sim_datagrams == 1
 
 
